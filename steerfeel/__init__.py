@@ -1,0 +1,25 @@
+"""steerfeel: neuromuscular LQG driver steering models with steering torque feedback.
+
+The forward model of Niu & Cole (Vehicle System Dynamics, 2024): a Hill
+muscle, arm and handwheel inertia, torsion bar, steering column and
+single-track vehicle, controlled by an LQG driver (LQR + Kalman filter with
+efference copy) with a stretch reflex and sensory delays.  SI units, angles
+in rad, throughout.
+"""
+
+from .driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel, OutputCovariance
+from .errors import DataError, ParameterError, SteerfeelError, UnstableClosedLoop
+from .parameters import (FIXED, IDENTIFIED, PARAMETER_SETS, DriverParams, default_bounds, load_params,
+                         parameter_info, save_params)
+from .plant import discrete_plant, internal_model, plant
+from .signals import SIGNALS, SIGNAL_UNITS
+from .trials import TRIALS, Disturbance, Trial, trial
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CLOSED_LOOP_INPUTS", "CLOSED_LOOP_OUTPUTS", "DataError", "Disturbance", "DriverModel", "DriverParams",
+    "FIXED", "IDENTIFIED", "OutputCovariance", "PARAMETER_SETS", "ParameterError", "SIGNALS", "SIGNAL_UNITS",
+    "SteerfeelError", "TRIALS", "Trial", "UnstableClosedLoop", "default_bounds", "discrete_plant",
+    "internal_model", "load_params", "parameter_info", "plant", "save_params", "trial",
+]

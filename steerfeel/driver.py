@@ -1,0 +1,424 @@
+"""The LQG driver with efference copy and stretch reflex, closed around the plant.
+
+:class:`DriverModel` builds the discrete closed loop of Niu & Cole [1]_
+(figure 2) for one parameter set and trial, following the conventions of
+``docs/model.md`` exactly:
+
+* plant and internal model discretised by ZOH at ``trial.dt``;
+* visual channels ``e``, ``psi`` delayed by ``tau_vi``, ``theta_a`` by
+  ``tau_theta_a``, each by Catmull-Rom interpolation on a tap line
+  (:mod:`steerfeel.delays`), measurement noise added after the delay;
+* LQR on the delay-free internal model, weight ``q_e`` on ``e_ts**2`` and 1
+  on ``alpha**2``;
+* steady-state Kalman filter in a-posteriori form on the internal model
+  augmented with the tap lines, process noise ``W`` on the muscle command
+  plus the trial's disturbance noises, time update driven by the efference
+  copy ``alpha`` only;
+* reflex ``alpha_r(k) = k_r (C_theta_a xhat(k) - theta_a(k))``, delayed by
+  ``round(tau_r/dt)`` samples; ``u = alpha + alpha_rd + w``.
+
+The closed loop is LTI.  Its poles are computed from a block-triangular
+decomposition (controlled plant, tap lines, estimation error with reflex),
+which is exact and much cheaper than an eigen-decomposition of the full
+matrix; tests check it against the full one.
+
+References
+----------
+.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+   parametric driver steering control model with torque feedback",
+   Vehicle System Dynamics, 2024.  doi:10.1080/00423114.2024.2345631
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import scipy.linalg
+
+from .delays import fractional_delay
+from .errors import ParameterError, UnstableClosedLoop
+from .lifted import lifted_response
+from .plant import INPUTS, OUTPUTS, STATES, discrete_plant, internal_model_matrices
+from .riccati import RiccatiError, kalman_filter_gain, lqr_gain
+
+__all__ = ["DriverModel", "OutputCovariance", "CLOSED_LOOP_INPUTS", "CLOSED_LOOP_OUTPUTS",
+           "MEASURED_CHANNELS"]
+
+CLOSED_LOOP_INPUTS = ("r", "T_d", "w", "v_e", "v_psi", "v_theta_a")
+"""tuple of str: inputs of the closed loop (physical units: m, N m, N m, m, rad, rad)."""
+
+CLOSED_LOOP_OUTPUTS = OUTPUTS + ("alpha", "alpha_rd", "u", "gamma")
+"""tuple of str: outputs of the closed loop (plant outputs plus driver signals)."""
+
+MEASURED_CHANNELS = ("e", "psi", "theta_a")
+"""tuple of str: the driver's sensory channels, in the order of v and R_v."""
+
+_NOISE_INPUTS = ("w", "v_e", "v_psi", "v_theta_a")
+
+
+@dataclass(frozen=True)
+class OutputCovariance:
+    """Steady-state covariance of closed-loop outputs due to the driver noises.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Output names, in the order of ``matrix``.
+    matrix : ndarray
+        Covariance [unit_i unit_j].
+    """
+
+    names: tuple
+    matrix: np.ndarray
+
+    def var(self, name: str) -> float:
+        """Variance of one output [unit^2]."""
+        i = self.names.index(name)
+        return float(self.matrix[i, i])
+
+    def std(self, name: str) -> float:
+        """Standard deviation of one output [unit]."""
+        return float(np.sqrt(self.var(name)))
+
+
+class DriverModel:
+    """The closed driver-steering-vehicle loop for one parameter set and trial.
+
+    Parameters
+    ----------
+    params : DriverParams
+        Model parameters.
+    trial : Trial
+        Trial (sample period, trail ``d``, excited disturbances).
+
+    Attributes
+    ----------
+    is_stable : bool
+        Whether the closed loop is asymptotically stable (and both Riccati
+        equations were solved).
+    spectral_radius : float
+        Largest closed-loop pole magnitude (``inf`` if a Riccati equation
+        has no stabilising solution).
+    status : str
+        ``"stable"``, ``"unstable"`` or ``"riccati_failed"``.
+    reason : str
+        One line explaining an unstable or failed model ('' when stable).
+    lqr_gain : ndarray, shape (1, n_i)
+        LQR gain on the internal-model state (``alpha = -K xhat``).
+    kalman_gain : ndarray, shape (n_a, 3)
+        Kalman gain (filter form) on the augmented internal-model state.
+
+    Notes
+    -----
+    Noise stds are per sample at ``trial.dt``; their spectral densities are
+    ``std**2 * dt``, so the same numbers mean different noise at another dt.
+    """
+
+    def __init__(self, params, trial):
+        self.params = params
+        self.trial = trial
+        self._build()
+
+    # ------------------------------------------------------------------
+    def _build(self):
+        p, trial = self.params, self.trial
+        dt = trial.dt
+        self.delays = {
+            "e": fractional_delay(p.tau_vi, dt, name="tau_vi"),
+            "psi": fractional_delay(p.tau_vi, dt, name="tau_vi"),
+            "theta_a": fractional_delay(p.tau_theta_a, dt, name="tau_theta_a"),
+        }
+        self.n_reflex = int(round(p.tau_r / dt))
+        if self.n_reflex < 0:
+            raise ParameterError(f"tau_r must be >= 0, got {p.tau_r!r}")
+
+        Ap, Bp, Cp, Dp = discrete_plant(p, trial)
+        im = internal_model_matrices(p, trial, plant_discrete=(Ap, Bp, Cp, Dp))
+        self._Ap, self._Bp, self._Cp, self._Dp = Ap, Bp, Cp, Dp
+        self._im = im
+        Ai, Bu, Bw, Ci = im["A"], im["B_u"], im["B_w"], im["C"]
+        ni = Ai.shape[0]
+        npl = Ap.shape[0]
+        out_idx = {name: i for i, name in enumerate(OUTPUTS)}
+        zrows = [out_idx[c] for c in MEASURED_CHANNELS]
+
+        # tap lines: s_j(k) = z(k - j), j = 1..n+2 per channel
+        sizes = [self.delays[c].n_taps for c in MEASURED_CHANNELS]
+        nch = sum(sizes)
+        S = np.zeros((nch, nch))
+        Gam = np.zeros((nch, 3))
+        Mw = np.zeros((3, nch))
+        j = 0
+        for ci, c in enumerate(MEASURED_CHANNELS):
+            k = sizes[ci]
+            S[j + 1:j + k, j:j + k - 1] = np.eye(k - 1)
+            Gam[j, ci] = 1.0
+            Mw[ci, j:j + k] = self.delays[c].tap_weights()
+            j += k
+        self._S, self._Gam, self._M = S, Gam, Mw
+
+        # augmented internal model for the Kalman filter
+        na = ni + nch
+        Aa = np.zeros((na, na))
+        Aa[:ni, :ni] = Ai
+        Aa[ni:, :ni] = Gam @ Ci[zrows]
+        Aa[ni:, ni:] = S
+        Ba = np.zeros((na, 1))
+        Ba[:ni] = Bu
+        Ga = np.zeros((na, 1 + Bw.shape[1]))
+        Ga[:ni, 0] = Bu[:, 0] * p.W
+        Ga[:ni, 1:] = Bw
+        Ca = np.zeros((3, na))
+        Ca[:, ni:] = Mw
+        Rv = np.diag([p.V_e**2, p.V_psi**2, p.V_theta_a**2])
+        self._Aa, self._Ba, self._Ga, self._Ca, self._Rv = Aa, Ba, Ga, Ca, Rv
+        self.n_internal = ni
+        self.n_augmented = na
+
+        self.status = "stable"
+        self.reason = ""
+        try:
+            c_ts = Ci[out_idx["e_ts"]][None, :]
+            K, _ = lqr_gain(Ai, Bu, p.q_e * (c_ts.T @ c_ts), np.eye(1))
+            L, P = kalman_filter_gain(Aa, Ca, Ga @ Ga.T, Rv)
+        except RiccatiError as exc:
+            self.status = "riccati_failed"
+            self.reason = f"no stabilising Riccati solution ({exc})"
+            self.lqr_gain = None
+            self.kalman_gain = None
+            self.spectral_radius = float("inf")
+            self.is_stable = False
+            self._A = None
+            return
+        self.lqr_gain = K
+        self.kalman_gain = L
+        self._P = P
+        Ka = np.zeros((1, na))
+        Ka[:, :ni] = K
+        self._Ka = Ka
+
+        # ---------------- closed loop: X = [x_p, s, x-, q] ----------------
+        nr = self.n_reflex
+        n = npl + nch + na + nr
+        ip = slice(0, npl)
+        is_ = slice(npl, npl + nch)
+        im_ = slice(npl + nch, npl + nch + na)
+        iq = slice(npl + nch + na, n)
+        nin = len(CLOSED_LOOP_INPUTS)
+        jr, jT, jw = 0, 1, 2
+        jv = slice(3, 6)
+        # xhat = Ex X + L v
+        Ex = np.zeros((na, n))
+        Ex[:, is_] = L @ Mw
+        Ex[:, im_] = np.eye(na) - L @ Ca
+        Ev = L
+        a_x = -(Ka @ Ex)
+        a_v = -(Ka @ Ev)
+        c_theta_i = np.zeros((1, na))
+        c_theta_i[0, :ni] = Ci[out_idx["theta_a"]]
+        c_theta_p = np.zeros((1, n))
+        c_theta_p[0, ip] = Cp[out_idx["theta_a"]]
+        ar_x = p.k_r * (c_theta_i @ Ex - c_theta_p)
+        ar_v = p.k_r * (c_theta_i @ Ev)
+        if nr > 0:
+            ard_x = np.zeros((1, n))
+            ard_x[0, n - 1] = 1.0
+            ard_v = np.zeros((1, 3))
+        else:
+            ard_x, ard_v = ar_x, ar_v
+        u_x = a_x + ard_x
+        u_v = a_v + ard_v
+
+        A = np.zeros((n, n))
+        B = np.zeros((n, nin))
+        bu = Bp[:, INPUTS.index("u")][:, None]
+        A[ip, ip] = Ap
+        A[ip, :] += bu @ u_x
+        B[ip, jv] = bu @ u_v
+        B[ip, jw] = bu[:, 0]
+        B[ip, jT] = Bp[:, INPUTS.index("T_d")]
+        A[is_, ip] = Gam @ Cp[zrows]
+        A[is_, is_] = S
+        B[is_, jr] = Gam @ Dp[zrows, INPUTS.index("r")]
+        F = Aa - Ba @ Ka
+        A[im_, :] = F @ Ex
+        B[im_, jv] = F @ Ev
+        if nr > 0:
+            A[iq.start, :] = ar_x[0]
+            B[iq.start, jv] = ar_v[0]
+            for q in range(1, nr):
+                A[iq.start + q, iq.start + q - 1] = 1.0
+
+        C = np.zeros((len(CLOSED_LOOP_OUTPUTS), n))
+        D = np.zeros((len(CLOSED_LOOP_OUTPUTS), nin))
+        C[:len(OUTPUTS), ip] = Cp
+        D[:len(OUTPUTS), jr] = Dp[:, INPUTS.index("r")]
+        D[:len(OUTPUTS), jT] = Dp[:, INPUTS.index("T_d")]
+        ia = len(OUTPUTS)
+        C[ia] = a_x[0]
+        D[ia, jv] = a_v[0]
+        C[ia + 1] = ard_x[0]
+        D[ia + 1, jv] = ard_v[0]
+        C[ia + 2] = u_x[0]
+        D[ia + 2, jv] = u_v[0]
+        D[ia + 2, jw] = 1.0
+        C[ia + 3] = (c_theta_i @ Ex)[0]
+        D[ia + 3, jv] = (c_theta_i @ Ev)[0]
+        self._A, self._B, self._C, self._D = A, B, C, D
+        self._slices = {"plant": ip, "taps": is_, "estimate": im_, "reflex": iq}
+
+        # ---------------- poles by block-triangular decomposition ----------------
+        # controlled plant: A_p - B_p K_p (the disturbance-filter modes of the
+        # internal model are not poles of the loop: r and T_d are inputs here)
+        Kp = K[:, :npl]
+        self._poles_control = scipy.linalg.eigvals(Ap - bu @ Kp, check_finite=False)
+        # estimation error e = xi - x-, with the reflex line q (efference copy
+        # excludes the reflex, so the reflex drives the error dynamics):
+        #   e+ = Aa (I - L Ca) e + Ba q_last,  alpha_r = -k_r c_theta (I - L Ca) e
+        ILC = np.eye(na) - L @ Ca
+        Aerr = np.zeros((na + nr, na + nr))
+        Aerr[:na, :na] = Aa @ ILC
+        if nr > 0:
+            Aerr[:na, na + nr - 1] = Ba[:, 0]
+            Aerr[na, :na] = -p.k_r * (c_theta_i @ ILC)[0]
+            for q in range(1, nr):
+                Aerr[na + q, na + q - 1] = 1.0
+        else:
+            Aerr[:na, :na] += Ba @ (-p.k_r * (c_theta_i @ ILC))
+        self._poles_error = scipy.linalg.eigvals(Aerr, check_finite=False)
+        rho = max(np.max(np.abs(self._poles_control)), np.max(np.abs(self._poles_error)))
+        self.spectral_radius = float(rho) if np.isfinite(rho) else float("inf")
+        self.is_stable = bool(self.spectral_radius < 1.0)
+        if not self.is_stable:
+            self.status = "unstable"
+            self.reason = (f"closed loop unstable: spectral radius {self.spectral_radius:.6f} >= 1 "
+                           f"(largest error/reflex pole {np.max(np.abs(self._poles_error)):.6f}, "
+                           f"largest controlled-plant pole {np.max(np.abs(self._poles_control)):.6f})")
+
+    # ------------------------------------------------------------------
+    def _require_built(self):
+        if self._A is None:
+            raise UnstableClosedLoop(f"trial {self.trial.number}: {self.reason}", self.spectral_radius)
+
+    def _require_stable(self):
+        self._require_built()
+        if not self.is_stable:
+            raise UnstableClosedLoop(f"trial {self.trial.number}: {self.reason}", self.spectral_radius)
+
+    def poles(self) -> np.ndarray:
+        """Closed-loop poles from the block decomposition (tap-line zeros included)."""
+        self._require_built()
+        ntaps = self._S.shape[0]
+        return np.concatenate([self._poles_control, np.zeros(ntaps), self._poles_error])
+
+    def closed_loop(self) -> control.StateSpace:
+        """The discrete closed loop as a named ``control.StateSpace`` at ``trial.dt``.
+
+        Inputs ``r`` [m], ``T_d`` [N m], ``w`` [N m], ``v_e`` [m], ``v_psi``
+        [rad], ``v_theta_a`` [rad] in physical units; outputs
+        :data:`CLOSED_LOOP_OUTPUTS`.  Available for unstable loops too.
+        """
+        self._require_built()
+        states = ([f"plant.{s}" for s in STATES]
+                  + [f"tap.{c}[{j + 1}]" for c in MEASURED_CHANNELS for j in range(self.delays[c].n_taps)]
+                  + [f"prior.{s}" for s in self._im["states"]]
+                  + [f"prior.tap.{c}[{j + 1}]" for c in MEASURED_CHANNELS for j in range(self.delays[c].n_taps)]
+                  + [f"reflex[{q + 1}]" for q in range(self.n_reflex)])
+        return control.ss(self._A, self._B, self._C, self._D, self.trial.dt,
+                          inputs=list(CLOSED_LOOP_INPUTS), outputs=list(CLOSED_LOOP_OUTPUTS),
+                          states=states, name="closed_loop")
+
+    def matrices(self):
+        """Closed-loop (A, B, C, D) arrays (inputs/outputs as :meth:`closed_loop`)."""
+        self._require_built()
+        return self._A, self._B, self._C, self._D
+
+    def _output_rows(self, outputs):
+        if outputs is None:
+            outputs = CLOSED_LOOP_OUTPUTS
+        elif isinstance(outputs, str):
+            outputs = (outputs,)
+        rows = []
+        for name in outputs:
+            if name not in CLOSED_LOOP_OUTPUTS:
+                raise ParameterError(f"unknown output '{name}' (known: {', '.join(CLOSED_LOOP_OUTPUTS)})")
+            rows.append(CLOSED_LOOP_OUTPUTS.index(name))
+        return tuple(outputs), rows
+
+    def response(self, inputs, *, outputs=None):
+        """Response from zero initial state to given input histories.
+
+        Parameters
+        ----------
+        inputs : dict of str to ndarray
+            Histories of some of :data:`CLOSED_LOOP_INPUTS` (missing ones are
+            zero), all the same length N, in physical units.
+        outputs : sequence of str, optional
+            Outputs to return (default all).
+
+        Returns
+        -------
+        dict of str to ndarray
+            Output histories.
+
+        Raises
+        ------
+        UnstableClosedLoop
+            If the loop is unstable: its response would grow without bound.
+        """
+        self._require_stable()
+        unknown = sorted(set(inputs) - set(CLOSED_LOOP_INPUTS))
+        if unknown:
+            raise ParameterError(f"unknown input '{unknown[0]}' (known: {', '.join(CLOSED_LOOP_INPUTS)})")
+        names, rows = self._output_rows(outputs)
+        used = [i for i, nm in enumerate(CLOSED_LOOP_INPUTS) if nm in inputs]
+        lengths = {len(np.asarray(inputs[CLOSED_LOOP_INPUTS[i]])) for i in used}
+        if len(lengths) != 1:
+            raise ParameterError("all input histories must have the same length")
+        U = np.column_stack([np.asarray(inputs[CLOSED_LOOP_INPUTS[i]], float) for i in used])
+        Y = lifted_response(self._A, self._B[:, used], self._C[rows], self._D[np.ix_(rows, used)], U)
+        return {nm: Y[:, i] for i, nm in enumerate(names)}
+
+    def predict(self, r, T_d, *, outputs=("theta_sw",)):
+        """Noise-free response to the target path and torque disturbance.
+
+        Parameters
+        ----------
+        r : ndarray
+            Target path lateral position [m], one value per sample.
+        T_d : ndarray
+            Column torque disturbance [N m].
+        outputs : sequence of str
+            Outputs to return (default ``theta_sw`` only; ``None`` for all).
+
+        Returns
+        -------
+        dict of str to ndarray
+            From zero initial state at the start of the record.
+        """
+        return self.response({"r": r, "T_d": T_d}, outputs=outputs)
+
+    def noise_covariance(self, *, outputs=None) -> OutputCovariance:
+        """Steady-state output covariance due to all driver noises.
+
+        Solves the discrete Lyapunov equation ``S = A S A' + B_n N B_n'``
+        with ``N = diag(W^2, V_e^2, V_psi^2, V_theta_a^2)`` (per-sample
+        variances) and returns ``C S C' + D_n N D_n'``.
+        """
+        self._require_stable()
+        names, rows = self._output_rows(outputs)
+        p = self.params
+        cols = [CLOSED_LOOP_INPUTS.index(nm) for nm in _NOISE_INPUTS]
+        sd = np.array([p.W, p.V_e, p.V_psi, p.V_theta_a])
+        Bn = self._B[:, cols] * sd
+        Dn = self._D[np.ix_(rows, cols)] * sd
+        Sig = scipy.linalg.solve_discrete_lyapunov(self._A, Bn @ Bn.T)
+        Cr = self._C[rows]
+        cov = Cr @ Sig @ Cr.T + Dn @ Dn.T
+        return OutputCovariance(names=names, matrix=0.5 * (cov + cov.T))
+
+    def __repr__(self):
+        return (f"DriverModel(trial={self.trial.number}, status={self.status!r}, "
+                f"spectral_radius={self.spectral_radius:.6f}, n_states={0 if self._A is None else self._A.shape[0]})")
