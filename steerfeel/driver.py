@@ -26,7 +26,7 @@ References
 ----------
 .. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
-   Vehicle System Dynamics, 2024.  doi:10.1080/00423114.2024.2345631
+   Vehicle System Dynamics, 2024 (published online 29 Apr 2024).
 """
 
 from __future__ import annotations
@@ -83,6 +83,21 @@ class OutputCovariance:
         return float(np.sqrt(self.var(name)))
 
 
+def _scipy_gains(Aa, Ba, Ca, Ga, Rv, c_ts, q_e, ni):
+    """Reference gains: scipy's Schur solver at full augmented size for both equations."""
+    na = Aa.shape[0]
+    ca_ts = np.zeros((1, na))
+    ca_ts[:, :ni] = c_ts
+    try:
+        X = scipy.linalg.solve_discrete_are(Aa, Ba, q_e * (ca_ts.T @ ca_ts), np.eye(1))
+        Ka = np.linalg.solve(np.eye(1) + Ba.T @ X @ Ba, Ba.T @ X @ Aa)
+        P = scipy.linalg.solve_discrete_are(Aa.T, Ca.T, Ga @ Ga.T, Rv)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise RiccatiError(str(exc)) from None
+    L = np.linalg.solve((Ca @ P @ Ca.T + Rv).T, (P @ Ca.T).T).T
+    return Ka[:, :ni], L, P
+
+
 class DriverModel:
     """The closed driver-steering-vehicle loop for one parameter set and trial.
 
@@ -92,6 +107,13 @@ class DriverModel:
         Model parameters.
     trial : Trial
         Trial (sample period, trail ``d``, excited disturbances).
+    solver : {"sda", "scipy"}
+        Riccati route.  ``"sda"`` (default): LQR on the delay-free internal
+        model and Kalman filter on the augmented model, both by doubling
+        (:mod:`steerfeel.riccati`, scipy fallback).  ``"scipy"``: the
+        straightforward reference, ``scipy.linalg.solve_discrete_are`` for
+        both equations at full augmented size (the LQR gain on the tap
+        states is then zero to rounding); used by tests and benchmarks.
 
     Attributes
     ----------
@@ -116,9 +138,12 @@ class DriverModel:
     ``std**2 * dt``, so the same numbers mean different noise at another dt.
     """
 
-    def __init__(self, params, trial):
+    def __init__(self, params, trial, *, solver="sda"):
+        if solver not in ("sda", "scipy"):
+            raise ParameterError(f"solver must be 'sda' or 'scipy', got {solver!r}")
         self.params = params
         self.trial = trial
+        self.solver = solver
         self._build()
 
     # ------------------------------------------------------------------
@@ -181,8 +206,11 @@ class DriverModel:
         self.reason = ""
         try:
             c_ts = Ci[out_idx["e_ts"]][None, :]
-            K, _ = lqr_gain(Ai, Bu, p.q_e * (c_ts.T @ c_ts), np.eye(1))
-            L, P = kalman_filter_gain(Aa, Ca, Ga @ Ga.T, Rv)
+            if self.solver == "sda":
+                K, _ = lqr_gain(Ai, Bu, p.q_e * (c_ts.T @ c_ts), np.eye(1))
+                L, P = kalman_filter_gain(Aa, Ca, Ga @ Ga.T, Rv)
+            else:
+                K, L, P = _scipy_gains(Aa, Ba, Ca, Ga, Rv, c_ts, p.q_e, ni)
         except RiccatiError as exc:
             self.status = "riccati_failed"
             self.reason = f"no stabilising Riccati solution ({exc})"

@@ -12,7 +12,7 @@ References
 ----------
 .. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
-   Vehicle System Dynamics, 2024.  doi:10.1080/00423114.2024.2345631
+   Vehicle System Dynamics, 2024 (published online 29 Apr 2024).
 .. [2] A. J. Pick and D. J. Cole, "A mathematical model of driver steering
    control including neuromuscular dynamics", J. Dyn. Syst. Meas. Control
    130(3), 031004, 2008.  doi:10.1115/1.2837452

@@ -8,11 +8,9 @@ that check fails, the equation is solved again by scipy's Schur-based
 
 References
 ----------
-.. [1] E. K.-W. Chu, H.-Y. Fan and W.-W. Lin, "A structure-preserving doubling
-   algorithm for continuous-time algebraic Riccati equations", Linear Algebra
-   Appl. 396, 55-80, 2005; discrete-time form in E. K.-W. Chu et al.,
-   "Structure-preserving algorithms for periodic discrete-time algebraic
-   Riccati equations", Int. J. Control 77(8), 767-788, 2004.
+.. [1] E. K.-W. Chu, H.-Y. Fan, W.-W. Lin and C.-S. Wang, "Structure-preserving
+   algorithms for periodic discrete-time algebraic Riccati equations",
+   Int. J. Control 77(8), 767-788, 2004.
 """
 
 from __future__ import annotations

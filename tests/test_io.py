@@ -182,7 +182,7 @@ def test_access_and_window():
     assert ident.metadata["window"] == {"name": "identification", "start": 6.0, "end": 24.0}
     assert ident.metadata["duration"] == 18.0
     assert data.window("discard").n_samples == 60
-    assert data.window("validation").n_samples == 61  # 24.0 .. 30.0 (the last sample)
+    assert data.window("validation").n_samples == 60  # 24.0 <= t < 30.0; t = 30.0 excluded
     with pytest.raises(ParameterError, match="unknown window 'fit'"):
         data.window("fit")
 
