@@ -46,8 +46,8 @@ from .riccati import RiccatiError, kalman_filter_gain, lqr_gain
 __all__ = ["DriverModel", "OutputCovariance", "CLOSED_LOOP_INPUTS", "CLOSED_LOOP_OUTPUTS",
            "MEASURED_CHANNELS"]
 
-CLOSED_LOOP_INPUTS = ("r", "T_d", "w", "v_e", "v_psi", "v_theta_a")
-"""tuple of str: inputs of the closed loop (physical units: m, N m, N m, m, rad, rad)."""
+CLOSED_LOOP_INPUTS = ("r", "T_d", "w", "v_e", "v_psi", "v_theta_a", "F_y", "M_z")
+"""tuple of str: inputs of the closed loop (physical units: m, N m, N m, m, rad, rad, N, N m)."""
 
 CLOSED_LOOP_OUTPUTS = OUTPUTS + ("alpha", "alpha_rd", "u", "gamma")
 """tuple of str: outputs of the closed loop (plant outputs plus driver signals)."""
@@ -235,7 +235,7 @@ class DriverModel:
         im_ = slice(npl + nch, npl + nch + na)
         iq = slice(npl + nch + na, n)
         nin = len(CLOSED_LOOP_INPUTS)
-        jr, jT, jw = 0, 1, 2
+        jr, jT, jw, jF, jM = 0, 1, 2, 6, 7
         jv = slice(3, 6)
         # xhat = Ex X + L v
         Ex = np.zeros((na, n))
@@ -267,6 +267,8 @@ class DriverModel:
         B[ip, jv] = bu @ u_v
         B[ip, jw] = bu[:, 0]
         B[ip, jT] = Bp[:, INPUTS.index("T_d")]
+        B[ip, jF] = Bp[:, INPUTS.index("F_y")]
+        B[ip, jM] = Bp[:, INPUTS.index("M_z")]
         A[is_, ip] = Gam @ Cp[zrows]
         A[is_, is_] = S
         B[is_, jr] = Gam @ Dp[zrows, INPUTS.index("r")]
@@ -284,6 +286,8 @@ class DriverModel:
         C[:len(OUTPUTS), ip] = Cp
         D[:len(OUTPUTS), jr] = Dp[:, INPUTS.index("r")]
         D[:len(OUTPUTS), jT] = Dp[:, INPUTS.index("T_d")]
+        D[:len(OUTPUTS), jF] = Dp[:, INPUTS.index("F_y")]
+        D[:len(OUTPUTS), jM] = Dp[:, INPUTS.index("M_z")]
         ia = len(OUTPUTS)
         C[ia] = a_x[0]
         D[ia, jv] = a_v[0]
@@ -345,7 +349,8 @@ class DriverModel:
         """The discrete closed loop as a named ``control.StateSpace`` at ``trial.dt``.
 
         Inputs ``r`` [m], ``T_d`` [N m], ``w`` [N m], ``v_e`` [m], ``v_psi``
-        [rad], ``v_theta_a`` [rad] in physical units; outputs
+        [rad], ``v_theta_a`` [rad], ``F_y`` [N], ``M_z`` [N m] in physical
+        units (``F_y``, ``M_z`` are zero in the paper's trials); outputs
         :data:`CLOSED_LOOP_OUTPUTS`.  Available for unstable loops too.
         """
         self._require_built()

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.lapack import dgetrf as _getrf
+from scipy.linalg.lapack import dgetri as _getri
 
 __all__ = ["RiccatiError", "solve_dare", "dare_residual", "lqr_gain", "kalman_filter_gain"]
 
@@ -42,12 +44,16 @@ def _sda(A, B, Q, R, *, tol=1e-13, max_iter=60):
     eye = np.eye(n)
     for _ in range(max_iter):
         W = eye + Gk @ Hk
-        try:
-            lu = scipy.linalg.lu_factor(W, check_finite=False)
-        except (ValueError, np.linalg.LinAlgError):
+        # explicit inverse by getrf + getri: for these small dense matrices it is
+        # several times faster than triangular solves with 2n right-hand sides
+        lu, piv, info = _getrf(W)
+        if info != 0:
             return None
-        V1 = scipy.linalg.lu_solve(lu, Ak, check_finite=False)
-        V2 = scipy.linalg.lu_solve(lu, Gk, check_finite=False)
+        Winv, info = _getri(lu, piv)
+        if info != 0:
+            return None
+        V1 = Winv @ Ak
+        V2 = Winv @ Gk
         Gn = Gk + Ak @ V2 @ Ak.T
         Hn = Hk + Ak.T @ Hk @ V1
         Ak = Ak @ V1

@@ -79,11 +79,15 @@ def simulate(params, trial, *, seed: int, noise: bool = True, driver: str = "def
     n = trial.n_samples
     dist = trial.disturbance_signals(seed, n_samples=n)
     inputs = {"r": dist["r"], "T_d": dist["T_d"]}
+    for name in ("F_y", "M_z"):
+        if trial.std(name) > 0:
+            inputs[name] = dist[name]
     if noise:
         rng = np.random.default_rng(noise_seed_sequence(seed, trial.number, driver))
         inputs.update(driver_noise(params, n, rng))
     out = model.response(inputs, outputs=RECORDED)
     signals = {"r": dist["r"], "T_d": dist["T_d"]}
+    signals.update({name: dist[name] for name in ("F_y", "M_z") if trial.std(name) > 0})
     signals.update({name: out[name] for name in RECORDED})
     metadata = {
         "trial": trial.number,

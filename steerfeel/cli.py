@@ -1,0 +1,504 @@
+"""The ``steerfeel`` command line: a thin layer over the Python API.
+
+Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``demo`` (run
+``steerfeel COMMAND --help`` for options and examples).  Results go to
+stdout, progress and diagnostics to stderr.  Every user error (a
+:class:`~steerfeel.errors.SteerfeelError`, or misuse of the options) is
+reported as one line ``steerfeel: error: <message>`` on stderr with exit
+status 2, no traceback and no partial output file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import warnings
+from pathlib import Path
+
+from . import __version__
+from .errors import ParameterError, SteerfeelError
+
+__all__ = ["main", "build_parser"]
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+
+DEMO_DRIVERS = 3
+DEMO_TRIALS = (1, 2, 3)
+DEMO_SEED = 2024
+DEMO_DIR = "steerfeel-demo"
+_DEMO_MARKER = "demo.json"
+
+# Group means measured by Niu & Cole (2024), section 3.3: trial 2 -> trial 3
+_PAPER_RMS = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
+
+
+class _UsageError(Exception):
+    """Raised by the parser instead of printing usage and exiting."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line (``steerfeel: error: ...``)."""
+
+    def error(self, message):
+        raise _UsageError(f"{self.prog.removeprefix('steerfeel ')}: {message} (see '{self.prog} --help')"
+                          if self.prog != "steerfeel" else f"{message} (see 'steerfeel --help')")
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    def __init__(self, prog):
+        super().__init__(prog, max_help_position=32)
+
+
+# ----------------------------------------------------------------------------
+# output helpers
+# ----------------------------------------------------------------------------
+
+
+class _Progress:
+    """A progress line on stderr, rewritten in place; silent unless stderr is a TTY."""
+
+    def __init__(self, stream=None, *, enabled=None):
+        self.stream = sys.stderr if stream is None else stream
+        if enabled is None:
+            isatty = getattr(self.stream, "isatty", None)
+            enabled = bool(isatty and isatty())
+        self.enabled = enabled
+        self._width = 0
+
+    def __call__(self, step, total, text):
+        if not self.enabled:
+            return
+        line = f"[{step}/{total}] {text}"
+        pad = max(self._width - len(line), 0)
+        self._width = len(line)
+        self.stream.write("\r" + line + " " * pad)
+        self.stream.flush()
+
+    def done(self):
+        if self.enabled and self._width:
+            self.stream.write("\r" + " " * self._width + "\r")
+            self.stream.flush()
+            self._width = 0
+
+
+def _out(text=""):
+    print(text, file=sys.stdout)
+
+
+# ----------------------------------------------------------------------------
+# option parsing helpers
+# ----------------------------------------------------------------------------
+
+
+def _get_trial(n):
+    from .trials import trial
+
+    try:
+        return trial(n)
+    except ParameterError as exc:
+        raise ParameterError(f"--trial: {exc}") from None
+
+
+def _params_from_args(args):
+    """DriverParams from --params / --set and --set-param."""
+    from .parameters import PARAMETER_SETS, DriverParams, load_params
+
+    if getattr(args, "params", None):
+        params = load_params(args.params)
+    elif getattr(args, "set", None):
+        if args.set not in PARAMETER_SETS:
+            raise ParameterError(f"--set: unknown parameter set {args.set!r} (known: {', '.join(PARAMETER_SETS)})")
+        params = PARAMETER_SETS[args.set]
+    else:
+        params = DriverParams()
+    changes = {}
+    for item in getattr(args, "set_param", None) or ():
+        name, sep, value = item.partition("=")
+        name, value = name.strip(), value.strip()
+        if not sep or not name:
+            raise ParameterError(f"--set-param: expected NAME=VALUE, got {item!r}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ParameterError(f"--set-param {item}: value {value!r} is not a number") from None
+        changes[name] = number
+    if changes:
+        try:
+            params = params.replace(**changes)
+        except ParameterError as exc:
+            raise ParameterError(f"--set-param: {exc}") from None
+    return params
+
+
+def _parse_window(text):
+    """``None``, a window name, or ``(start, end)`` from ``START:END``."""
+    if text is None:
+        return None
+    if ":" not in text:
+        if not text.strip():
+            raise ParameterError("--window: empty window name")
+        return text.strip()
+    start, _, end = text.partition(":")
+    try:
+        lo, hi = float(start), float(end)
+    except ValueError:
+        raise ParameterError(f"--window: expected identification, validation or START:END in s, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ParameterError(f"--window: need START < END, got {text!r}")
+    return (lo, hi)
+
+
+def _check_extension(path, allowed, option="--out"):
+    ext = os.path.splitext(str(path))[1].lower()
+    if ext not in allowed:
+        raise ParameterError(f"{option} {path}: unknown file type {ext or '(no extension)'!r} "
+                             f"(expected {', '.join(allowed)})")
+
+
+def _rms_after_discard(data, names):
+    import numpy as np
+
+    windows = data.metadata.get("windows") or {}
+    start = windows["discard"][1] if "discard" in windows else data.time[0]
+    mask = data.time >= start - 1e-9
+    return {n: float(np.sqrt(np.mean(data[n][mask] ** 2))) for n in names if n in data}, float(start)
+
+
+# ----------------------------------------------------------------------------
+# commands
+# ----------------------------------------------------------------------------
+
+
+def _cmd_simulate(args):
+    from .io import write_trial_data
+    from .simulation import simulate
+
+    _check_extension(args.out, (".csv", ".mat"))
+    t = _get_trial(args.trial)
+    params = _params_from_args(args)
+    data = simulate(params, t, seed=args.seed, noise=not args.no_noise, driver=args.driver)
+    write_trial_data(data, args.out)
+    rms, start = _rms_after_discard(data, ("e", "theta_sw", "a_y"))
+    _out(f"wrote {args.out}: trial {t.number}, driver {args.driver}, seed {args.seed}, "
+         f"{'noise-free' if args.no_noise else 'with driver noise'}, {data.n_samples} samples at dt = {t.dt:g} s")
+    _out(f"RMS from {start:g} s: e {rms['e']:.4g} m, theta_sw {rms['theta_sw']:.4g} rad, "
+         f"a_y {rms['a_y']:.4g} m/s^2")
+    return EXIT_OK
+
+
+def _summary_lines(summary, n_drivers):
+    from .trials import trial
+
+    lines = [f"RMS after the first 60 s (identification + validation windows), mean of {n_drivers} driver(s):",
+             f"  {'trial':<6}{'e [m]':>9}{'theta_sw [rad]':>16}{'a_y [m/s^2]':>13}   description"]
+    for n, v in summary.items():
+        lines.append(f"  {n:<6}{v['e']:>9.3f}{v['theta_sw']:>16.3f}{v['a_y']:>13.3f}   {trial(n).name}")
+    if 2 in summary and 3 in summary:
+        s2, s3 = summary[2], summary[3]
+        lines.append("")
+        lines.append("Trial 3 (trail d = 0.03 m: steering torque feedback) vs trial 2 (no trail):")
+        for name, unit in (("e", "m"), ("theta_sw", "rad")):
+            p2, p3 = _PAPER_RMS[name]
+            lines.append(f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({100 * (s3[name] / s2[name] - 1):+.1f} %);"
+                         f" measured group means {p2:.3f} -> {p3:.3f} {unit} ({100 * (p3 / p2 - 1):+.1f} %)")
+    return lines
+
+
+def _cmd_cohort(args):
+    from .cohort import make_cohort
+
+    progress = _Progress()
+    try:
+        result = make_cohort(args.out, n_drivers=args.drivers, seed=args.seed, trials=args.trials,
+                             noise=not args.no_noise, overwrite=args.overwrite, progress=progress)
+    finally:
+        progress.done()
+    _out(f"wrote cohort {result.out_dir}: {len(result.params)} drivers x {len(args.trials)} trial(s) = "
+         f"{len(result.files)} records, seed {args.seed}")
+    _out(f"  true parameters: {result.truth} and driver_XX.toml; index: {result.manifest}")
+    _out(f"  unstable draws redrawn: {result.redraws}")
+    for reason in result.redraw_reasons:
+        _out(f"    {reason}")
+    _out("")
+    for line in _summary_lines(result.summary(), len(result.params)):
+        _out(line)
+    return EXIT_OK
+
+
+def _read_records(paths, sampling):
+    from .io import read_trial_data
+
+    return [read_trial_data(p, sampling=sampling) for p in paths]
+
+
+def _cmd_plot(args):
+    from .plotting import FIGURE_FORMATS, plot_time_histories, save_figure
+
+    _check_extension(args.out, tuple(FIGURE_FORMATS))
+    window = _parse_window(args.window)
+    records = _read_records(args.files, args.sampling)
+    fig = plot_time_histories(records, signals=args.signals, window=window)
+    save_figure(fig, args.out)
+    names = [ax.get_ylabel().split("\n")[-1].split(" [")[0] for ax in fig.axes]
+    _out(f"wrote {args.out}: {len(records)} record(s), signals {', '.join(names)}")
+    return EXIT_OK
+
+
+def _cmd_params(args):
+    from .parameters import save_params
+
+    params = _params_from_args(args)
+    if args.out:
+        _check_extension(args.out, (".toml",))
+        try:
+            save_params(params, args.out, name=args.set or (args.params and str(args.params)) or None)
+        except OSError as exc:
+            raise SteerfeelError(f"--out {args.out}: cannot write file ({exc.strerror or type(exc).__name__})") from None
+        _out(f"wrote {args.out}")
+    else:
+        _out(params.table())
+    return EXIT_OK
+
+
+def _cmd_demo(args):
+    from .cohort import atomic_directory, make_cohort, trial_file_name
+    from .io import read_trial_data
+    from .plotting import plot_time_histories, save_figure
+
+    out = Path(args.out)
+    seed = args.seed
+    progress = _Progress()
+    figures = []
+    try:
+        with atomic_directory(out, overwrite=True, marker=_DEMO_MARKER) as tmp:
+            cohort = make_cohort(tmp / "cohort", n_drivers=DEMO_DRIVERS, seed=seed, trials=DEMO_TRIALS,
+                                 progress=progress)
+            drivers = list(cohort.params)
+            for n in DEMO_TRIALS:
+                progress(len(cohort.files), len(cohort.files), f"figure of trial {n}")
+                records = [read_trial_data(cohort.out_dir / trial_file_name(d, n)) for d in drivers]
+                fig = plot_time_histories(records, window="validation",
+                                          title=f"trial {n}: {DEMO_DRIVERS} synthetic drivers, validation window")
+                name = f"figure_trial_{n}.png"
+                save_figure(fig, tmp / name)
+                figures.append(name)
+            summary = cohort.summary()
+            lines = [f"steerfeel {__version__} demo: {DEMO_DRIVERS} synthetic drivers drawn around the default "
+                     f"driver, trials {', '.join(map(str, DEMO_TRIALS))}, seed {seed}",
+                     f"(unstable draws redrawn: {cohort.redraws})", ""]
+            lines += _summary_lines(summary, DEMO_DRIVERS)
+            (tmp / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
+            marker = {"steerfeel_version": __version__, "seed": seed, "drivers": drivers,
+                      "trials": list(DEMO_TRIALS), "figures": figures, "cohort": "cohort",
+                      "summary": {str(k): v for k, v in summary.items()}}
+            (tmp / _DEMO_MARKER).write_text(json.dumps(marker, indent=2) + "\n", encoding="utf-8")
+    finally:
+        progress.done()
+    for line in lines:
+        _out(line)
+    example = out / "cohort" / trial_file_name(drivers[0], 3)
+    _out("")
+    _out(f"Files in {out}{os.sep}:")
+    _out(f"  cohort{os.sep}          {len(cohort.files)} records driver_XX_trial_N.csv, true parameters "
+         f"truth.csv + driver_XX.toml, manifest.json")
+    _out(f"  {', '.join(figures)}   handwheel angle, target path or torque disturbance, "
+         f"path error (240-300 s)")
+    _out("  summary.txt     this summary")
+    _out("")
+    _out("Next steps:")
+    _out(f"  steerfeel plot {example} --window 100:130 --out trial3.png")
+    _out("  steerfeel simulate --trial 3 --set-param k_r=10 --seed 1 --out mine.csv")
+    _out("  steerfeel cohort --drivers 13 --seed 1 --out cohort13")
+    _out("Identification of the eleven driver parameters from these records (`steerfeel fit`) comes with")
+    _out("the identification issue; this version simulates and plots only.")
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------------------
+# parser
+# ----------------------------------------------------------------------------
+
+_MAIN_EPILOG = """\
+Start here:
+  steerfeel demo                       build a small synthetic cohort, plot and summarise it
+
+Examples:
+  steerfeel simulate --trial 3 --seed 1 --out trial3.csv
+  steerfeel cohort --drivers 13 --seed 1 --out cohort
+  steerfeel plot cohort/driver_01_trial_3.csv --out t3.png --window validation
+  steerfeel params --set cocontracted
+
+Errors are reported as one line on stderr with exit status 2.
+"""
+
+_SIMULATE_EPILOG = """\
+The disturbance histories depend on --seed only (every driver sees the same
+ones, as in the experiment); the driver's noise on --seed, the trial and
+--driver.  Noise standard deviations are per sample at dt = 0.01 s.
+
+Examples:
+  steerfeel simulate --trial 3 --seed 1 --out trial3.csv
+  steerfeel simulate --trial 1 --set cocontracted --seed 1 --driver D07 --out d07_t1.mat
+  steerfeel simulate --trial 2 --set-param k_r=10 --set-param q_e=300 --seed 5 --no-noise --out t2.csv
+  steerfeel simulate --trial 3 --params mydriver.toml --seed 1 --out t3.csv
+"""
+
+_COHORT_EPILOG = """\
+Per-driver values of the eleven identified parameters are drawn around the
+defaults (log-normal, 25 % coefficient of variation; 10 % for the delays;
+t_s normal with sd 0.15 s; clipped into the default bounds); drivers whose
+closed loop is unstable in a trial are redrawn and counted.  DIR receives
+driver_XX_trial_N.csv, driver_XX.toml, truth.csv and manifest.json, all at
+once (it is built in a temporary directory and renamed into place).
+
+Examples:
+  steerfeel cohort --drivers 13 --seed 1 --out cohort
+  steerfeel cohort --drivers 5 --seed 7 --trials 2 3 --out small
+  steerfeel cohort --drivers 13 --seed 1 --out cohort --overwrite
+"""
+
+_PLOT_EPILOG = """\
+Time histories like Figure 11 of Niu & Cole (2024): one subplot per signal,
+the records overlaid and labelled with driver and trial from their headers.
+The figure format follows the extension of --out (.png, .pdf, .svg).
+
+Examples:
+  steerfeel plot cohort/driver_01_trial_3.csv --out t3.png
+  steerfeel plot cohort/driver_0*_trial_3.csv --signals theta_sw e --window validation --out t3.pdf
+  steerfeel plot measured.csv --window 100:160 --sampling resample --out measured.svg
+"""
+
+_PARAMS_EPILOG = """\
+Examples:
+  steerfeel params                              table of the default parameters
+  steerfeel params --set cocontracted
+  steerfeel params --set-param k_r=8 --out mydriver.toml
+  steerfeel params --params mydriver.toml
+"""
+
+_DEMO_EPILOG = f"""\
+Builds {DEMO_DRIVERS} synthetic drivers in trials 1-3 into ./{DEMO_DIR}/ (or --out),
+plots their time histories (one PNG per trial) and prints the RMS path error,
+handwheel angle and lateral acceleration per trial, with the trial 2 vs
+trial 3 comparison.  An earlier demo directory is replaced.
+
+Examples:
+  steerfeel demo
+  steerfeel demo --out /tmp/demo --seed 7
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``steerfeel`` command."""
+    from .parameters import PARAMETER_SETS
+
+    sets = ", ".join(PARAMETER_SETS)
+    parser = _Parser(prog="steerfeel", formatter_class=_Formatter, allow_abbrev=False,
+                     description="Neuromuscular LQG driver steering model with torque feedback "
+                                 "(Niu & Cole 2024): simulate, cohorts, plots.",
+                     epilog=_MAIN_EPILOG)
+    parser.add_argument("--version", action="version", version=f"steerfeel {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    def add(name, help_, epilog):
+        return sub.add_parser(name, help=help_, description=help_[0].upper() + help_[1:] + ".",
+                              epilog=epilog, formatter_class=_Formatter, allow_abbrev=False)
+
+    def param_options(p):
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--params", metavar="FILE.toml", help="parameter file (TOML, as written by 'params --out')")
+        g.add_argument("--set", metavar="NAME", help=f"named parameter set ({sets})")
+        p.add_argument("--set-param", metavar="NAME=VALUE", action="append", default=[],
+                       help="change one parameter (SI units; repeatable)")
+
+    p = add("simulate", "simulate one driver in one trial and write the record", _SIMULATE_EPILOG)
+    p.add_argument("--trial", type=int, required=True, metavar="N", help="trial 1, 2, 3 (4, 5: trial-3 variants)")
+    param_options(p)
+    p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (disturbances and noise)")
+    p.add_argument("--driver", default="default", metavar="ID", help="driver id for the header and noise seed")
+    p.add_argument("--no-noise", action="store_true", help="noise-free (deterministic) response")
+    p.add_argument("--out", required=True, metavar="FILE", help="output file, .csv or .mat")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = add("cohort", "simulate a synthetic cohort of drivers in the trials", _COHORT_EPILOG)
+    p.add_argument("--drivers", type=int, default=13, metavar="N", help="number of drivers (default 13)")
+    p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist or be empty)")
+    p.add_argument("--trials", type=int, nargs="+", default=[1, 2, 3], metavar="N", help="trials (default 1 2 3)")
+    p.add_argument("--no-noise", action="store_true", help="noise-free responses")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing cohort directory")
+    p.set_defaults(func=_cmd_cohort)
+
+    p = add("plot", "plot time histories of trial records", _PLOT_EPILOG)
+    p.add_argument("files", nargs="+", metavar="FILE", help="trial records (.csv or .mat)")
+    p.add_argument("--out", required=True, metavar="FIGURE", help="figure file (.png, .pdf, .svg)")
+    p.add_argument("--signals", nargs="+", metavar="NAME",
+                   help="signals to plot (default theta_sw r T_d e, leaving out absent or all-zero ones)")
+    p.add_argument("--window", metavar="W", help="identification, validation or START:END in s (default: all)")
+    p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
+                   help="force the time base: mean time step or resampling (default: by jitter)")
+    p.set_defaults(func=_cmd_plot)
+
+    p = add("params", "show or write a parameter set", _PARAMS_EPILOG)
+    param_options(p)
+    p.add_argument("--out", metavar="FILE.toml", help="write the parameters as TOML instead of printing")
+    p.set_defaults(func=_cmd_params)
+
+    p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
+    p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
+    p.add_argument("--seed", type=int, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def _error(message):
+    text = " ".join(str(message).split())  # one line, whatever the message holds
+    print(f"steerfeel: error: {text}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def main(argv=None) -> int:
+    """Run the ``steerfeel`` command; return the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success, 2 on a user error (one line on stderr), 130 on Ctrl-C.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        return _error(exc)
+    except SystemExit as exc:  # --help, --version
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                return args.func(args)
+            finally:
+                for w in caught:
+                    text = " ".join(str(w.message).split())
+                    print(f"steerfeel: warning: {text}", file=sys.stderr)
+    except SteerfeelError as exc:
+        return _error(exc)
+    except KeyboardInterrupt:
+        print("steerfeel: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

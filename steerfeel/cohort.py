@@ -1,0 +1,573 @@
+"""Synthetic driver cohorts: a population of drivers simulated in the trials.
+
+:func:`draw_population` draws per-driver values of the eleven identified
+parameters from a population around a base parameter set (the defaults);
+every drawn driver is checked for a stable closed loop in every trial and
+unstable draws are redrawn (and counted).  :func:`make_cohort` simulates
+every driver in every trial with the same disturbance histories (as in the
+experiment of [1]_, where every driver saw the same random histories) and
+writes the records, the true parameters and a manifest to a directory,
+atomically: the directory appears complete or not at all.
+
+Population model (``spread``, one number per identified parameter):
+
+* log-normal, median at the base value, with the coefficient of variation
+  ``cv`` [-] in :data:`DEFAULT_SPREAD` (``sigma = sqrt(log(1 + cv**2))`` of
+  the log): 25 % for ``c_a``, ``I_arm``, ``k_r``, ``W``, ``V_e``, ``V_psi``,
+  ``V_theta_a``, ``q_e``; 10 % for the delays ``tau_vi``, ``tau_theta_a``;
+* normal for the time shift ``t_s`` (it may be negative) with standard
+  deviation 0.15 s;
+* every value is then clipped into the search bounds
+  (:func:`steerfeel.default_bounds`), so a fit can in principle recover it;
+* the fixed parameters (vehicle, steering system, activation, tendon,
+  reflex delay) are those of the base set for every driver.
+
+These spreads are illustrative (of the order of the between-driver scatter
+of the identified parameters in [1]_, Figures 7-9), not identified values.
+
+References
+----------
+.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+   parametric driver steering control model with torque feedback",
+   Vehicle System Dynamics, 2024.  doi:10.1080/00423114.2024.2345631
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .driver import DriverModel
+from .errors import ParameterError, SteerfeelError
+from .parameters import IDENTIFIED, DriverParams, default_bounds, parameter_info, save_params
+from .simulation import simulate
+from .trials import trial as get_trial
+
+__all__ = [
+    "DEFAULT_SPREAD",
+    "DISTRIBUTION",
+    "SUMMARY_SIGNALS",
+    "Population",
+    "Cohort",
+    "draw_population",
+    "make_cohort",
+    "driver_id",
+    "trial_file_name",
+    "rms_summary",
+    "atomic_directory",
+]
+
+DEFAULT_SPREAD = {
+    "c_a": 0.25,
+    "I_arm": 0.25,
+    "k_r": 0.25,
+    "W": 0.25,
+    "V_e": 0.25,
+    "V_psi": 0.25,
+    "V_theta_a": 0.25,
+    "q_e": 0.25,
+    "t_s": 0.15,
+    "tau_vi": 0.10,
+    "tau_theta_a": 0.10,
+}
+"""dict of str to float: default population spread of each identified parameter.
+
+Coefficient of variation [-] of a log-normal (median at the base value) for
+every parameter except ``t_s``, whose entry is the standard deviation [s] of
+a normal distribution around the base value.
+"""
+
+DISTRIBUTION = {name: ("normal" if name == "t_s" else "lognormal") for name in IDENTIFIED}
+"""dict of str to str: ``"lognormal"`` or ``"normal"`` per identified parameter."""
+
+SUMMARY_SIGNALS = ("e", "theta_sw", "a_y")
+"""tuple of str: signals whose RMS :func:`make_cohort` records per driver and trial."""
+
+_SEED_STREAM = 2  # SeedSequence([seed, 2]): 0 = disturbances, 1 = driver noise (simulation)
+_MANIFEST = "manifest.json"
+_TRUTH = "truth.csv"
+
+
+def driver_id(i: int) -> str:
+    """Id of the ``i``-th driver of a cohort (1-based): ``driver_01``, ``driver_02``..."""
+    return f"driver_{int(i):02d}"
+
+
+def trial_file_name(driver: str, trial_number: int, ext: str = ".csv") -> str:
+    """File name of one record of a cohort: ``driver_01_trial_3.csv``."""
+    return f"{driver}_trial_{int(trial_number)}{ext}"
+
+
+# ----------------------------------------------------------------------------
+# population
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Population:
+    """Drivers drawn by :func:`draw_population`.
+
+    Attributes
+    ----------
+    drivers : tuple of str
+        Driver ids (``driver_01``...).
+    params : tuple of DriverParams
+        Parameters of each driver, in the order of ``drivers``.
+    redraws : int
+        Number of draws rejected because the closed loop was unstable (or
+        could not be built) in one of the trials.
+    redraw_reasons : tuple of str
+        One line per rejected draw: driver, attempt, trial and reason.
+    seed : int
+        The seed.
+    trials : tuple of int
+        Trials in which every driver was checked to be stable.
+    spread : dict
+        The spread used (see :data:`DEFAULT_SPREAD`).
+    """
+
+    drivers: tuple
+    params: tuple
+    redraws: int
+    redraw_reasons: tuple
+    seed: int
+    trials: tuple
+    spread: dict = field(default_factory=dict)
+
+    def __len__(self):
+        return len(self.drivers)
+
+    def as_dict(self) -> dict:
+        """Driver id -> DriverParams."""
+        return dict(zip(self.drivers, self.params))
+
+
+def _check_count(n_drivers):
+    if isinstance(n_drivers, bool) or not isinstance(n_drivers, (int, np.integer)) or n_drivers < 1:
+        raise ParameterError(f"--drivers: expected a positive whole number of drivers, got {n_drivers!r}")
+    return int(n_drivers)
+
+
+def _check_seed(seed):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"--seed: expected a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def _check_trials(trials):
+    try:
+        numbers = list(trials)
+    except TypeError:
+        raise ParameterError(f"--trials: expected a list of trial numbers, got {trials!r}") from None
+    if not numbers:
+        raise ParameterError("--trials: no trial given")
+    out = []
+    for n in numbers:
+        try:
+            t = get_trial(n)
+        except ParameterError as exc:
+            raise ParameterError(f"--trials: {exc}") from None
+        if t.number in out:
+            raise ParameterError(f"--trials: trial {t.number} is given twice")
+        out.append(t.number)
+    return tuple(out)
+
+
+def _resolve_spread(spread):
+    out = dict(DEFAULT_SPREAD)
+    if spread is None:
+        return out
+    if not isinstance(spread, dict):
+        raise ParameterError(f"spread must be a dict of parameter name to number, got {type(spread).__name__}")
+    for name, value in spread.items():
+        if name not in DEFAULT_SPREAD:
+            raise ParameterError(f"spread: '{name}' is not an identified parameter "
+                                 f"(known: {', '.join(IDENTIFIED)})")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise ParameterError(f"spread: '{name}' must be a finite number >= 0, got {value!r}")
+        out[name] = float(value)
+    return out
+
+
+def _draw_one(rng, base, spread, bounds):
+    """One candidate driver: a standard-normal vector mapped onto the parameters."""
+    z = rng.standard_normal(len(IDENTIFIED))  # always 11 numbers: streams stay aligned
+    values = {}
+    for zi, name in zip(z, IDENTIFIED):
+        b = getattr(base, name)
+        s = spread[name]
+        if DISTRIBUTION[name] == "normal":
+            v = b + s * zi
+        else:
+            v = b * math.exp(math.sqrt(math.log1p(s * s)) * zi)
+        lo, hi = bounds[name]
+        values[name] = float(min(max(v, lo), hi))
+    return base.replace(**values)
+
+
+def _instability(params, trials):
+    """'' if the closed loop is stable in every trial, else a one-line reason."""
+    for n in trials:
+        try:
+            model = DriverModel(params, get_trial(n))
+        except SteerfeelError as exc:
+            return f"trial {n}: {exc}"
+        if not model.is_stable:
+            return f"trial {n}: {model.reason}"
+    return ""
+
+
+def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = None, spread: dict | None = None,
+                    trials=(1, 2, 3), bounds: dict | None = None, max_redraws: int = 200) -> Population:
+    """Draw a population of drivers, each with a stable closed loop in every trial.
+
+    Parameters
+    ----------
+    n_drivers : int
+        Number of drivers [-].
+    seed : int
+        Seed; the random stream is ``numpy.random.default_rng(SeedSequence([seed, 2]))``
+        (independent of the disturbance and driver-noise streams of
+        :func:`steerfeel.simulation.simulate`), so the same seed gives the
+        same population.
+    base : DriverParams, optional
+        Centre of the population and source of the fixed parameters
+        (default ``DriverParams()``).
+    spread : dict, optional
+        Overrides of :data:`DEFAULT_SPREAD` (coefficient of variation [-],
+        or standard deviation [s] for ``t_s``); 0 keeps a parameter at its
+        base value.
+    trials : sequence of int
+        Trials in which every driver must have a stable closed loop.
+    bounds : dict, optional
+        ``name -> (lower, upper)`` clipping bounds (default
+        :func:`steerfeel.default_bounds`).
+    max_redraws : int
+        Largest number of rejected draws in total before giving up.
+
+    Returns
+    -------
+    Population
+        Drivers, parameters, number of redraws and their reasons.
+
+    Raises
+    ------
+    ParameterError
+        Bad count, seed, trial number or spread.
+    SteerfeelError
+        More than ``max_redraws`` unstable draws (the population is too
+        wide or centred on an unstable driver).
+    """
+    n_drivers = _check_count(n_drivers)
+    seed = _check_seed(seed)
+    trials = _check_trials(trials)
+    spread = _resolve_spread(spread)
+    base = DriverParams() if base is None else base
+    bounds = default_bounds() if bounds is None else default_bounds(**bounds)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, _SEED_STREAM]))
+    drivers, params, reasons = [], [], []
+    for i in range(1, n_drivers + 1):
+        did = driver_id(i)
+        attempt = 0
+        while True:
+            attempt += 1
+            candidate = _draw_one(rng, base, spread, bounds)
+            why = _instability(candidate, trials)
+            if not why:
+                break
+            reasons.append(f"{did} draw {attempt}: {why}")
+            if len(reasons) > max_redraws:
+                raise SteerfeelError(f"gave up after {len(reasons)} unstable draws (max_redraws={max_redraws}); "
+                                     f"last: {reasons[-1]}")
+        drivers.append(did)
+        params.append(candidate)
+    return Population(drivers=tuple(drivers), params=tuple(params), redraws=len(reasons),
+                      redraw_reasons=tuple(reasons), seed=seed, trials=trials, spread=spread)
+
+
+# ----------------------------------------------------------------------------
+# atomic output directory
+# ----------------------------------------------------------------------------
+
+
+def _is_empty_dir(path: Path) -> bool:
+    with os.scandir(path) as it:
+        return next(it, None) is None
+
+
+def _check_target(out_dir: Path, overwrite: bool, marker: str | None):
+    """Refuse an output directory that must not be replaced."""
+    if not os.path.lexists(out_dir):
+        return
+    if not out_dir.is_dir() or out_dir.is_symlink():
+        raise SteerfeelError(f"{out_dir}: exists and is not a directory")
+    if _is_empty_dir(out_dir):
+        return
+    if not overwrite:
+        raise SteerfeelError(f"{out_dir}: directory exists and is not empty (use --overwrite to replace it)")
+    if marker is not None and not (out_dir / marker).exists():
+        raise SteerfeelError(f"{out_dir}: not a steerfeel output directory (no {marker}); refusing to replace it")
+
+
+@contextmanager
+def atomic_directory(out_dir, *, overwrite: bool = False, marker: str | None = _MANIFEST):
+    """Build a directory in a temporary sibling and move it into place on success.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        Final directory.  Its parent is created if needed.
+    overwrite : bool
+        Replace an existing non-empty directory (only if it contains
+        ``marker``, i.e. is an earlier steerfeel output).  An empty
+        directory is always replaced.
+    marker : str or None
+        File that identifies a replaceable directory (None: any).
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary directory to fill.  On an exception it is removed
+        and ``out_dir`` is left untouched.
+
+    Raises
+    ------
+    SteerfeelError
+        ``out_dir`` exists and may not be replaced, or cannot be created.
+    """
+    out_dir = Path(out_dir)
+    _check_target(out_dir, overwrite, marker)
+    parent = out_dir.absolute().parent
+    tag = uuid.uuid4().hex[:12]
+    tmp = parent / f".{out_dir.name}.{tag}.tmp"
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp.mkdir()
+    except OSError as exc:
+        raise SteerfeelError(f"{out_dir}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
+    try:
+        yield tmp
+        _check_target(out_dir, overwrite, marker)  # it may have changed meanwhile
+        old = None
+        if os.path.lexists(out_dir):
+            old = parent / f".{out_dir.name}.{tag}.old"
+            os.replace(out_dir, old)
+        try:
+            os.replace(tmp, out_dir)
+        except OSError:
+            if old is not None:
+                os.replace(old, out_dir)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError as exc:
+        raise SteerfeelError(f"{out_dir}: cannot write directory ({exc.strerror or type(exc).__name__})") from None
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------
+# cohort
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cohort:
+    """What :func:`make_cohort` wrote.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The cohort directory.
+    manifest : pathlib.Path
+        ``manifest.json``.
+    truth : pathlib.Path
+        ``truth.csv``: one row per driver, its identified parameters [SI].
+    files : tuple of pathlib.Path
+        Trial records, driver-major (``driver_01_trial_1.csv``, ...).
+    entries : tuple of dict
+        ``{"file", "driver", "trial"}`` per record (file relative to ``out_dir``).
+    params : dict of str to DriverParams
+        True parameters per driver.
+    redraws : int
+        Unstable draws rejected while drawing the population.
+    redraw_reasons : tuple of str
+        One line per rejected draw.
+    rms : dict
+        ``(driver, trial) -> {signal: RMS}`` over the analysed part of each
+        record (after the discarded first window), for :data:`SUMMARY_SIGNALS`.
+    """
+
+    out_dir: Path
+    manifest: Path
+    truth: Path
+    files: tuple
+    entries: tuple
+    params: dict
+    redraws: int
+    redraw_reasons: tuple
+    rms: dict
+
+    def summary(self) -> dict:
+        """Per trial, the RMS of :data:`SUMMARY_SIGNALS` averaged over the drivers."""
+        return rms_summary(self.rms)
+
+
+def _analysed(data):
+    """Mask of the samples after the record's discard window (all if none)."""
+    windows = data.metadata.get("windows") or {}
+    start = windows["discard"][1] if "discard" in windows else data.time[0]
+    return data.time >= start - 1e-6 * (data.dt or 0.0)
+
+
+def rms_summary(rms: dict) -> dict:
+    """Average per-record RMS values over drivers, per trial.
+
+    Parameters
+    ----------
+    rms : dict
+        ``(driver, trial) -> {signal: RMS}`` as in :attr:`Cohort.rms`.
+
+    Returns
+    -------
+    dict
+        ``trial -> {signal: mean RMS over the drivers}`` (units of the signal),
+        trials in ascending order.
+    """
+    by_trial = {}
+    for (_, n), values in rms.items():
+        by_trial.setdefault(n, []).append(values)
+    out = {}
+    for n in sorted(by_trial):
+        rows = by_trial[n]
+        out[n] = {s: float(np.mean([r[s] for r in rows])) for s in rows[0]}
+    return out
+
+
+def _fmt(value: float) -> str:
+    return repr(float(value))
+
+
+def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3), noise: bool = True,
+                base: DriverParams | None = None, spread: dict | None = None, overwrite: bool = False,
+                progress=None) -> Cohort:
+    """Simulate a synthetic cohort and write it to a directory.
+
+    Writes, into ``out_dir``:
+
+    * ``driver_XX_trial_N.csv``: one record per driver and trial, from
+      :func:`steerfeel.simulation.simulate` with ``seed`` (the same
+      disturbance histories for every driver) and ``driver="driver_XX"``
+      (each driver its own noise);
+    * ``driver_XX.toml``: the driver's full parameter set (:func:`steerfeel.save_params`);
+    * ``truth.csv``: one row per driver, ``driver`` and the eleven identified
+      parameters [SI] (written with ``repr``, so equal to the TOML values);
+    * ``manifest.json``: seed, drivers, trials, population spread, redraw
+      count and reasons, steerfeel version, and one ``{file, driver, trial}``
+      entry per record.
+
+    Everything is built in a temporary sibling directory that is renamed
+    into place at the end, so ``out_dir`` never holds a partial cohort.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        Target directory; must not exist or be empty, unless ``overwrite``.
+    n_drivers : int
+        Number of drivers [-].
+    seed : int
+        Seed of the population, the disturbances and the driver noises.
+    trials : sequence of int
+        Trials to simulate (1, 2, 3; 4, 5 are the trial-3 variants).
+    noise : bool
+        Add the drivers' process and measurement noise.
+    base, spread
+        Population centre and spread (see :func:`draw_population`).
+    overwrite : bool
+        Replace an existing non-empty cohort directory (one holding a
+        ``manifest.json``; any other non-empty directory is refused).
+    progress : callable, optional
+        Called as ``progress(step, total, text)`` before each simulation,
+        ``step`` counting from 1, e.g. ``(3, 9, "driver_01 trial 3")``.
+
+    Returns
+    -------
+    Cohort
+        Paths, parameters, redraws and RMS values.
+
+    Raises
+    ------
+    SteerfeelError
+        Bad options, an existing directory, too many unstable draws, or a
+        write failure (nothing is left behind).
+    """
+    from . import __version__
+
+    out_dir = Path(out_dir)
+    _check_target(out_dir, overwrite, _MANIFEST)  # fail before any work
+    base = DriverParams() if base is None else base
+    pop = draw_population(n_drivers, seed=seed, base=base, spread=spread, trials=trials)
+    trial_objs = [get_trial(n) for n in pop.trials]
+    total = len(pop.drivers) * len(trial_objs)
+    entries, rms = [], {}
+    with atomic_directory(out_dir, overwrite=overwrite, marker=_MANIFEST) as tmp:
+        step = 0
+        for did, params in zip(pop.drivers, pop.params):
+            save_params(params, tmp / f"{did}.toml", name=f"{did} (synthetic cohort, seed {pop.seed})")
+            for t in trial_objs:
+                step += 1
+                if progress is not None:
+                    progress(step, total, f"{did} trial {t.number}")
+                data = simulate(params, t, seed=pop.seed, noise=noise, driver=did)
+                name = trial_file_name(did, t.number)
+                data.to_csv(tmp / name)
+                mask = _analysed(data)
+                rms[(did, t.number)] = {s: float(np.sqrt(np.mean(data[s][mask] ** 2))) for s in SUMMARY_SIGNALS}
+                entries.append({"file": name, "driver": did, "trial": t.number})
+        header = ["driver", *IDENTIFIED]
+        lines = [",".join(header)]
+        for did, params in zip(pop.drivers, pop.params):
+            lines.append(",".join([did, *(_fmt(getattr(params, n)) for n in IDENTIFIED)]))
+        (tmp / _TRUTH).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        manifest = {
+            "steerfeel_version": __version__,
+            "kind": "steerfeel synthetic cohort",
+            "seed": pop.seed,
+            "n_drivers": len(pop.drivers),
+            "trials": list(pop.trials),
+            "noise": bool(noise),
+            "drivers": [{"driver": did, "params": f"{did}.toml"} for did in pop.drivers],
+            "truth": _TRUTH,
+            "units": {n: parameter_info(n)["unit"] for n in IDENTIFIED},
+            "population": {
+                "base": {n: getattr(base, n) for n in IDENTIFIED},
+                "distribution": dict(DISTRIBUTION),
+                "spread": dict(pop.spread),
+                "spread_meaning": "coefficient of variation [-] for lognormal (median = base), std [s] for normal; "
+                                  "values clipped into steerfeel.default_bounds()",
+            },
+            "redraws": pop.redraws,
+            "redraw_reasons": list(pop.redraw_reasons),
+            "files": entries,
+        }
+        (tmp / _MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    return Cohort(
+        out_dir=out_dir,
+        manifest=out_dir / _MANIFEST,
+        truth=out_dir / _TRUTH,
+        files=tuple(out_dir / e["file"] for e in entries),
+        entries=tuple(dict(e) for e in entries),
+        params=pop.as_dict(),
+        redraws=pop.redraws,
+        redraw_reasons=pop.redraw_reasons,
+        rms=rms,
+    )

@@ -1,0 +1,65 @@
+"""Shared fixtures and helpers of the model tests (plant, driver, trials, delays, Riccati, lifting).
+
+Helpers are exposed as fixtures so that test modules need not import this
+file.  Built closed loops are cached per (parameters, trial): a DriverModel
+is immutable after construction.
+"""
+
+import functools
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+import steerfeel as sf
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_model(params, trial):
+    return sf.DriverModel(params, trial)
+
+
+@pytest.fixture(scope="session")
+def model():
+    """``model(params=None, trial=1)`` -> cached ``sf.DriverModel``."""
+
+    def get(params=None, trial=1):
+        params = sf.DriverParams() if params is None else params
+        trial = sf.trial(trial) if isinstance(trial, int) else trial
+        return _cached_model(params, trial)
+
+    return get
+
+
+def _rel_err(a, b):
+    """Norm-wise relative difference ||a - b|| / ||b||."""
+    a = np.asarray(a)
+    b = np.asarray(b)
+    return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
+
+
+@pytest.fixture(scope="session")
+def rel_err():
+    return _rel_err
+
+
+def _match_eigenvalues(a, b):
+    """Optimal one-to-one matching of two equally long eigenvalue lists.
+
+    Returns the largest matched distance (Hungarian assignment on |a_i - b_j|,
+    scipy.optimize.linear_sum_assignment), which is the multiset distance;
+    sorting complex numbers would pair conjugates or near-equal moduli badly.
+    """
+    a = np.asarray(a, complex)
+    b = np.asarray(b, complex)
+    assert a.shape == b.shape, f"multiset sizes differ: {a.size} vs {b.size}"
+    if a.size == 0:
+        return 0.0
+    cost = np.abs(a[:, None] - b[None, :])
+    i, j = linear_sum_assignment(cost)
+    return float(cost[i, j].max())
+
+
+@pytest.fixture(scope="session")
+def match_eigenvalues():
+    return _match_eigenvalues
