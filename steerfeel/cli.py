@@ -44,8 +44,7 @@ class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose errors are one line (``steerfeel: error: ...``)."""
 
     def error(self, message):
-        raise _UsageError(f"{self.prog.removeprefix('steerfeel ')}: {message} (see '{self.prog} --help')"
-                          if self.prog != "steerfeel" else f"{message} (see 'steerfeel --help')")
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):
@@ -92,6 +91,28 @@ def _out(text=""):
 # ----------------------------------------------------------------------------
 # option parsing helpers
 # ----------------------------------------------------------------------------
+
+
+def _seed_type(text):
+    """argparse type of --seed: a non-negative integer."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def _count_type(text):
+    """argparse type of --drivers: a positive integer."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
 
 def _get_trial(n):
@@ -236,14 +257,14 @@ def _read_records(paths, sampling):
 
 
 def _cmd_plot(args):
-    from .plotting import FIGURE_FORMATS, plot_time_histories, save_figure
+    from .plotting import FIGURE_FORMATS, plot_time_histories, resolve_signals, save_figure
 
     _check_extension(args.out, tuple(FIGURE_FORMATS))
     window = _parse_window(args.window)
     records = _read_records(args.files, args.sampling)
     fig = plot_time_histories(records, signals=args.signals, window=window)
     save_figure(fig, args.out)
-    names = [ax.get_ylabel().split("\n")[-1].split(" [")[0] for ax in fig.axes]
+    names = resolve_signals(records, args.signals)
     _out(f"wrote {args.out}: {len(records)} record(s), signals {', '.join(names)}")
     return EXIT_OK
 
@@ -272,14 +293,15 @@ def _cmd_demo(args):
     out = Path(args.out)
     seed = args.seed
     progress = _Progress()
+    n_steps = DEMO_DRIVERS * len(DEMO_TRIALS) + len(DEMO_TRIALS)
     figures = []
     try:
         with atomic_directory(out, overwrite=True, marker=_DEMO_MARKER) as tmp:
             cohort = make_cohort(tmp / "cohort", n_drivers=DEMO_DRIVERS, seed=seed, trials=DEMO_TRIALS,
-                                 progress=progress)
+                                 progress=lambda step, total, text: progress(step, n_steps, text))
             drivers = list(cohort.params)
-            for n in DEMO_TRIALS:
-                progress(len(cohort.files), len(cohort.files), f"figure of trial {n}")
+            for i, n in enumerate(DEMO_TRIALS):
+                progress(len(cohort.files) + i + 1, n_steps, f"figure of trial {n}")
                 records = [read_trial_data(cohort.out_dir / trial_file_name(d, n)) for d in drivers]
                 fig = plot_time_histories(records, window="validation",
                                           title=f"trial {n}: {DEMO_DRIVERS} synthetic drivers, validation window")
@@ -303,11 +325,11 @@ def _cmd_demo(args):
     example = out / "cohort" / trial_file_name(drivers[0], 3)
     _out("")
     _out(f"Files in {out}{os.sep}:")
-    _out(f"  cohort{os.sep}          {len(cohort.files)} records driver_XX_trial_N.csv, true parameters "
-         f"truth.csv + driver_XX.toml, manifest.json")
-    _out(f"  {', '.join(figures)}   handwheel angle, target path or torque disturbance, "
-         f"path error (240-300 s)")
-    _out("  summary.txt     this summary")
+    _out(f"  cohort{os.sep}{'':<13}{len(cohort.files)} records driver_XX_trial_N.csv, true parameters truth.csv "
+         f"and driver_XX.toml, manifest.json")
+    for name, n in zip(figures, DEMO_TRIALS):
+        _out(f"  {name:<20}trial {n}: time histories of the {DEMO_DRIVERS} drivers, 240-300 s")
+    _out(f"  {'summary.txt':<20}this summary")
     _out("")
     _out("Next steps:")
     _out(f"  steerfeel plot {example} --window 100:130 --out trial3.png")
@@ -418,15 +440,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("simulate", "simulate one driver in one trial and write the record", _SIMULATE_EPILOG)
     p.add_argument("--trial", type=int, required=True, metavar="N", help="trial 1, 2, 3 (4, 5: trial-3 variants)")
     param_options(p)
-    p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (disturbances and noise)")
+    p.add_argument("--seed", type=_seed_type, required=True, metavar="S", help="random seed (disturbances and noise)")
     p.add_argument("--driver", default="default", metavar="ID", help="driver id for the header and noise seed")
     p.add_argument("--no-noise", action="store_true", help="noise-free (deterministic) response")
     p.add_argument("--out", required=True, metavar="FILE", help="output file, .csv or .mat")
     p.set_defaults(func=_cmd_simulate)
 
     p = add("cohort", "simulate a synthetic cohort of drivers in the trials", _COHORT_EPILOG)
-    p.add_argument("--drivers", type=int, default=13, metavar="N", help="number of drivers (default 13)")
-    p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed")
+    p.add_argument("--drivers", type=_count_type, default=13, metavar="N", help="number of drivers (default 13)")
+    p.add_argument("--seed", type=_seed_type, required=True, metavar="S", help="random seed")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist or be empty)")
     p.add_argument("--trials", type=int, nargs="+", default=[1, 2, 3], metavar="N", help="trials (default 1 2 3)")
     p.add_argument("--no-noise", action="store_true", help="noise-free responses")
@@ -450,7 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
-    p.add_argument("--seed", type=int, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
+    p.add_argument("--seed", type=_seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
     p.set_defaults(func=_cmd_demo)
     return parser
 

@@ -75,9 +75,11 @@ def fractional_delay(tau, dt, *, name="delay"):
         If ``tau`` is shorter than two samples.
     """
     tau = float(tau)
+    if not math.isfinite(tau):
+        raise ParameterError(f"{name} = {tau!r} s must be finite")
     ratio = tau / dt
     n = math.floor(ratio + 1e-9)
-    if n < 2 or not math.isfinite(tau):
+    if n < 2:
         raise ParameterError(f"{name} = {tau!r} s is shorter than 2 samples (2 dt = {2 * dt!r} s)")
     f = min(max(ratio - n, 0.0), 1.0 - 1e-12)
     return FractionalDelay(tau=tau, n=n, f=f, coefficients=catmull_rom_coefficients(f))

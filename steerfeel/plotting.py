@@ -25,7 +25,8 @@ from matplotlib.figure import Figure
 from .errors import DataError, ParameterError, SteerfeelError
 from .signals import SIGNAL_UNITS
 
-__all__ = ["DEFAULT_SIGNALS", "FIGURE_FORMATS", "plot_time_histories", "save_figure", "record_label"]
+__all__ = ["DEFAULT_SIGNALS", "FIGURE_FORMATS", "plot_time_histories", "resolve_signals", "save_figure",
+           "record_label"]
 
 DEFAULT_SIGNALS = ("theta_sw", "r", "T_d", "e")
 """tuple of str: signals plotted by default (handwheel angle first, as in [1]_ Figure 11)."""
@@ -102,6 +103,34 @@ def _select(record, index, window):
     return record.time[mask], {k: v[mask] for k, v in record.signals.items()}
 
 
+def resolve_signals(records, signals=None) -> list:
+    """The signals :func:`plot_time_histories` draws, in order.
+
+    ``None`` gives :data:`DEFAULT_SIGNALS` without those that no record has
+    or that are zero in every record (``r`` in trial 1, ``T_d`` in trials 2
+    and 3); named signals must each be in at least one record.
+
+    Raises
+    ------
+    ParameterError
+        Empty list.
+    DataError
+        A named signal is in none of the records.
+    """
+    if signals is None:
+        chosen = [s for s in DEFAULT_SIGNALS if any(s in r.signals and np.any(r.signals[s]) for r in records)]
+        return chosen or [s for s in DEFAULT_SIGNALS if any(s in r.signals for r in records)]
+    signals = [signals] if isinstance(signals, str) else list(signals)
+    if not signals:
+        raise ParameterError("--signals: no signal given")
+    for s in signals:
+        if not any(s in r.signals for r in records):
+            have = sorted(set().union(*(r.signals for r in records)))
+            raise DataError(f"--signals: signal {s!r} is in none of the records "
+                            f"(signals found: {', '.join(have)})")
+    return signals
+
+
 def plot_time_histories(records, *, signals=None, window=None, fig=None, title=None, labels=None,
                         linewidth: float = 0.8) -> Figure:
     """Time histories of one or more trial records, one subplot per signal.
@@ -155,21 +184,7 @@ def plot_time_histories(records, *, signals=None, window=None, fig=None, title=N
         labels = [record_label(r, i, with_trial=not one_trial) for i, r in enumerate(records)]
     elif len(labels) != len(records):
         raise ParameterError(f"labels: {len(labels)} labels for {len(records)} records")
-    if signals is None:
-        # leave out default signals that no record has or that are zero in all
-        # (r in trial 1, T_d in trials 2 and 3)
-        signals = [s for s in DEFAULT_SIGNALS if any(s in r.signals and np.any(r.signals[s]) for r in records)]
-        if not signals:
-            signals = [s for s in DEFAULT_SIGNALS if any(s in r.signals for r in records)]
-    else:
-        signals = [signals] if isinstance(signals, str) else list(signals)
-        if not signals:
-            raise ParameterError("--signals: no signal given")
-        for s in signals:
-            if not any(s in r.signals for r in records):
-                have = sorted(set().union(*(r.signals for r in records)))
-                raise DataError(f"--signals: signal {s!r} is in none of the files "
-                                f"(signals found: {', '.join(have)})")
+    signals = resolve_signals(records, signals)
     selected = [_select(r, i, window) for i, r in enumerate(records)]
 
     if fig is None:

@@ -96,7 +96,10 @@ def solve_dare(A, B, Q, R, *, rtol=1e-8):
     B = np.asarray(B, float)
     Q = np.asarray(Q, float)
     R = np.atleast_2d(np.asarray(R, float))
-    X = _sda(A, B, Q, R)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        # divergence (no stabilising solution) shows as non-finite iterates,
+        # which _sda detects and reports as None
+        X = _sda(A, B, Q, R)
     if X is not None and dare_residual(A, B, Q, R, X) <= rtol:
         return X
     try:

@@ -6,12 +6,18 @@ is immutable after construction.
 """
 
 import functools
+import os
 
-import numpy as np
-import pytest
-from scipy.optimize import linear_sum_assignment
+# one BLAS thread per process (set before numpy loads its BLAS), headless plots
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
 
-import steerfeel as sf
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from scipy.optimize import linear_sum_assignment  # noqa: E402
+
+import steerfeel as sf  # noqa: E402
 
 
 @functools.lru_cache(maxsize=64)
