@@ -32,7 +32,7 @@ DEMO_SEED = 2024
 DEMO_DIR = "steerfeel-demo"
 _DEMO_MARKER = "demo.json"
 
-# Group means measured by Niu & Cole (2024), section 3.3: trial 2 -> trial 3
+# Group means measured by Niu & Cole (2024), section 3.4: trial 2 -> trial 3 (13 drivers)
 _PAPER_RMS = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
 
 
@@ -224,8 +224,9 @@ def _summary_lines(summary, n_drivers):
         lines.append("Trial 3 (trail d = 0.03 m: steering torque feedback) vs trial 2 (no trail):")
         for name, unit in (("e", "m"), ("theta_sw", "rad")):
             p2, p3 = _PAPER_RMS[name]
-            lines.append(f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({100 * (s3[name] / s2[name] - 1):+.1f} %);"
-                         f" measured group means {p2:.3f} -> {p3:.3f} {unit} ({100 * (p3 / p2 - 1):+.1f} %)")
+            change, measured = 100 * (s3[name] / s2[name] - 1), 100 * (p3 / p2 - 1)
+            lines.append(f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({change:+.1f} %); "
+                         f"measured group means {p2:.3f} -> {p3:.3f} {unit} ({measured:+.1f} %)")
     return lines
 
 
@@ -278,7 +279,8 @@ def _cmd_params(args):
         try:
             save_params(params, args.out, name=args.set or (args.params and str(args.params)) or None)
         except OSError as exc:
-            raise SteerfeelError(f"--out {args.out}: cannot write file ({exc.strerror or type(exc).__name__})") from None
+            reason = exc.strerror or type(exc).__name__
+            raise SteerfeelError(f"--out {args.out}: cannot write file ({reason})") from None
         _out(f"wrote {args.out}")
     else:
         _out(params.table())
@@ -508,7 +510,9 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     try:
         with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+            from .io import SamplingWarning
+
+            warnings.simplefilter("always", SamplingWarning)  # other warnings keep their filters
             try:
                 return args.func(args)
             finally:

@@ -314,7 +314,8 @@ def _check_target(out_dir: Path, overwrite: bool, marker: str | None):
     if not overwrite:
         raise SteerfeelError(f"{out_dir}: directory exists and is not empty (use --overwrite to replace it)")
     if marker is not None and not (out_dir / marker).exists():
-        raise SteerfeelError(f"{out_dir}: not a steerfeel output directory (no {marker}); refusing to replace it, choose another --out")
+        raise SteerfeelError(f"{out_dir}: not a steerfeel output directory (no {marker}); "
+                             f"refusing to replace it, choose another --out")
 
 
 @contextmanager
