@@ -9,7 +9,7 @@ References
 ----------
 .. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
-   Vehicle System Dynamics, 2024.  doi:10.1080/00423114.2024.2345631
+   Vehicle System Dynamics, 2024 (published online 29 Apr 2024).
 """
 
 from __future__ import annotations
