@@ -9,10 +9,12 @@ in rad, throughout.
 
 from .driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel, OutputCovariance
 from .errors import DataError, ParameterError, SteerfeelError, UnstableClosedLoop
+from .io import TrialData, read_trial_data, write_trial_data
 from .parameters import (FIXED, IDENTIFIED, PARAMETER_SETS, DriverParams, default_bounds, load_params,
                          parameter_info, save_params)
 from .plant import discrete_plant, internal_model, plant
 from .signals import SIGNALS, SIGNAL_UNITS
+from .simulation import simulate
 from .trials import TRIALS, Disturbance, Trial, trial
 
 __version__ = "0.1.0"
@@ -22,4 +24,5 @@ __all__ = [
     "FIXED", "IDENTIFIED", "OutputCovariance", "PARAMETER_SETS", "ParameterError", "SIGNALS", "SIGNAL_UNITS",
     "SteerfeelError", "TRIALS", "Trial", "UnstableClosedLoop", "default_bounds", "discrete_plant",
     "internal_model", "load_params", "parameter_info", "plant", "save_params", "trial",
+    "TrialData", "read_trial_data", "write_trial_data", "simulate",
 ]

@@ -170,7 +170,9 @@ class Trial:
     duration : float
         Record length [s].
     windows : dict
-        ``discard``, ``identification``, ``validation`` as (start, end) [s].
+        ``discard``, ``identification``, ``validation`` as (start, end) [s]
+        (0-60, 60-240, 240-300 s).  For a shorter ``duration`` the windows
+        are cut at the end of the record, and dropped if they start after it.
     """
 
     number: int
@@ -186,6 +188,12 @@ class Trial:
             raise ParameterError(f"trial dt must be > 0, got {self.dt!r}")
         if self.duration < self.dt * 10:
             raise ParameterError(f"trial duration {self.duration!r} s is too short")
+        # a shortened record keeps the windows that fit: cut at its end, dropped if they start after it
+        windows = {}
+        for name, (start, end) in dict(self.windows).items():
+            if start < self.duration:
+                windows[name] = (float(start), float(min(end, self.duration)))
+        object.__setattr__(self, "windows", windows)
 
     @property
     def n_samples(self) -> int:

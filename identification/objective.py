@@ -1,0 +1,205 @@
+"""The weighted prediction error of Niu & Cole [1]_ (eq. 3), over several trials.
+
+For each trial the residual is
+
+    eps_w = (1/H_n) (2 pi f_c / (s + 2 pi f_c))^2 (theta_sw_sim - theta_sw_exp),
+
+where ``H_n = C/D`` is the noise model of the Box-Jenkins fit of the same
+driver and trial (``prewhiten`` applies ``D/C``) and the second-order
+low-pass is discretised by the bilinear transform prewarped at ``f_c``
+(5 Hz in trial 1, 3 Hz in the target-path trials).  Both filters run from
+the start of the record; the identification window is cut afterwards.  The
+cost is the sum over trials of ``mean(eps_w**2)`` over the window divided by
+that trial's Box-Jenkins innovation variance, so every trial counts in units
+of its own irreducible noise.
+
+An unstable closed loop gets the finite ``penalty`` (never NaN or inf).
+
+References
+----------
+.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+   parametric driver steering control model with torque feedback",
+   Vehicle System Dynamics, 2024, section 4.2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+import steerfeel as sf
+
+__all__ = ["DEFAULT_CUTOFF", "lowpass_coefficients", "TrialTarget", "PredictionError", "trial_for_record",
+           "identification_window"]
+
+DEFAULT_CUTOFF = {1: 5.0, 2: 3.0, 3: 3.0, 4: 3.0, 5: 3.0}
+"""dict of int to float: low-pass cut-off f_c [Hz] per trial ([1]_ section 4.2)."""
+
+PENALTY = 1.0e6
+"""Cost of a parameter set whose closed loop is unstable (finite, far above any fit)."""
+
+
+def lowpass_coefficients(f_c: float, dt: float):
+    """Second-order low-pass ``(w_c/(s + w_c))^2``, bilinear transform prewarped at ``f_c``.
+
+    Parameters
+    ----------
+    f_c : float
+        Cut-off frequency [Hz].
+    dt : float
+        Sample period [s].
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(b, a)`` in powers of ``z^-1`` (for ``scipy.signal.lfilter``); the
+        gain at ``f_c`` is exactly 1/2, the continuous filter's.
+    """
+    if not (0.0 < f_c < 0.5 / dt):
+        raise sf.ParameterError(f"cut-off f_c = {f_c!r} Hz must lie in (0, Nyquist = {0.5 / dt:g} Hz)")
+    k = 2.0 / dt
+    w_a = k * math.tan(math.pi * f_c * dt)  # prewarped corner [rad/s]
+    b1 = np.array([w_a, w_a]) / (k + w_a)
+    a1 = np.array([1.0, (w_a - k) / (k + w_a)])
+    return np.polymul(b1, b1), np.polymul(a1, a1)
+
+
+def identification_window(record, name="identification"):
+    """Sample indices ``(k0, k1)`` of a window of a record (from its metadata)."""
+    windows = record.metadata.get("windows") or {}
+    if name not in windows:
+        raise sf.DataError(f"{record.metadata.get('file', '<record>')}: no '{name}' window in the metadata")
+    start, end = windows[name]
+    t = np.asarray(record.time) - record.time[0]
+    k0 = int(np.searchsorted(t, start - 1e-6 * record.dt))
+    k1 = int(np.searchsorted(t, end - 1e-6 * record.dt))
+    return k0, k1
+
+
+def trial_for_record(record):
+    """The :class:`steerfeel.Trial` of a record: its number, with the record's dt and length."""
+    number = record.metadata.get("trial")
+    if number is None:
+        raise sf.DataError(f"{record.metadata.get('file', '<record>')}: the record has no trial number")
+    base = sf.trial(int(number))
+    return base.replace(dt=float(record.dt), duration=float(record.n_samples * record.dt))
+
+
+@dataclass(frozen=True)
+class TrialTarget:
+    """One trial's data and weighting for the prediction error.
+
+    Attributes
+    ----------
+    trial : steerfeel.Trial
+        Trial (number, dt, trail d, excited disturbances).
+    r, T_d, theta_sw : ndarray
+        Measured target path [m], torque disturbance [N m] and handwheel
+        angle [rad] from the start of the record.
+    window : tuple of int
+        Identification window ``(k0, k1)`` in samples.
+    noise_model : object or None
+        Has ``prewhiten(x)`` applying ``D/C`` (a Box-Jenkins result); None
+        for no prewhitening.
+    innovation_variance : float
+        The Box-Jenkins innovation variance of this trial [rad^2] (1 if
+        no noise model).
+    f_c : float
+        Low-pass cut-off [Hz].
+    """
+
+    trial: object
+    r: np.ndarray
+    T_d: np.ndarray
+    theta_sw: np.ndarray
+    window: tuple
+    noise_model: object = None
+    innovation_variance: float = 1.0
+    f_c: float = 3.0
+
+    @classmethod
+    def from_record(cls, record, *, noise_model=None, innovation_variance=None, f_c=None, window="identification"):
+        """Build from a :class:`steerfeel.io.TrialData` record."""
+        trial = trial_for_record(record)
+        if innovation_variance is None:
+            innovation_variance = getattr(noise_model, "noise_variance", 1.0) if noise_model is not None else 1.0
+        return cls(trial=trial, r=np.asarray(record.r, float), T_d=np.asarray(record.T_d, float),
+                   theta_sw=np.asarray(record.theta_sw, float), window=identification_window(record, window),
+                   noise_model=noise_model, innovation_variance=float(innovation_variance),
+                   f_c=DEFAULT_CUTOFF.get(trial.number, 3.0) if f_c is None else float(f_c))
+
+    def weight(self, x):
+        """Apply the weighting filters to a full-length signal and cut the window."""
+        b, a = lowpass_coefficients(self.f_c, self.trial.dt)
+        y = scipy.signal.lfilter(b, a, x)
+        if self.noise_model is not None:
+            y = self.noise_model.prewhiten(y)
+        k0, k1 = self.window
+        return y[k0:k1]
+
+
+class PredictionError:
+    """Weighted prediction-error cost over trials as a function of some parameters.
+
+    Parameters
+    ----------
+    targets : sequence of TrialTarget
+        The trials.
+    base : DriverParams
+        Values of every parameter not being fitted.
+    penalty : float
+        Cost of an unstable closed loop (finite).
+
+    Notes
+    -----
+    Callable on a dict of physical parameter values (``cost = obj(values)``);
+    picklable, so it can be shipped to worker processes.
+    """
+
+    def __init__(self, targets, *, base, penalty=PENALTY):
+        self.targets = tuple(targets)
+        self.base = base
+        self.penalty = float(penalty)
+
+    def params(self, values) -> "sf.DriverParams":
+        """The full parameter set for some free values."""
+        return self.base.replace(**values) if values else self.base
+
+    def simulate(self, params):
+        """Noise-free theta_sw per trial (list of arrays), or None if any loop is unstable."""
+        out = []
+        for tg in self.targets:
+            model = sf.DriverModel(params, tg.trial)
+            if not model.is_stable:
+                return None
+            out.append(model.predict(tg.r, tg.T_d)["theta_sw"])
+        return out
+
+    def residuals(self, values):
+        """Weighted residuals per trial, each divided by sqrt(n_window * innovation variance).
+
+        The cost is the sum of squares of the concatenation.  Returns None
+        for an unstable closed loop.
+        """
+        try:
+            params = self.params(values)
+            sims = self.simulate(params)
+        except (sf.SteerfeelError, ArithmeticError):
+            return None
+        if sims is None:
+            return None
+        res = []
+        for tg, sim in zip(self.targets, sims):
+            eps = tg.weight(sim - tg.theta_sw)
+            res.append(eps / math.sqrt(len(eps) * tg.innovation_variance))
+        return res
+
+    def __call__(self, values) -> float:
+        res = self.residuals(values)
+        if res is None:
+            return self.penalty
+        cost = float(sum(np.dot(e, e) for e in res))
+        return cost if math.isfinite(cost) else self.penalty
