@@ -1,7 +1,22 @@
 """identification: fitting steerfeel driver models to measured trials.
 
-Uses ``steerfeel`` only through its public API.  The Box-Jenkins estimator,
-the prewhitened prediction error, the GA + SQP optimiser and the four-step
-procedure of Niu & Cole (2024) are built in the identification issue; this
-package holds nothing yet.
+Uses ``steerfeel`` only through its public API.  One engine serves every
+fit in the toolkit: :class:`Problem` (bounds and search transforms),
+:func:`minimize` (DEAP genetic algorithm, then SLSQP from the best
+individuals), the parallel map of :mod:`identification.engine` (serial, a
+local Dask cluster, or a remote scheduler), the metrics of
+:mod:`identification.metrics`; the LQG-specific parts are the weighted
+prediction error (:mod:`identification.objective`), the W noise scaling
+(:mod:`identification.noise`) and the uncertainty analysis
+(:mod:`identification.uncertainty`).
 """
+
+from .engine import DaskEngine, Engine, SerialEngine, make_engine
+from .metrics import model_efficiency, vaf
+from .optimize import FitResult, GAResult, OptimizerConfig, minimize, refine_sqp, run_ga
+from .problem import DEFAULT_PENALTY, TRANSFORMS, Problem
+
+__all__ = [
+    "DEFAULT_PENALTY", "DaskEngine", "Engine", "FitResult", "GAResult", "OptimizerConfig", "Problem",
+    "SerialEngine", "TRANSFORMS", "make_engine", "minimize", "model_efficiency", "refine_sqp", "run_ga", "vaf",
+]

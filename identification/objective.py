@@ -150,8 +150,12 @@ class PredictionError:
         The trials.
     base : DriverParams
         Values of every parameter not being fitted.
-    penalty : float
-        Cost of an unstable closed loop (finite).
+    penalty : float or None
+        Cost of an unstable closed loop (finite).  ``None`` (default):
+        calling the objective on an unstable loop raises
+        :class:`steerfeel.UnstableClosedLoop`, which the optimiser's
+        :class:`identification.problem.Problem` turns into its own finite
+        penalty and counts.
 
     Notes
     -----
@@ -159,10 +163,10 @@ class PredictionError:
     picklable, so it can be shipped to worker processes.
     """
 
-    def __init__(self, targets, *, base, penalty=PENALTY):
+    def __init__(self, targets, *, base, penalty=None):
         self.targets = tuple(targets)
         self.base = base
-        self.penalty = float(penalty)
+        self.penalty = None if penalty is None else float(penalty)
 
     def params(self, values) -> "sf.DriverParams":
         """The full parameter set for some free values."""
@@ -199,7 +203,9 @@ class PredictionError:
 
     def __call__(self, values) -> float:
         res = self.residuals(values)
-        if res is None:
-            return self.penalty
-        cost = float(sum(np.dot(e, e) for e in res))
-        return cost if math.isfinite(cost) else self.penalty
+        cost = float("nan") if res is None else float(sum(np.dot(e, e) for e in res))
+        if math.isfinite(cost):
+            return cost
+        if self.penalty is None:
+            raise sf.UnstableClosedLoop("closed loop unstable (or non-finite cost) in one of the trials")
+        return self.penalty

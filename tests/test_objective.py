@@ -8,6 +8,7 @@ import steerfeel as sf
 from identification.metrics import model_efficiency, vaf
 from identification.noise import sample_variance_se, scale_process_noise
 from identification.objective import PENALTY, PredictionError, TrialTarget, lowpass_coefficients
+from identification.problem import Problem
 
 UNSTABLE = dict(k_r=20.0, c_a=0.1, I_arm=0.01, tau_theta_a=0.15)  # unstable in trial 1 (tests/test_driver.py)
 
@@ -59,10 +60,16 @@ def test_cost_is_zero_at_the_truth_on_noise_free_data_and_positive_elsewhere():
 
 def test_unstable_loop_gets_the_finite_penalty(records):
     tg = [TrialTarget.from_record(records[n]) for n in (1, 3)]
+    assert PredictionError(tg, base=sf.DriverParams(), penalty=PENALTY)(UNSTABLE) == PENALTY
     obj = PredictionError(tg, base=sf.DriverParams())
-    assert obj(UNSTABLE) == PENALTY
+    with pytest.raises(sf.UnstableClosedLoop):
+        obj(UNSTABLE)
     assert obj.residuals(UNSTABLE) is None
     assert np.isfinite(obj({"c_a": 5.0}))
+    # through the optimiser's problem: finite penalty, counted
+    problem = Problem.from_params(["c_a", "k_r", "I_arm", "tau_theta_a"], objective=obj)
+    z = problem.to_search(UNSTABLE)
+    assert problem.evaluate(z) == problem.penalty and problem.n_penalised == 1
 
 
 def test_trials_are_combined_in_units_of_their_innovation_variance(records):

@@ -1,0 +1,527 @@
+"""The identification procedure of Niu & Cole [1]_ for one driver.
+
+:func:`identify` takes one driver's trial records and runs:
+
+0. a Box-Jenkins fit per trial (the trial's excited input only) over the
+   identification window: the upper bound on VAF and the noise model of the
+   weighted prediction error (eq. 3);
+1. step 1 (Table 2): all eleven parameters, GA then SQP; then W is scaled to
+   the prediction error (:mod:`identification.noise`);
+2. step 2: W fixed, the other ten;
+3. step 3: the neuromuscular three (``c_a``, ``I_arm``, ``k_r``), the rest
+   fixed at step 2;
+4. step 4: ``W``, ``t_s`` from step 2, ``c_a``, ``I_arm``, ``k_r`` from
+   step 3, the remaining six identified;
+5. the uncertainty of the single set (sandwich standard errors, Cramér-Rao
+   bounds, correlations, flags for unseen parameters and parameters at a
+   bound; W's standard error from its noise equation);
+6. per-trial sets: from the single set, W from that trial's noise equation,
+   ``I_arm`` and ``t_s`` fixed, the rest identified except parameters the
+   trial cannot see (Cramér-Rao bound above magnitude), which keep their
+   single-set values and are flagged;
+7. validation: VAF (eq. 4) and model efficiency on the identification and
+   validation windows for every set and trial, beside the Box-Jenkins VAF.
+
+Each stage can be checkpointed (``checkpoint=`` a directory): finished
+stages are written atomically and reloaded on the next call with the same
+data, settings and seed, so an interrupted fit resumes where it stopped and
+gives the same numbers as an uninterrupted one.
+
+References
+----------
+.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+   parametric driver steering control model with torque feedback",
+   Vehicle System Dynamics, 2024, sections 4 and 5, Table 2.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import steerfeel as sf
+
+from . import metrics
+from .boxjenkins import box_jenkins
+from .config import FitConfig
+from .noise import scale_process_noise
+from .objective import PredictionError, TrialTarget, identification_window, trial_for_record
+from .optimize import FitResult, minimize
+from .problem import Problem
+from .uncertainty import assess_uncertainty
+
+__all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_input", "fit_box_jenkins",
+           "validation_table"]
+
+NEUROMUSCULAR = ("c_a", "I_arm", "k_r")
+STEP_FREE = {
+    1: tuple(sf.IDENTIFIED),
+    2: tuple(n for n in sf.IDENTIFIED if n != "W"),
+    3: NEUROMUSCULAR,
+    4: ("V_e", "V_psi", "V_theta_a", "q_e", "tau_vi", "tau_theta_a"),
+}
+"""dict of int to tuple: the parameters identified in each step (paper Table 2)."""
+
+PER_TRIAL_FIXED = ("I_arm", "t_s", "W")
+
+
+def excited_input(record) -> str:
+    """The input a trial excites (``T_d`` or ``r``): the one with non-zero variance."""
+    t = trial_for_record(record)
+    names = [d.input for d in t.disturbances if d.input in ("r", "T_d")]
+    if len(names) == 1:
+        return names[0]
+    var = {n: float(np.var(record[n])) for n in ("r", "T_d")}
+    return max(var, key=var.get)
+
+
+def _seed_for(seed, *key):
+    return int(np.random.SeedSequence([int(seed), *key]).generate_state(1)[0] >> 1)
+
+
+def _atomic_json(path: Path, data):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=1, sort_keys=True, allow_nan=True)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _fingerprint(records, config, seed):
+    h = hashlib.sha256()
+    for n in sorted(records):
+        rec = records[n]
+        for sig in ("r", "T_d", "theta_sw"):
+            h.update(np.ascontiguousarray(rec[sig], dtype=float).tobytes())
+        h.update(repr((n, rec.dt)).encode())
+    h.update(json.dumps(config.to_dict(), sort_keys=True, default=str).encode())
+    h.update(str(seed).encode())
+    return h.hexdigest()
+
+
+class _Checkpoint:
+    """Stage results on disk, keyed by a fingerprint of data, settings and seed."""
+
+    def __init__(self, directory, fingerprint):
+        self.dir = None if directory is None else Path(directory)
+        self.fingerprint = fingerprint
+
+    def load(self, stage):
+        if self.dir is None:
+            return None
+        path = self.dir / f"{stage}.json"
+        if not path.exists():
+            return None
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+        return data["value"] if data.get("fingerprint") == self.fingerprint else None
+
+    def save(self, stage, value):
+        if self.dir is not None:
+            _atomic_json(self.dir / f"{stage}.json", {"fingerprint": self.fingerprint, "value": value})
+
+
+def fit_box_jenkins(record, config: FitConfig):
+    """Box-Jenkins fit of one trial on its identification window, excited input only."""
+    k0, k1 = identification_window(record)
+    name = excited_input(record)
+    nb, nc, nd, nf = config.bj_orders
+    y = np.asarray(record.theta_sw, float)
+    u = np.asarray(record[name], float)
+    res = box_jenkins(y[k0:k1], u[k0:k1], nb=nb, nc=nc, nd=nd, nf=nf, delays=None,
+                      delay_range=config.bj_delay_range)
+    return res, name
+
+
+def _bj_summary(record, bj, name):
+    y = np.asarray(record.theta_sw, float)
+    u = np.asarray(record[name], float)
+    sim = bj.simulate(u)
+    out = {"input": name, "delays": list(bj.delays), "noise_variance": float(bj.noise_variance),
+           "B": [list(map(float, b)) for b in bj.B], "F": [list(map(float, f)) for f in bj.F],
+           "C": list(map(float, bj.C)), "D": list(map(float, bj.D))}
+    for win in ("identification", "validation"):
+        if win in (record.metadata.get("windows") or {}):
+            k0, k1 = identification_window(record, win)
+            out[f"vaf_{win}"] = metrics.vaf(y[k0:k1], sim[k0:k1])
+    return out
+
+
+class _Restored:
+    """A Box-Jenkins noise model restored from a checkpoint (prewhiten only)."""
+
+    def __init__(self, d):
+        from .boxjenkins import BoxJenkinsResult
+
+        self._bj = BoxJenkinsResult.from_polynomials(d["B"], d["F"], d["C"], d["D"], d["delays"],
+                                                     noise_variance=d["noise_variance"])
+        self.noise_variance = d["noise_variance"]
+
+    def prewhiten(self, x):
+        return self._bj.prewhiten(x)
+
+    def simulate(self, u):
+        return self._bj.simulate(u)
+
+
+def validation_table(params, records, bj_summaries=None) -> dict:
+    """VAF [%] and ME [-] per trial on the identification and validation windows.
+
+    Returns ``{trial: {"vaf_identification", "me_identification",
+    "vaf_validation", "me_validation", "bj_vaf_identification",
+    "bj_vaf_validation"}}``; ``None`` values for an unstable loop.
+    """
+    out = {}
+    for n, rec in sorted(records.items()):
+        row = {}
+        model = sf.DriverModel(params, trial_for_record(rec))
+        sim = model.predict(rec.r, rec.T_d)["theta_sw"] if model.is_stable else None
+        for win in ("identification", "validation"):
+            if win not in (rec.metadata.get("windows") or {}):
+                continue
+            k0, k1 = identification_window(rec, win)
+            y = np.asarray(rec.theta_sw[k0:k1], float)
+            row[f"vaf_{win}"] = None if sim is None else metrics.vaf(y, sim[k0:k1])
+            row[f"me_{win}"] = None if sim is None else metrics.model_efficiency(y, sim[k0:k1])
+            if bj_summaries and n in bj_summaries:
+                row[f"bj_vaf_{win}"] = bj_summaries[n].get(f"vaf_{win}")
+        out[n] = row
+    return out
+
+
+@dataclass
+class IdentificationResult:
+    """Outcome of :func:`identify` for one driver.
+
+    Attributes
+    ----------
+    driver : str
+    params : steerfeel.DriverParams
+        The single parameter set (step 4), feeds straight into ``simulate``.
+    se : dict
+        Standard error per identified parameter [its unit] (nan where not
+        estimated).
+    crb : dict
+        Cramér-Rao lower bound per parameter.
+    flags : dict
+        ``unseen`` (parameters the data cannot pin down), ``at_bound``,
+        ``W_scaling`` (the noise-scaling message).
+    correlation : dict
+        ``names`` and ``matrix`` of the estimates' correlation.
+    vaf : dict
+        :func:`validation_table` of the single set.
+    box_jenkins : dict
+        Per trial: delays, noise variance, VAF on both windows.
+    steps : list of dict
+        Per step: free parameters, optimum, cost, evaluations, GA logbook,
+        SQP summaries.
+    per_trial : dict
+        ``trial -> {params, se, vaf, flags}``.
+    config : dict
+    seed : int
+    versions : dict
+    """
+
+    driver: str
+    params: object
+    se: dict
+    crb: dict
+    flags: dict
+    correlation: dict
+    vaf: dict
+    box_jenkins: dict
+    steps: list
+    per_trial: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+    seed: int = 0
+    versions: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable dict (``params`` as a dict of every field)."""
+        out = {k: getattr(self, k) for k in ("driver", "se", "crb", "flags", "correlation", "vaf", "box_jenkins",
+                                              "steps", "config", "seed", "versions")}
+        out["params"] = self.params.as_dict()
+        out["per_trial"] = {str(n): {**v, "params": v["params"].as_dict()} for n, v in self.per_trial.items()}
+        out["vaf"] = {str(k): v for k, v in self.vaf.items()}
+        out["box_jenkins"] = {str(k): v for k, v in self.box_jenkins.items()}
+        return json.loads(json.dumps(out, default=_json_default))
+
+    @classmethod
+    def from_dict(cls, d) -> "IdentificationResult":
+        """Inverse of :meth:`to_dict`."""
+        per_trial = {int(n): {**v, "params": sf.DriverParams(**v["params"])} for n, v in d.get("per_trial", {}).items()}
+        return cls(driver=d["driver"], params=sf.DriverParams(**d["params"]), se=d["se"], crb=d["crb"],
+                   flags=d["flags"], correlation=d["correlation"], vaf={int(k): v for k, v in d["vaf"].items()},
+                   box_jenkins={int(k): v for k, v in d["box_jenkins"].items()}, steps=d["steps"],
+                   per_trial=per_trial, config=d.get("config", {}), seed=d.get("seed", 0),
+                   versions=d.get("versions", {}))
+
+    def save(self, directory) -> None:
+        """Write ``result.json`` and ``params.csv`` (name, value, se, crb, unit, status) atomically."""
+        directory = Path(directory)
+        _atomic_json(directory / "result.json", self.to_dict())
+        lines = ["name,value,se,crb,unit,status"]
+        for name in sf.IDENTIFIED:
+            status = ("unseen" if name in self.flags.get("unseen", ()) else
+                      "at_bound" if name in self.flags.get("at_bound", ()) else "identified")
+            unit = sf.parameter_info(name)["unit"]
+            lines.append(f"{name},{getattr(self.params, name)!r},{self.se.get(name, float('nan'))!r},"
+                         f"{self.crb.get(name, float('nan'))!r},{unit},{status}")
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix="params.csv.", suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        os.replace(tmp, directory / "params.csv")
+
+    @classmethod
+    def load(cls, directory) -> "IdentificationResult":
+        """Read ``result.json`` from a directory."""
+        return cls.from_dict(json.loads((Path(directory) / "result.json").read_text()))
+
+    def table(self) -> str:
+        """Plain-text table of the single set: value ± se, CRB, status."""
+        rows = [f"{'name':12s} {'value':>12s} {'se':>10s} {'CRB':>10s}  status"]
+        for name in sf.IDENTIFIED:
+            status = ("unseen (kept, not identified)" if name in self.flags.get("unseen", ()) else
+                      "at bound" if name in self.flags.get("at_bound", ()) else "identified")
+            rows.append(f"{name:12s} {getattr(self.params, name):12.5g} {self.se.get(name, float('nan')):10.3g} "
+                        f"{self.crb.get(name, float('nan')):10.3g}  {status}")
+        return "\n".join(rows)
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, tuple):
+        return list(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _versions():
+    import importlib.metadata as md
+
+    out = {}
+    for pkg in ("steerfeel", "numpy", "scipy", "control", "casadi", "deap"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _run_step(stage, free, base, targets, config, seed, engine, initial, n_gen, progress, ckpt, driver):
+    saved = ckpt.load(stage)
+    if saved is not None:
+        fit = FitResult.from_dict(saved)
+    else:
+        if progress:
+            progress({"driver": driver, "stage": stage, "event": "start", "free": list(free)})
+        objective = PredictionError(targets, base=base)
+        bounds = sf.default_bounds(**config.bounds)
+        problem = Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+        fit = minimize(problem, seed=seed, config=config.optimizer, n_gen=n_gen,
+                       initial=[{n: min(max(initial[n], bounds[n][0]), bounds[n][1]) for n in free}],
+                       engine=engine)
+        ckpt.save(stage, fit.to_dict())
+    if progress:
+        progress({"driver": driver, "stage": stage, "event": "done", "fun": fit.fun})
+    summary = {"stage": stage, "free": list(free), "x": fit.x, "fun": fit.fun, "source": fit.source,
+               "n_evaluations": fit.n_evaluations, "n_penalised": fit.n_penalised, "logbook": fit.logbook,
+               "sqp": fit.sqp, "ga_best": fit.ga_best}
+    return base.replace(**fit.x), summary
+
+
+def _scale_W(stage, targets, params, config, ckpt):
+    saved = ckpt.load(stage)
+    if saved is None:
+        ns = scale_process_noise(targets, params, bounds=sf.default_bounds(**config.bounds)["W"])
+        saved = {"W": ns.W, "se": ns.se, "bracketed": ns.bracketed, "message": ns.message,
+                 "model_variance": ns.model_variance, "residual_variance": ns.residual_variance}
+        ckpt.save(stage, saved)
+    return saved
+
+
+def _uncertainty(stage, targets, params, free, config, ckpt, engine):
+    saved = ckpt.load(stage)
+    if saved is None:
+        objective = PredictionError(targets, base=params)
+        bounds = sf.default_bounds(**config.bounds)
+        problem = Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+        values = {n: getattr(params, n) for n in free}
+        try:
+            unc = assess_uncertainty(objective, problem, values, step=config.sensitivity_step, engine=engine)
+            saved = {"se": unc.se, "crb": unc.crb, "unseen": list(unc.unseen), "at_bound": list(unc.at_bound),
+                     "correlation": {"names": list(unc.names), "matrix": np.asarray(unc.correlation).tolist()},
+                     "message": ""}
+        except ArithmeticError as exc:
+            nan = {n: float("nan") for n in free}
+            saved = {"se": nan, "crb": nan, "unseen": [], "at_bound": [], "correlation": {"names": list(free),
+                     "matrix": []}, "message": f"uncertainty not computed: {exc}"}
+        ckpt.save(stage, saved)
+    return saved
+
+
+def _crb_unseen(targets, params, candidates, config, engine):
+    """Parameters among ``candidates`` whose Cramér-Rao bound on these trials exceeds their magnitude."""
+    objective = PredictionError(targets, base=params)
+    bounds = sf.default_bounds(**config.bounds)
+    problem = Problem.from_params(list(candidates), bounds={n: bounds[n] for n in candidates}, objective=objective)
+    unc = assess_uncertainty(objective, problem, {n: getattr(params, n) for n in candidates},
+                             step=config.sensitivity_step, engine=engine)
+    return list(unc.unseen), unc.crb
+
+
+def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=None, progress=None,
+             checkpoint=None, W_after_step1=None, driver=None) -> IdentificationResult:
+    """Identify one driver's parameters from their trial records.
+
+    Parameters
+    ----------
+    records : dict or sequence of steerfeel.TrialData
+        One driver's records (``trial -> TrialData`` or a list whose headers
+        give the trial numbers); at least the trials of ``config.trials``.
+    config : FitConfig, optional
+        Settings (default: the ``paper`` profile).
+    seed : int
+        Seed of every random draw of the fit (each stage gets its own
+        stream from it).
+    engine : identification.engine.Engine, optional
+        Parallel map for objective evaluations (default serial).
+    progress : callable, optional
+        Called with a dict at the start and end of each stage.
+    checkpoint : str or os.PathLike, optional
+        Directory for stage checkpoints (resume).
+    W_after_step1 : float, optional
+        Fix W to this value after step 1 instead of scaling it (the
+        averaged driver's alternative: the mean of the individual drivers'
+        scaled W).
+    driver : str, optional
+        Driver id (default: from the records' metadata).
+
+    Returns
+    -------
+    IdentificationResult
+    """
+    from .config import PROFILES
+
+    config = PROFILES["paper"] if config is None else config
+    if not isinstance(records, dict):
+        records = {int(r.metadata["trial"]): r for r in records}
+    missing = sorted(set(config.trials) - set(records))
+    if missing:
+        raise sf.DataError(f"driver {driver}: trial {missing[0]} missing (needed: {list(config.trials)})")
+    records = {n: records[n] for n in config.trials}
+    driver = driver or str(next(iter(records.values())).metadata.get("driver"))
+    for rec in records.values():
+        identification_window(rec)
+    ckpt = _Checkpoint(checkpoint, _fingerprint(records, config, seed))
+
+    # 0. Box-Jenkins per trial: noise models and the VAF upper bound
+    bj_summ, noise_models = {}, {}
+    for n, rec in records.items():
+        saved = ckpt.load(f"bj_trial{n}")
+        if saved is None:
+            if progress:
+                progress({"driver": driver, "stage": f"box-jenkins trial {n}", "event": "start"})
+            bj, name = fit_box_jenkins(rec, config)
+            saved = _bj_summary(rec, bj, name)
+            ckpt.save(f"bj_trial{n}", saved)
+        bj_summ[n] = saved
+        noise_models[n] = _Restored(saved)
+    targets = {n: TrialTarget.from_record(rec, noise_model=noise_models[n], f_c=config.cutoff.get(n))
+               for n, rec in records.items()}
+    all_targets = [targets[n] for n in config.trials]
+
+    steps = []
+    base = sf.DriverParams()
+    # 1. all eleven
+    p, summ = _run_step("step1", STEP_FREE[1], base, all_targets, config, _seed_for(seed, 1), engine,
+                        base.identified(), None, progress, ckpt, driver)
+    steps.append(summ)
+    if W_after_step1 is None:
+        scaling = _scale_W("step1_W", all_targets, p, config, ckpt)
+    else:
+        scaling = {"W": float(W_after_step1), "se": float("nan"), "bracketed": False,
+                   "message": f"W fixed at {float(W_after_step1):.4g} N m (mean of the individual drivers' scaled W)"}
+    p = p.replace(W=scaling["W"])
+    steps[-1]["W_scaling"] = scaling
+    p2 = p3 = p
+    if 2 in config.steps:
+        p2, summ = _run_step("step2", STEP_FREE[2], p, all_targets, config, _seed_for(seed, 2), engine,
+                             p.identified(), config.later_n_gen, progress, ckpt, driver)
+        steps.append(summ)
+        p3 = p2
+    if 3 in config.steps:
+        p3, summ = _run_step("step3", STEP_FREE[3], p2, all_targets, config, _seed_for(seed, 3), engine,
+                             p2.identified(), config.later_n_gen, progress, ckpt, driver)
+        steps.append(summ)
+    final = p3
+    if 4 in config.steps:
+        final, summ = _run_step("step4", STEP_FREE[4], p3, all_targets, config, _seed_for(seed, 4), engine,
+                                p3.identified(), config.later_n_gen, progress, ckpt, driver)
+        steps.append(summ)
+
+    # uncertainty of the single set: every parameter but W jointly; W from its noise equation
+    free = tuple(n for n in sf.IDENTIFIED if n != "W")
+    unc = _uncertainty("uncertainty", all_targets, final, free, config, ckpt, engine)
+    se = dict(unc["se"])
+    se["W"] = scaling["se"]
+    crb = dict(unc["crb"])
+    crb["W"] = float("nan")
+    flags = {"unseen": unc["unseen"], "at_bound": unc["at_bound"], "W_scaling": scaling["message"],
+             "uncertainty": unc["message"]}
+
+    result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
+                                  correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),
+                                  box_jenkins=bj_summ, steps=steps, config=config.to_dict(), seed=int(seed),
+                                  versions=_versions())
+
+    # 6. per-trial sets
+    if config.per_trial:
+        for n in config.trials:
+            result.per_trial[n] = _per_trial(n, targets[n], records[n], final, config, seed, engine, progress,
+                                             ckpt, driver, bj_summ)
+    return result
+
+
+def _per_trial(n, target, record, single, config, seed, engine, progress, ckpt, driver, bj_summ):
+    stage = f"trial{n}"
+    scaling = _scale_W(f"{stage}_W", [target], single, config, ckpt)
+    start = single.replace(W=scaling["W"])
+    candidates = tuple(x for x in sf.IDENTIFIED if x not in PER_TRIAL_FIXED)
+    saved = ckpt.load(f"{stage}_visible")
+    if saved is None:
+        try:
+            unseen, crb = _crb_unseen([target], start, candidates, config, engine)
+        except ArithmeticError:
+            unseen, crb = [], {}
+        saved = {"unseen": unseen, "crb": crb}
+        ckpt.save(f"{stage}_visible", saved)
+    unseen = saved["unseen"]
+    free = tuple(x for x in candidates if x not in unseen)
+    params, summ = _run_step(f"{stage}_fit", free, start, [target], config, _seed_for(seed, 20 + n), engine,
+                             start.identified(), config.later_n_gen, progress, ckpt, driver)
+    unc = _uncertainty(f"{stage}_uncertainty", [target], params, free, config, ckpt, engine)
+    se = {x: float("nan") for x in sf.IDENTIFIED}
+    se.update(unc["se"])
+    se["W"] = scaling["se"]
+    flags = {"unseen": unseen + [x for x in unc["unseen"] if x not in unseen], "fixed": list(PER_TRIAL_FIXED),
+             "at_bound": unc["at_bound"], "W_scaling": scaling["message"]}
+    return {"params": params, "se": se, "crb": {**saved["crb"], **unc["crb"]}, "flags": flags,
+            "vaf": validation_table(params, {n: record}, bj_summ)[n], "fun": summ["fun"],
+            "n_evaluations": summ["n_evaluations"]}
