@@ -72,6 +72,7 @@ __all__ = ["BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test"]
 
 _DELAY_SEARCHES = ("screen", "full")
 _INITIALS = ("estimate", "zero")
+_FOCUSES = ("prediction", "simulation")
 _INIT_SHRINK = 0.9999
 """Initial estimates are pulled to radius ``_INIT_SHRINK * stability_radius``."""
 _SWEEPS = 3
@@ -466,7 +467,7 @@ class BoxJenkinsResult:
 
 
 def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40), delay_search="screen",
-                n_candidates=3, initial="estimate", max_iter=200, tol=1e-10, stability_radius=0.9999, max_lag=25,
+                n_candidates=3, focus="prediction", initial="estimate", max_iter=200, tol=1e-10, stability_radius=0.9999, max_lag=25,
                 confidence=0.99) -> BoxJenkinsResult:
     """Estimate a multi-input Box-Jenkins model by the prediction-error method.
 
@@ -561,6 +562,8 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
     nd = _int_scalar(nd, "nd", minimum=0)
     lo, hi = _delay_range(delay_range)
     fixed = _delay_spec(delays, m)
+    if focus not in _FOCUSES:
+        raise ParameterError(f"focus must be one of {_FOCUSES}, got {focus!r}")
     if initial not in _INITIALS:
         raise ParameterError(f"initial must be one of {_INITIALS}, got {initial!r}")
     if delay_search not in _DELAY_SEARCHES:
@@ -587,7 +590,7 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
         raise ParameterError(f"max_lag {max_lag} must be below half the record length ({n // 2})")
 
     ic = initial == "estimate"
-    opts = _Options(max_iter=max_iter, tol=float(tol), radius=float(stability_radius), ic=ic)
+    opts = _Options(max_iter=max_iter, tol=float(tol), radius=float(stability_radius), ic=ic, focus=focus)
     searched = [j for j in range(m) if fixed[j] is None]
     n_skip = max_lag_model - 1 if ic else 0
     st = _Structure(nb_t, nf_t, nc, nd, tuple(lo if d is None else d for d in fixed), ic=ic, n_skip=n_skip)
@@ -753,6 +756,7 @@ class _Options:
     tol: float
     radius: float
     ic: bool
+    focus: str = "prediction"
 
 
 @dataclass
@@ -762,6 +766,14 @@ class _Fit:
     loss: float
     ls: object
     problem: object
+    noise: object = None
+    """Simulation focus: the ARMA _Fit of the output error."""
+    full_st: object = None
+    """Simulation focus: the full Box-Jenkins structure (``st`` is its output-error part)."""
+
+    @property
+    def structure(self):
+        return self.st if self.full_st is None else self.full_st
 
 
 # --------------------------------------------------------------------------- filtering helpers
@@ -975,20 +987,31 @@ def _ar_order(nc, nd, n):
     return int(min(max(20, 3 * (nc + nd)), max(n // 50, 1)))
 
 
-def _noise_prefilter(y, U, lo, n_fir, L):
-    """Inverse noise model ``A_L`` of a long ARX ``A_L y = sum_j B_Lj u_j + e`` ([2]_ section 10.4).
+def _init_ar_order(n):
+    """Order L of the long ARX of the initialisation and the delay screening."""
+    return int(min(20, max(n // 50, 1)))
 
-    ``B_Lj`` is a FIR of ``n_fir[j]`` taps from delay ``lo[j]``; ``A_L`` (order L)
-    estimates ``D/C``.  L = 0 gives ``[1]`` (output-error criterion).
+
+def _long_arx(y, U, lo, n_fir, L):
+    """Long ARX ``A_L y = sum_j B_Lj u_j + e`` by least squares ([2]_ section 10.4).
+
+    ``B_Lj`` has ``n_fir[j]`` taps from delay ``lo[j]``.  Returns (A_L, list
+    of the FIR numerators with their ``lo[j]`` leading zeros).
     """
-    if L == 0:
-        return np.array([1.0])
+    m = U.shape[1]
     cols = [-_lagged(y, range(1, L + 1))]
-    cols += [_lagged(U[:, j], range(lo[j], lo[j] + n_fir[j])) for j in range(U.shape[1])]
+    cols += [_lagged(U[:, j], range(lo[j], lo[j] + n_fir[j])) for j in range(m)]
     X = np.hstack(cols)
-    start = max(L, max(lo[j] + n_fir[j] for j in range(U.shape[1])))
-    th = np.linalg.lstsq(X[start:], y[start:], rcond=None)[0]
-    return np.r_[1.0, th[:L]]
+    start = max(L, max(lo[j] + n_fir[j] for j in range(m)))
+    scale = np.sqrt(np.mean(X[start:] ** 2, axis=0))
+    scale[scale == 0] = 1.0
+    th = np.linalg.lstsq(X[start:] / scale, y[start:], rcond=None)[0] / scale
+    A = np.r_[1.0, th[:L]]
+    BL, k = [], L
+    for j in range(m):
+        BL.append(np.r_[np.zeros(lo[j]), th[k:k + n_fir[j]]])
+        k += n_fir[j]
+    return A, BL
 
 
 def _oe_loss(r, u, b, F, nk, skip):
@@ -1034,8 +1057,10 @@ def _oe_init(r, u, nb, nf, nk, radius, skip, n_iter=8):
         Xuf = _lagged(uf, ucols)[skip:]
         phi = np.hstack([-_lagged(rf, range(1, nf + 1))[skip:], Xuf])
         zeta = np.hstack([-_lagged(xf, range(1, nf + 1))[skip:], Xuf])
+        scale = np.sqrt(np.mean(phi ** 2, axis=0))
+        scale[scale == 0] = 1.0
         try:
-            th_new = np.linalg.solve(zeta.T @ phi, zeta.T @ rf[skip:])
+            th_new = np.linalg.solve(zeta.T @ (phi / scale), zeta.T @ rf[skip:]) / scale
         except np.linalg.LinAlgError:
             break
         if not np.all(np.isfinite(th_new)):
@@ -1062,11 +1087,12 @@ def _long_ar(v, order):
     return np.r_[1.0, a], float(np.mean(res ** 2))
 
 
-def _arma_init(v, nc, nd, radius, opts, skip=0):
-    """Hannan-Rissanen ([5]_) ARMA of v (orders nc, nd), refined by a prediction-error fit; returns (C, D)."""
+def _arma_fit(v, nc, nd, radius, opts, skip=0):
+    """Hannan-Rissanen ([5]_) ARMA of ``v[skip:]`` (orders nc, nd) refined by a prediction-error fit (a _Fit)."""
     n = len(v)
+    st = _Structure((), (), nc, nd, (), ic=opts.ic)
     if nc == 0 and nd == 0:
-        return np.array([1.0]), np.array([1.0])
+        return _pem(v[skip:], np.zeros((n - skip, 0)), st, np.zeros(0), opts)
     L = max(_ar_order(nc, nd, n), nc + nd)
     start = skip + L
     if nc == 0:
@@ -1080,77 +1106,99 @@ def _arma_init(v, nc, nd, radius, opts, skip=0):
         th = np.linalg.lstsq(X[start + L:], v[start + L:], rcond=None)[0]
         D = _stabilise(np.r_[1.0, th[:nd]], radius)
         C = _stabilise(np.r_[1.0, th[nd:]], radius)
-    st = _Structure((), (), nc, nd, (), ic=opts.ic)
-    fit = _pem(v[skip:], np.zeros((n - skip, 0)), st, _pack([], [], C, D), opts)
-    _, _, C, D = st.unpack(fit.theta)
-    return C, D
+    return _pem(v[skip:], np.zeros((n - skip, 0)), st, _pack([], [], C, D), opts)
 
 
-def _initial_theta(y, U, st, opts, given=None, prefilter=None):
-    """Stable starting parameters for the Box-Jenkins fit.
+def _initial_theta(y, U, st, opts, given=None):
+    """Stable starting parameters (model part) for the fit of structure ``st``.
 
-    1. ``A_L``: inverse noise model of a long ARX (unless ``prefilter`` is given);
-    2. SRIV of every ``B_j, F_j`` on the data prefiltered by ``A_L`` (backfitting
-       over the inputs), except inputs in ``given`` (index -> (b, F)) at the first sweep;
-    3. output-error fit of all ``B_j, F_j`` with the noise model fixed at ``1/A_L``;
-    4. ``C, D``: Hannan-Rissanen + ARMA prediction-error fit of its output error.
+    1. a long ARX ``A_L y = sum_j B_Lj u_j + e`` ([2]_ section 10.4): ``1/A_L``
+       estimates the noise model and ``B_Lj/A_L`` the input models;
+    2. each ``B_j, F_j`` by ARX then SRIV ([4]_) model reduction of the
+       noise-free long-ARX response: target ``B_Lj u_j``, input ``A_L u_j``
+       (inputs in ``given``, index -> (b, F), are taken as they are);
+    3. output-error fit of all ``B_j, F_j``, on data prefiltered by ``A_L``
+       (prediction focus with a noise model: the Box-Jenkins loss with the
+       noise model fixed at ``1/A_L``) or raw (simulation focus);
+    4. prediction focus: ``C, D`` by Hannan-Rissanen ([5]_) and an ARMA
+       prediction-error fit of its output error.
+
+    Returns (theta, output-error _Fit).
     """
     given = {} if given is None else given
     radius = _INIT_SHRINK * opts.radius
     m, n = st.m, len(y)
-    L = _ar_order(st.nc, st.nd, n)
-    if prefilter is None:
-        prefilter = _noise_prefilter(y, U, st.nk, [nb + L for nb in st.nb], L)
-    L = len(prefilter) - 1
+    L = _init_ar_order(n)
+    A, BL = _long_arx(y, U, st.nk, [nb + L for nb in st.nb], L)
     skip = max(st.n_skip, L)
-    yf = scipy.signal.lfilter(prefilter, [1.0], y)
-    Uf = scipy.signal.lfilter(prefilter, [1.0], U, axis=0)
     Bs, Fs = [None] * m, [None] * m
-    w = np.zeros((m, n))
-    for j, (b, F) in given.items():
-        Bs[j], Fs[j] = np.asarray(b, float), _stabilise(np.asarray(F, float), radius)
-        w[j] = scipy.signal.lfilter(_full_b(Bs[j], st.nk[j]), Fs[j], Uf[:, j])
-    for sweep in range(1 if m == 1 else _SWEEPS):
-        for j in range(m):
-            if sweep == 0 and j in given:
-                continue
-            r = yf - w.sum(axis=0) + w[j]
-            Bs[j], Fs[j], _ = _oe_init(r, Uf[:, j], st.nb[j], st.nf[j], st.nk[j], radius, skip)
-            w[j] = scipy.signal.lfilter(_full_b(Bs[j], st.nk[j]), Fs[j], Uf[:, j])
-    st_oe = dataclasses.replace(st, nc=0, nd=0, n_skip=skip)
-    oe = _pem(y, U, st_oe, _pack(Bs, Fs, [1.0], [1.0]), opts, prefilter=prefilter)
+    for j in range(m):
+        if j in given:
+            Bs[j], Fs[j] = np.asarray(given[j][0], float), _stabilise(np.asarray(given[j][1], float), radius)
+            continue
+        uf = scipy.signal.lfilter(A, [1.0], U[:, j])
+        xf = scipy.signal.lfilter(BL[j], [1.0], U[:, j])
+        Bs[j], Fs[j], _ = _oe_init(xf, uf, st.nb[j], st.nf[j], st.nk[j], radius, skip)
+    st_oe = dataclasses.replace(st, nc=0, nd=0)
+    if opts.focus == "prediction" and st.nc + st.nd:
+        oe = _pem(y, U, dataclasses.replace(st_oe, n_skip=skip), _pack(Bs, Fs, [1.0], [1.0]), opts, prefilter=A)
+    else:
+        oe = _pem(y, U, st_oe, _pack(Bs, Fs, [1.0], [1.0]), opts)
     Bs, Fs, _, _ = st_oe.unpack(oe.theta)
+    if opts.focus != "prediction":
+        return _pack(Bs, Fs, [1.0], [1.0]), oe
     v = oe.problem.output_error(oe.theta)
-    C, D = _arma_init(v, st.nc, st.nd, radius, opts, skip=skip)
-    return _pack(Bs, Fs, _stabilise(C, radius), _stabilise(D, radius))
+    noise = _arma_fit(v, st.nc, st.nd, radius, opts, skip=skip)
+    _, _, C, D = noise.st.unpack(noise.theta)
+    return _pack(Bs, Fs, _stabilise(C, radius), _stabilise(D, radius)), oe
 
 
-def _fit(y, U, st, opts, given=None, prefilter=None):
-    return _pem(y, U, st, _initial_theta(y, U, st, opts, given, prefilter), opts)
+def _fit(y, U, st, opts, given=None):
+    """Fit of structure ``st`` with the chosen focus; the returned _Fit's ``loss`` ranks delays.
+
+    ``focus="prediction"``: the Box-Jenkins prediction-error fit (loss: mean eps^2).
+    ``focus="simulation"``: output-error fit of the B_j, F_j (loss: mean squared
+    simulation error), then C, D by an ARMA fit of its output error (``noise``).
+    """
+    theta, oe = _initial_theta(y, U, st, opts, given)
+    if opts.focus == "prediction":
+        return _pem(y, U, st, theta, opts)
+    v = oe.problem.output_error(oe.theta)
+    oe.noise = _arma_fit(v, st.nc, st.nd, _INIT_SHRINK * opts.radius, opts, skip=st.n_skip)
+    oe.full_st = st
+    return oe
 
 
 # --------------------------------------------------------------------------- delay search
 
 
-def _screen(r, u, nb, nf, nc, nd, candidates, radius, skip):
+def _screen(r, u, nb, nf, nc, nd, candidates, radius, skip, focus):
     """Screening score of each candidate delay of one input (target r = y minus the other inputs).
 
-    The score approximates the Box-Jenkins loss with the noise model fixed at
-    the long-ARX ``1/A_L``: the SRIV output-error fit on the data prefiltered
-    by ``A_L``, its initial state fitted, mean squared error over rows >= skip
-    (common to all candidates).  Returns (scores, {nk: (b, F)}, A_L).
+    One long ARX with its FIR spanning every candidate; per candidate, the
+    ARX + SRIV reduction of its noise-free response (as in the
+    initialisation), scored by the output-error loss on the data, initial
+    state fitted, rows >= skip (common to all candidates): the data are
+    prefiltered by the long-ARX ``A_L`` for the prediction focus with a
+    noise model (the Box-Jenkins loss with the noise model fixed at
+    ``1/A_L``), raw otherwise.  Returns (scores, {nk: (b, F)}).
     """
     n = len(r)
-    L = _ar_order(nc, nd, n)
+    L = _init_ar_order(n)
     lo, hi = min(candidates), max(candidates)
-    A = _noise_prefilter(r, u[:, None], [lo], [hi - lo + nb + L], L)
-    rf = scipy.signal.lfilter(A, [1.0], r)
+    A, BL = _long_arx(r, u[:, None], [lo], [hi - lo + nb + L], L)
     uf = scipy.signal.lfilter(A, [1.0], u)
+    xf = scipy.signal.lfilter(BL[0], [1.0], u)
+    if focus == "prediction" and nc + nd:
+        rs, us = scipy.signal.lfilter(A, [1.0], r), uf
+    else:
+        rs, us = r, u
     skip = max(skip, L)
     scores = np.full(len(candidates), np.inf)
     starts = {}
     for c, nk in enumerate(candidates):
-        b, F, loss = _oe_init(rf, uf, nb, nf, nk, radius, skip)
+        b, F, _ = _oe_init(xf, uf, nb, nf, nk, radius, skip)
+        loss = _oe_loss(rs, us, b, F, nk, skip)[0]
         if np.isfinite(loss):
             scores[c] = loss
             starts[nk] = (b, F)
@@ -1168,7 +1216,7 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
     first = {}
     # starting delays of the searched inputs: screened one input at a time, the others unmodelled
     for j in searched:
-        first[j] = _screen(y, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip)
+        first[j] = _screen(y, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip, opts.focus)
         st = st.with_delay(j, candidates[int(np.argmin(first[j][0]))])
     best = _fit(y, U, st, opts, given={j: first[j][1][st.nk[j]] for j in searched} if m == 1 else None)
     scan = {}
@@ -1179,15 +1227,16 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
             if m == 1:
                 scores, starts, _ = first[j]
             else:
-                parts = _simulate_parts(Bs, Fs, best.st.nk, U)
+                parts = _simulate_parts(Bs, Fs, best.structure.nk, U)
                 r = y - parts.sum(axis=0) + parts[j]
-                scores, starts, _ = _screen(r, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip)
+                scores, starts, _ = _screen(r, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip,
+                                            opts.focus)
             if how == "full":
                 chosen = [c for c in candidates if c in starts]
             else:
                 order = [candidates[i] for i in np.argsort(scores, kind="stable") if np.isfinite(scores[i])]
                 chosen = order[:n_candidates]
-            current = best.st.nk[j]
+            current = best.structure.nk[j]
             losses = {current: best.loss}
             given_base = {i: (Bs[i], Fs[i]) for i in range(m) if i != j}
             for c in chosen:
@@ -1195,11 +1244,11 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
                     continue
                 given = dict(given_base)
                 given[j] = starts[c]
-                fit = _fit(y, U, best.st.with_delay(j, c), opts, given=given)
+                fit = _fit(y, U, best.structure.with_delay(j, c), opts, given=given)
                 losses[c] = fit.loss
                 if fit.loss < best.loss:
                     best = fit
-            changed = changed or best.st.nk[j] != current
+            changed = changed or best.structure.nk[j] != current
             scan[j] = {"candidates": tuple(candidates), "scores": tuple(float(x) for x in scores),
                        "bj_loss": dict(sorted(losses.items()))}
         if not changed:
@@ -1210,46 +1259,70 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
 # --------------------------------------------------------------------------- result assembly
 
 
+def _covariance(J, sigma2, p):
+    """``sigma2 (J'J)^-1`` (first p rows/columns) by SVD; also whether J is rank deficient."""
+    if J.shape[1] == 0:
+        return np.zeros((0, 0)), False
+    _, s, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = s > 1e-12 * s[0] if s[0] > 0 else np.zeros_like(s, bool)
+    Vk = Vt[keep].T[:p]
+    cov = sigma2 * (Vk / s[keep] ** 2) @ Vk.T
+    return (cov + cov.T) / 2, bool(not np.all(keep))
+
+
 def _make_result(fit, y, U, scan, how, max_lag, confidence):
-    st = fit.st
-    p = st.n_params
-    eps = fit.problem.fun(fit.theta)
-    n_eff = len(eps)
-    sigma2 = float(eps @ eps) / max(n_eff - st.n_total, 1)
-    rank_deficient = False
-    if st.n_total:
-        J = fit.problem.jac(fit.theta)
-        _, s, Vt = np.linalg.svd(J, full_matrices=False)
-        keep = s > 1e-12 * s[0] if s[0] > 0 else np.zeros_like(s, bool)
-        rank_deficient = bool(not np.all(keep))
-        Vk = Vt[keep].T[:p]
-        cov = sigma2 * (Vk / s[keep] ** 2) @ Vk.T
-        cov = (cov + cov.T) / 2
+    st = fit.structure
+    if fit.noise is None:
+        # prediction focus: sigma^2 (J'J)^-1 of the joint fit, nuisance initial state included in J
+        eps = fit.problem.fun(fit.theta)
+        sigma2 = float(eps @ eps) / max(len(eps) - st.n_total, 1)
+        cov, rank_deficient = _covariance(fit.problem.jac(fit.theta), sigma2, st.n_params)
+        Bs, Fs, C, D = st.unpack(fit.theta)
+        loss, ls, initial_state = fit.loss, fit.ls, fit.theta[st.n_params:]
     else:
-        cov = np.zeros((0, 0))
+        # simulation focus: output-error B, F with the sandwich covariance under v = (C/D) e
+        # ([2]_ eq. 9.42), block-diagonal with the ARMA covariance of C, D
+        noise = fit.noise
+        eps = noise.problem.fun(noise.theta)
+        sigma2 = float(eps @ eps) / max(len(eps) - noise.st.n_total, 1)
+        _, _, C, D = noise.st.unpack(noise.theta)
+        Bs, Fs, _, _ = fit.st.unpack(fit.theta)
+        psi = fit.problem.jac(fit.theta)
+        z = scipy.signal.lfilter(C, D, psi[::-1], axis=0)[::-1]
+        p_g = fit.st.n_params
+        if psi.shape[1]:
+            minv, rank_deficient = _covariance(psi, 1.0, psi.shape[1])
+            cov_g = sigma2 * (minv @ (z.T @ z) @ minv)[:p_g, :p_g]
+        else:
+            cov_g, rank_deficient = np.zeros((0, 0)), False
+        cov_h, rd_h = _covariance(noise.problem.jac(noise.theta), sigma2, noise.st.n_params)
+        cov = scipy.linalg.block_diag(cov_g, cov_h)
+        rank_deficient = rank_deficient or rd_h
+        loss, ls = noise.loss, fit.ls
+        initial_state = np.concatenate([fit.theta[p_g:], noise.theta[noise.st.n_params:]])
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
-    Bs, Fs, C, D = st.unpack(fit.theta)
     ysim = _simulate_parts(Bs, Fs, st.nk, U).sum(axis=0)
-    ls = fit.ls
     info = {
+        "focus": "prediction" if fit.noise is None else "simulation",
         "nfev": None if ls is None else int(ls.nfev),
         "status": None if ls is None else int(ls.status),
         "message": None if ls is None else str(ls.message),
         "optimality": None if ls is None else float(ls.optimality),
+        "output_error_loss": float(fit.loss) if fit.noise is not None else None,
         "vaf": _vaf(y, ysim) if float(y @ y) > 0 else float("nan"),
         "initial": "estimate" if st.ic else "zero",
-        "initial_state": tuple(float(x) for x in fit.theta[p:]),
+        "initial_state": tuple(float(x) for x in initial_state),
         "n_skip": st.n_skip,
         "delay_search": how,
         "delay_scan": scan,
         "rank_deficient": rank_deficient,
     }
-    wt = whiteness_test(eps, U[st.n_skip:], max_lag=max_lag, confidence=confidence,
+    wt = whiteness_test(eps, U[len(y) - len(eps):], max_lag=max_lag, confidence=confidence,
                         n_noise_params=st.nc + st.nd)
     return BoxJenkinsResult(
-        B=tuple(_ro(b.copy()) for b in Bs), F=tuple(_ro(f) for f in Fs), C=_ro(C), D=_ro(D),
+        B=tuple(_ro(np.array(b)) for b in Bs), F=tuple(_ro(f) for f in Fs), C=_ro(C), D=_ro(D),
         delays=tuple(int(k) for k in st.nk), noise_variance=sigma2, covariance=_ro(cov), se=_ro(se),
-        parameter_names=st.names(), loss=fit.loss, n_samples=len(y), whiteness=wt, fit_info=info)
+        parameter_names=st.names(), loss=float(loss), n_samples=len(y), whiteness=wt, fit_info=info)
 
 
 # --------------------------------------------------------------------------- validation helpers

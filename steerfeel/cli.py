@@ -1,6 +1,6 @@
 """The ``steerfeel`` command line: a thin layer over the Python API.
 
-Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``demo`` (run
+Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``fit``, ``demo`` (run
 ``steerfeel COMMAND --help`` for options and examples).  Results go to
 stdout, progress and diagnostics to stderr.  Every user error (a
 :class:`~steerfeel.errors.SteerfeelError`, or misuse of the options) is
@@ -352,6 +352,7 @@ Examples:
   steerfeel cohort --drivers 13 --seed 1 --out cohort
   steerfeel plot cohort/driver_01_trial_3.csv --out t3.png --window validation
   steerfeel params --set cocontracted
+  steerfeel fit cohort --profile quick --workers 2 --out fit
 
 Errors are reported as one line on stderr with exit status 2.
 """
@@ -413,6 +414,103 @@ Examples:
 """
 
 
+_FIT_EPILOG = """\
+Runs the identification of Niu & Cole (2024) on every driver: Box-Jenkins fit per
+trial (VAF upper bound, noise model), the four-step procedure of their Table 2
+(GA with DEAP, then SLSQP), the W noise scaling, standard errors and Cramer-Rao
+bounds, flags for parameters the data cannot see, per-trial parameter sets and
+validation on the last minute.  With two or more drivers sharing their
+disturbance histories, the averaged driver too.
+
+Profiles (--profile):
+  paper   the paper's 100 random starting points, full procedure (default)
+  quick   40 individuals, few generations (the demo)
+  ci      tiny GA and short SQP (tests)
+--config FILE.toml overrides any setting of the profile (keys: see docs/fit.toml).
+
+Results: OUT/<driver>/result.json and params.csv (averaged driver: OUT/averaged/),
+OUT/summary.csv, OUT/summary.json, OUT/fit.json.  Every finished stage is
+checkpointed; after an interruption, the same command with --resume continues
+and gives the same numbers as an uninterrupted run.
+
+Examples:
+  steerfeel fit cohort13 --out fit13
+  steerfeel fit cohort13 --out fit13 --resume
+  steerfeel fit cohort13 --only driver_01,driver_02 --profile quick --workers 2 --out fit_quick
+  steerfeel fit d01_t1.csv d01_t2.csv d01_t3.csv --profile ci --out fit_d01
+  steerfeel fit cohort13 --scheduler tcp://10.0.0.5:8786 --out fit13
+"""
+
+
+def _cmd_fit(args):
+    import signal
+
+    from identification.config import load_config, profile
+    from identification.runner import fit_cohort
+
+    config = profile(args.profile)
+    if args.config:
+        config = load_config(args.config, base=config)
+    if args.steps:
+        try:
+            steps = tuple(int(s) for s in args.steps.split(","))
+        except ValueError:
+            raise ParameterError(f"--steps: expected e.g. 1,2,3,4, got {args.steps!r}") from None
+        try:
+            config = config.replace(steps=steps)
+        except ParameterError as exc:
+            raise ParameterError(f"--steps: {exc}") from None
+    only = [d.strip() for d in args.only.split(",") if d.strip()] if args.only else None
+    if args.workers < 1:
+        raise ParameterError(f"--workers: expected a positive integer, got {args.workers}")
+    if args.scheduler and args.workers != 1:
+        raise ParameterError("--workers and --scheduler exclude each other (the cluster has its own workers)")
+
+    def on_term(signum, frame):  # SIGTERM: stop like Ctrl-C; finished stages are on disk
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+
+    def progress(ev):
+        if ev.get("event") == "start":
+            print(f"{ev['driver']}: {ev['stage']} ...", file=sys.stderr, flush=True)
+        elif ev.get("event") == "done" and ev.get("stage") != "driver":
+            print(f"{ev['driver']}: {ev['stage']} done (cost {ev.get('fun', float('nan')):.6g})",
+                  file=sys.stderr, flush=True)
+        elif ev.get("event") == "failed":
+            print(f"{ev['driver']}: FAILED: {ev['message']}", file=sys.stderr, flush=True)
+        elif ev.get("event") == "done":
+            print(f"{ev['driver']}: finished", file=sys.stderr, flush=True)
+
+    try:
+        fit = fit_cohort(args.data, args.out, config=config, seed=args.seed, workers=args.workers,
+                         scheduler=args.scheduler, resume=args.resume, only=only, sampling=args.sampling,
+                         progress=progress)
+    except KeyboardInterrupt:
+        print(f"steerfeel: interrupted; finished stages are kept in {args.out}: continue with --resume",
+              file=sys.stderr)
+        return 130
+    for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):
+        res = fit.results[driver]
+        _out(f"== {driver} ==")
+        _out(res.table())
+        vafs = ", ".join(f"trial {n}: {v.get('vaf_identification', float('nan')):.1f} "
+                         f"(BJ {v.get('bj_vaf_identification', float('nan')):.1f}, "
+                         f"validation {v.get('vaf_validation', float('nan')):.1f})" for n, v in sorted(res.vaf.items()))
+        _out(f"VAF [%] single set, identification window: {vafs}")
+        if res.flags.get("unseen"):
+            _out(f"not pinned down by these data (kept at their start values, not identified): "
+                 f"{', '.join(res.flags['unseen'])}")
+        _out(f"W: {res.flags.get('W_scaling', '')}")
+        _out()
+    if fit.resumed:
+        _out(f"kept from the interrupted run: {', '.join(fit.resumed)}")
+    for driver, msg in sorted(fit.failed.items()):
+        _out(f"FAILED {driver}: {msg}")
+    _out(f"results in {fit.out_dir}/ (summary.csv, <driver>/result.json)")
+    return EXIT_OK if not fit.failed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``steerfeel`` command."""
     from .parameters import PARAMETER_SETS
@@ -420,7 +518,7 @@ def build_parser() -> argparse.ArgumentParser:
     sets = ", ".join(PARAMETER_SETS)
     parser = _Parser(prog="steerfeel", formatter_class=_Formatter, allow_abbrev=False,
                      description="Neuromuscular LQG driver steering model with torque feedback "
-                                 "(Niu & Cole 2024): simulate, cohorts, plots.",
+                                 "(Niu & Cole 2024): simulate, cohorts, plots, identification.",
                      epilog=_MAIN_EPILOG)
     parser.add_argument("--version", action="version", version=f"steerfeel {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -468,6 +566,21 @@ def build_parser() -> argparse.ArgumentParser:
     param_options(p)
     p.add_argument("--out", metavar="FILE.toml", help="write the parameters as TOML instead of printing")
     p.set_defaults(func=_cmd_params)
+
+    p = add("fit", "identify driver parameters from trial records", _FIT_EPILOG)
+    p.add_argument("data", nargs="+", metavar="DATA", help="a cohort directory (manifest.json) or trial files")
+    p.add_argument("--out", required=True, metavar="RESULTS", help="results directory")
+    p.add_argument("--profile", default="paper", metavar="NAME", help="paper (default), quick or ci")
+    p.add_argument("--config", metavar="FILE.toml", help="settings overriding the profile")
+    p.add_argument("--only", metavar="DRIVER,...", help="fit only these drivers")
+    p.add_argument("--steps", metavar="1,2,3,4", help="steps of the single-set procedure (default all)")
+    p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
+                   help="force the time base of the records (default: by jitter)")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler (instead of local workers)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run in RESULTS")
+    p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
+    p.set_defaults(func=_cmd_fit)
 
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")

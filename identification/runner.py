@@ -1,0 +1,244 @@
+"""Fitting a cohort: every driver, the averaged driver, checkpoints and resume.
+
+:func:`fit_cohort` validates all the data first (missing trials, records
+shorter than the windows, NaN, drivers whose disturbance histories differ
+when the averaged driver is requested), then fits each driver with
+:func:`identification.procedure.identify` and writes
+
+* ``OUT/<driver>/result.json`` and ``params.csv`` (atomically, once the
+  driver is finished; never overwritten by a failed run),
+* ``OUT/<driver>/checkpoints/`` (every finished stage),
+* ``OUT/<driver>/error.txt`` when a driver fails (the others go on),
+* ``OUT/averaged/`` for the averaged driver,
+* ``OUT/summary.csv``, ``OUT/summary.json`` and ``OUT/fit.json`` (settings,
+  seed, data, versions).
+
+With ``resume=True`` finished drivers are kept and unfinished ones continue
+from their last checkpoint; the final numbers are identical to an
+uninterrupted run.  Drivers are spread over the engine's workers (one task
+per driver, each fitted serially inside its worker), or, for a single
+driver, the objective evaluations are.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import steerfeel as sf
+
+from .config import FitConfig
+from .data import AVERAGED, average_driver, load_records
+from .engine import SerialEngine, make_engine
+from .procedure import IdentificationResult, _atomic_json, _versions, identify
+
+__all__ = ["CohortFit", "fit_cohort", "summary_rows"]
+
+
+@dataclass(frozen=True)
+class CohortFit:
+    """Outcome of :func:`fit_cohort`.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+    results : dict
+        ``driver -> IdentificationResult`` of the finished drivers.
+    failed : dict
+        ``driver -> one-line reason``.
+    resumed : tuple of str
+        Drivers whose finished result was kept from an earlier run.
+    """
+
+    out_dir: Path
+    results: dict
+    failed: dict
+    resumed: tuple
+
+
+def _fit_manifest(records, config, seed, drivers):
+    return {"seed": int(seed), "config": config.to_dict(), "drivers": list(drivers),
+            "files": {d: {str(n): str(r.metadata.get("file", "")) for n, r in sorted(recs.items())}
+                      for d, recs in records.items()},
+            "versions": _versions()}
+
+
+class _DriverTask:
+    """Picklable task: fit one driver, write its result; returns (driver, result dict or error)."""
+
+    def __init__(self, out_dir, config, seed):
+        self.out_dir = str(out_dir)
+        self.config = config
+        self.seed = seed
+
+    def __call__(self, item):
+        driver, records, W_fixed = item
+        return _fit_one(driver, records, Path(self.out_dir), self.config, self.seed, None, None, W_fixed)
+
+
+def _fit_one(driver, records, out_dir, config, seed, engine, progress, W_fixed=None):
+    ddir = out_dir / driver
+    try:
+        res = identify(records, config=config, seed=seed, engine=engine, progress=progress,
+                       checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a failed driver is reported; the others go on
+        msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        ddir.mkdir(parents=True, exist_ok=True)
+        (ddir / "error.txt").write_text(msg + "\n\n" + traceback.format_exc())
+        return driver, None, msg
+    res.save(ddir)
+    err = ddir / "error.txt"
+    if err.exists():
+        err.unlink()
+    return driver, res.to_dict(), ""
+
+
+def summary_rows(results: dict) -> list:
+    """One row per driver: every identified parameter, its se and status, VAF per trial and window."""
+    rows = []
+    for driver in sorted(results, key=lambda d: (d == AVERAGED, d)):
+        res = results[driver]
+        row = {"driver": driver}
+        for name in sf.IDENTIFIED:
+            row[name] = getattr(res.params, name)
+            row[f"se_{name}"] = res.se.get(name, float("nan"))
+            row[f"status_{name}"] = ("unseen" if name in res.flags.get("unseen", ()) else
+                                     "at_bound" if name in res.flags.get("at_bound", ()) else "identified")
+        for n, v in sorted(res.vaf.items()):
+            for key in ("vaf_identification", "vaf_validation", "bj_vaf_identification", "bj_vaf_validation"):
+                if key in v:
+                    row[f"trial{n}_{key}"] = v[key]
+            if n in res.per_trial:
+                row[f"trial{n}_per_trial_vaf_identification"] = res.per_trial[n]["vaf"].get("vaf_identification")
+        rows.append(row)
+    return rows
+
+
+def _write_summary(out_dir, results, failed):
+    rows = summary_rows(results)
+    _atomic_json(out_dir / "summary.json", {"drivers": rows, "failed": failed})
+    if rows:
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        lines = [",".join(cols)]
+        for r in rows:
+            lines.append(",".join("" if r.get(c) is None else (repr(r[c]) if isinstance(r.get(c), float) else
+                                                                str(r[c])) for c in cols))
+        tmp = out_dir / "summary.csv.tmp"
+        tmp.write_text("\n".join(lines) + "\n")
+        tmp.replace(out_dir / "summary.csv")
+
+
+def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int = 1, scheduler=None,
+               resume: bool = False, only=None, sampling=None, progress=None) -> CohortFit:
+    """Fit every driver of a cohort (and the averaged driver).
+
+    Parameters
+    ----------
+    data : path or sequence of paths
+        A cohort directory (with ``manifest.json``) or trial files.
+    out_dir : path
+        Results directory.
+    config : FitConfig
+    seed : int
+    workers : int
+        Local worker processes (1: serial).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (instead of a local cluster).
+    resume : bool
+        Continue an interrupted run in ``out_dir``.
+    only : sequence of str, optional
+        Drivers to fit.
+    sampling : str, optional
+        The reader's sampling policy.
+    progress : callable, optional
+        Called with event dicts (driver, stage, event).
+
+    Returns
+    -------
+    CohortFit
+    """
+    out_dir = Path(out_dir)
+    records = load_records(data, sampling=sampling, only=only, trials=config.trials)
+    drivers = sorted(records)
+    averaged = None
+    if config.averaged and len(drivers) >= 2:
+        averaged = average_driver(records)
+        if AVERAGED in records:
+            raise sf.DataError(f"a driver is called '{AVERAGED}', the averaged driver's reserved id")
+    manifest = _fit_manifest(records, config, seed, drivers + ([AVERAGED] if averaged else []))
+    fit_json = out_dir / "fit.json"
+    if out_dir.exists() and any(out_dir.iterdir()):
+        if not resume:
+            raise sf.SteerfeelError(f"{out_dir}: results directory exists and is not empty (use --resume to "
+                                    f"continue that run, or choose another --out)")
+        if not fit_json.exists():
+            raise sf.SteerfeelError(f"{out_dir}: not a steerfeel fit directory (no fit.json); cannot resume")
+        old = json.loads(fit_json.read_text())
+        for key in ("seed", "config", "drivers"):
+            if old.get(key) != json.loads(json.dumps(manifest[key])):
+                raise sf.SteerfeelError(f"{out_dir}: --resume with a different {key} than the interrupted run")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _atomic_json(fit_json, manifest)
+
+    results, failed, resumed = {}, {}, []
+    todo = []
+    for d in drivers:
+        if resume and (out_dir / d / "result.json").exists():
+            results[d] = IdentificationResult.load(out_dir / d)
+            resumed.append(d)
+        else:
+            todo.append(d)
+
+    with make_engine(workers=workers, scheduler=scheduler) as engine:
+        if len(todo) > 1 and engine.n_workers > 1:
+            task = _DriverTask(out_dir, config, seed)
+            items = [(d, records[d], None) for d in todo]
+            for _, (d, res, msg) in engine.map_unordered(task, items):
+                _collect(d, res, msg, results, failed, progress)
+        else:
+            for d in todo:
+                inner = engine if engine.n_workers > 1 else SerialEngine()
+                d_, res, msg = _fit_one(d, records[d], out_dir, config, seed, inner, progress)
+                _collect(d_, res, msg, results, failed, progress)
+        if averaged is not None:
+            if resume and (out_dir / AVERAGED / "result.json").exists():
+                results[AVERAGED] = IdentificationResult.load(out_dir / AVERAGED)
+                resumed.append(AVERAGED)
+            else:
+                W_fixed = None
+                if config.averaged_W == "mean":
+                    Ws = [_step1_W(results[d]) for d in drivers if d in results]
+                    Ws = [w for w in Ws if math.isfinite(w)]
+                    if not Ws:
+                        failed[AVERAGED] = "no individual driver's scaled W to average"
+                    W_fixed = float(np.mean(Ws)) if Ws else None
+                if AVERAGED not in failed:
+                    d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed)
+                    _collect(d_, res, msg, results, failed, progress)
+    _write_summary(out_dir, results, failed)
+    return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed))
+
+
+def _step1_W(result):
+    for st in result.steps:
+        if st.get("stage") == "step1" and "W_scaling" in st:
+            return float(st["W_scaling"]["W"])
+    return float("nan")
+
+
+def _collect(driver, res, msg, results, failed, progress):
+    if res is None:
+        failed[driver] = msg
+        if progress:
+            progress({"driver": driver, "stage": "driver", "event": "failed", "message": msg})
+    else:
+        results[driver] = IdentificationResult.from_dict(res)
+        if progress:
+            progress({"driver": driver, "stage": "driver", "event": "done"})
