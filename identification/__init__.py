@@ -11,12 +11,20 @@ prediction error (:mod:`identification.objective`), the W noise scaling
 (:mod:`identification.uncertainty`).
 """
 
+from .boxjenkins import BoxJenkinsResult, WhitenessTest, box_jenkins, whiteness_test
 from .engine import DaskEngine, Engine, SerialEngine, make_engine
 from .metrics import model_efficiency, vaf
 from .optimize import FitResult, GAResult, OptimizerConfig, minimize, refine_sqp, run_ga
 from .problem import DEFAULT_PENALTY, TRANSFORMS, Problem
+from .procedure import IdentificationResult, identify
+from .config import PROFILES, FitConfig, load_config, profile
+from .runner import fit_cohort
+from .snr import SNRPredictionError, SNRResult, identify_snr, snr_bounds, snr_fixed_point, snr_limits
 
 __all__ = [
+    "BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test",
+    "FitConfig", "IdentificationResult", "PROFILES", "SNRPredictionError", "SNRResult", "fit_cohort", "identify",
+    "identify_snr", "load_config", "profile", "snr_bounds", "snr_fixed_point", "snr_limits",
     "DEFAULT_PENALTY", "DaskEngine", "Engine", "FitResult", "GAResult", "OptimizerConfig", "Problem",
     "SerialEngine", "TRANSFORMS", "make_engine", "minimize", "model_efficiency", "refine_sqp", "run_ga", "vaf",
 ]

@@ -29,7 +29,15 @@ Jacobian (the PEM gradients are filtered, shifted signals):
 * d eps / d d_i = +(1/C) v(k - i),  with v = y - sum_j w_j.
 
 Because the filters start from rest these are the exact derivatives of the
-computed ``eps`` (not an asymptotic approximation).
+computed ``eps`` (not an asymptotic approximation).  By default the
+predictor's initial state is estimated too: it enters linearly, as impulse
+trains ``p_j`` and ``g`` added at the start, ``w_j = (B_j u_j + p_j)/F_j``
+and ``eps = (D v + g)/C``, whose derivatives are shifted impulse responses of
+``D/(C F_j)`` and ``1/C``.
+
+:class:`BoxJenkinsResult` holds the polynomials, the covariance and the
+residual tests, and simulates (``simulate``), prewhitens (``prewhiten``,
+``D/C``), predicts and scores (``vaf``, [1]_ eq. 4) with filters from rest.
 
 References
 ----------
@@ -37,9 +45,11 @@ References
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024, section 4.1, eqs. (2) and (4).
 .. [2] L. Ljung, *System Identification: Theory for the User*, 2nd ed.,
-   Prentice Hall, 1999: sections 4.2 (Box-Jenkins structure), 7.6 and 15.2
-   (instrumental variables, refined IV), 10.2-10.3 (Gauss-Newton PEM and
-   gradients), 9.2 (asymptotic covariance), 16.6 (residual tests).
+   Prentice Hall, 1999: sections 4.2 (Box-Jenkins structure), 7.6
+   (instrumental variables), 9.2-9.3 (asymptotic covariance, with and
+   without a correct noise model), 10.2-10.3 (Gauss-Newton PEM and its
+   gradients), 10.4 (multistage methods: high-order ARX, IV), 16.6
+   (residual analysis).
 .. [3] MathWorks, "bj: Estimate Box-Jenkins polynomial model using time
    domain data", System Identification Toolbox documentation
    (``sys = bj(data, [nb nc nd nf nk])``; ``nb`` is "order of the B
@@ -77,6 +87,8 @@ _INIT_SHRINK = 0.9999
 """Initial estimates are pulled to radius ``_INIT_SHRINK * stability_radius``."""
 _SWEEPS = 3
 """Backfitting sweeps of the multi-input initialisation and of the delay scan."""
+_SCREEN_SRIV = 2
+"""SRIV iterations per screened delay (the ARX start on a noise-free target is already close)."""
 
 
 # --------------------------------------------------------------------------- results
@@ -113,7 +125,7 @@ class WhitenessTest:
     cross_statistic : ndarray, shape (m,)
         ``N r' R_u^+ r`` with ``R_u`` the Toeplitz matrix of the input's
         normalised autocorrelation (the asymptotic covariance of ``sqrt(N)
-        r`` when ``eps`` is white and independent of ``u``, [2]_ eq. 16.67),
+        r`` when ``eps`` is white and independent of ``u``, [2]_ section 16.6),
         restricted to the eigen-directions of ``R_u`` above 1e-8 of its
         largest eigenvalue; chi-square with ``cross_dof[j]`` degrees of freedom.
     cross_dof : ndarray of int, shape (m,)
@@ -185,30 +197,38 @@ class BoxJenkinsResult:
     delays : tuple of int
         Input delays ``nk_j`` [samples].
     noise_variance : float
-        Innovation variance sigma^2: ``sum eps^2 / (N - n_params)`` on the
-        fitted data [unit of y squared].
+        Innovation variance sigma^2: ``sum eps^2 / (n_used - n_fitted)`` on the
+        fitted data, ``n_used`` the samples in the loss and ``n_fitted`` the
+        parameters including the initial state [unit of y squared].
     covariance : ndarray, shape (n_params, n_params)
-        Parameter covariance ``sigma^2 (J'J)^-1`` ([2]_ eq. 9.18), ordered as
-        :attr:`parameter_names` (NaN for a model not estimated from data).
+        Parameter covariance ``sigma^2 (J'J)^-1`` ([2]_ section 9.2; for the
+        simulation focus the output-error sandwich, see :func:`box_jenkins`),
+        ordered as :attr:`parameter_names` (NaN for a given model; inf on
+        the diagonal for parameters the data do not determine).
     se : ndarray, shape (n_params,)
-        Standard errors, ``sqrt(diag(covariance))``.
+        Standard errors, ``sqrt(diag(covariance))`` (NaN if not positive).
     parameter_names : tuple of str
         ``"b{i}[{j}]"`` (coefficient ``b_i`` of input ``j``, ``i`` from 1 as
         in MATLAB, ``j`` from 0), then ``"f{i}[{j}]"``, ``"c{i}"``, ``"d{i}"``:
         all ``b`` of input 0, of input 1, ..., all ``f`` likewise, then
         ``c``, then ``d``.
     loss : float
-        ``mean(eps^2)`` on the fitted data (MATLAB's loss function).
+        ``mean(eps^2)`` over the samples in the loss (MATLAB's loss function).
     n_samples : int
         Number of samples fitted (0 for a given model).
     whiteness : WhitenessTest or None
         Residual tests on the fitted data (None for a given model).
     fit_info : dict
-        Optimiser and search details: ``nfev``, ``status``, ``message``,
-        ``optimality``, ``vaf`` (of the fitted data), ``delay_search`` and
-        ``delay_scan`` (per searched input, the screening score of every
-        candidate and the Box-Jenkins loss of the refined ones),
-        ``rank_deficient``.
+        Details of the fit: ``focus``; ``nfev``, ``status``, ``message``,
+        ``optimality`` of the final least-squares fit (the output-error fit
+        for the simulation focus, whose loss is ``output_error_loss``);
+        ``vaf`` on the fitted data (filters from rest); ``initial``,
+        ``initial_state`` (the estimated initial-state parameters) and
+        ``n_skip`` (samples left out at the start); ``delay_search`` and
+        ``delay_scan`` (per searched input: ``candidates``, their screening
+        ``scores`` and the ``bj_loss`` of every fully fitted delay);
+        ``rank_deficient``; ``boundary`` (polynomials with a root at the
+        stability radius).
     """
 
     B: tuple
@@ -292,10 +312,6 @@ class BoxJenkinsResult:
     def parameters(self) -> np.ndarray:
         """Parameter vector ordered as :attr:`parameter_names`."""
         return _pack(self.B, self.F, self.C, self.D)
-
-    def _structure(self):
-        o = self.orders
-        return _Structure(o["nb"], o["nf"], o["nc"], o["nd"], o["nk"])
 
     # ---------------------------------------------------------------- signals
 
@@ -467,8 +483,8 @@ class BoxJenkinsResult:
 
 
 def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40), delay_search="screen",
-                n_candidates=3, focus="prediction", initial="estimate", max_iter=200, tol=1e-10, stability_radius=0.9999, max_lag=25,
-                confidence=0.99) -> BoxJenkinsResult:
+                n_candidates=3, focus="prediction", initial="estimate", max_iter=200, tol=None,
+                stability_radius=0.9999, max_lag=25, confidence=0.99) -> BoxJenkinsResult:
     """Estimate a multi-input Box-Jenkins model by the prediction-error method.
 
     Parameters
@@ -491,22 +507,42 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
     delay_range : tuple of int
         ``(lowest, highest)`` delay searched, inclusive [samples].
     delay_search : {"screen", "full"}
-        ``"screen"`` (default): for each candidate delay a fast output-error
-        fit (SRIV, [4]_) whose residual is scored by the innovation variance
-        of a long autoregression (the Box-Jenkins loss with the noise model
-        replaced by a long AR), then the full Box-Jenkins fit at the
-        ``n_candidates`` best-scored delays (plus the current one); the
-        delay of least Box-Jenkins loss wins.  ``"full"``: the full
-        Box-Jenkins fit at every candidate.  With several inputs the search
-        is coordinate-wise (one input at a time, the others at their current
-        delays) and repeated until no delay changes (at most 3 sweeps).
+        ``"screen"`` (default): every candidate delay is scored by a cheap
+        linear fit (see Notes), then the full fit is run at the
+        ``n_candidates`` best-scored delays (and the current one) and the
+        delay of least loss wins.  ``"full"``: the full fit at every
+        candidate.  With several inputs the search is coordinate-wise (one
+        input at a time, the others at their current delays), repeated until
+        no delay changes (at most 3 sweeps).
     n_candidates : int
-        Number of best-screened delays refined by the full fit (>= 1).
+        Number of best-screened delays given the full fit (>= 1).
+    focus : {"prediction", "simulation"}
+        ``"prediction"`` (default, MATLAB's default ``Focus``): minimise the
+        one-step prediction error ``eps`` over all of ``B_j, F_j, C, D``.
+        ``"simulation"``: minimise the simulation (output) error over
+        ``B_j, F_j`` (an output-error fit), then fit ``C, D`` to its residual
+        ``v`` by the prediction-error ARMA fit ``eps = (D/C) v``; delays are
+        then ranked by the simulation error.  See Notes for when to use it.
+    initial : {"estimate", "zero"}
+        ``"estimate"`` (default): the predictor's initial state is estimated
+        with the parameters (``sum nf_j + max(nc, nd)`` nuisance parameters,
+        entering linearly) and the first ``max_j(nk_j + nb_j) - 1`` samples,
+        where unknown pre-sample inputs act directly, are left out of the
+        loss (with a delay search: the largest candidate's count, the same for
+        every candidate).  ``"zero"``: every filter starts from rest and
+        every sample counts.  Records cut from the middle of a longer run
+        need ``"estimate"``: from rest, the start-up transient of a slow
+        noise model can outweigh the rest of the loss by orders of magnitude.
     max_iter : int
         Maximum number of residual evaluations of each nonlinear
         least-squares fit (``max_nfev`` of :func:`scipy.optimize.least_squares`).
-    tol : float
-        ``ftol``, ``xtol`` and ``gtol`` of the least-squares fit.
+    tol : float, optional
+        ``ftol``, ``xtol`` and ``gtol`` of the least-squares fits.  Default:
+        ``xtol = gtol = 1e-8`` and ``ftol = 0.01 / N``, i.e. a fit stops once
+        a step lowers ``N loss / sigma^2`` (twice the Gaussian
+        log-likelihood) by less than 0.01, a change of no statistical
+        consequence; it saves many iterations along flat valleys (near
+        pole-zero cancellations of over-parameterised noise models).
     stability_radius : float
         Every root of ``F_j``, ``C`` and ``D`` is kept at modulus below
         this, in (0, 1] (default 0.9999).
@@ -530,28 +566,51 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
 
     Notes
     -----
-    *Initialisation* (each fit): ARX least squares, then simplified refined
-    instrumental variables (SRIV [4]_, [2]_ section 15.2: instruments from
-    the current model's simulated output, data prefiltered by ``1/F``,
-    iterated, the iterate of least simulation error kept) for every
-    ``B_j, F_j`` - by backfitting over the inputs when there are several -
-    then ``C, D`` from the residual ``v = y - sum B/F u`` by Hannan-Rissanen
-    [5]_ (long AR, then a linear regression on lagged ``v`` and innovations)
-    refined by a prediction-error ARMA fit on ``v``.  Roots outside the unit
-    circle are reflected (``1/conj(root)``) and pulled to radius
-    ``0.99 stability_radius``.
+    *Initialisation* (each fit at given delays): a long ARX (order
+    ``L = min(20, N/50)``, FIR of ``nb_j + L`` taps) estimates the inverse
+    noise model ``A_L`` and the input models.  Two starts for the
+    ``B_j, F_j`` are built: the ARX + SRIV ([4]_) reduction of the long
+    ARX's noise-free response, and SRIV on the data themselves (backfitting
+    over the inputs); from each an output-error fit is run (on the data
+    prefiltered by ``A_L`` for the prediction focus, i.e. the Box-Jenkins
+    loss with the noise model fixed at ``1/A_L``) and the better is kept.
+    ``C, D`` come from its residual by Hannan-Rissanen [5]_ refined by a
+    prediction-error ARMA fit.  Roots outside the unit circle are reflected
+    (``1/conj(root)``) and pulled inside ``0.9999 stability_radius``.
 
     *Estimation*: :func:`scipy.optimize.least_squares` (trust-region
-    reflective, ``x_scale="jac"``) on ``eps`` with the analytic Jacobian of
-    the module docstring.  A trial step that puts a root of ``F_j``, ``C``
-    or ``D`` at or beyond ``stability_radius`` is rejected (the residual is
-    returned as inf, which makes the trust region shrink), so every iterate,
-    and the result, is strictly stable.
+    reflective, ``x_scale="jac"``) with the analytic Jacobian of the module
+    docstring.  A trial step that puts a root of ``F_j``, ``C`` or ``D`` at
+    or beyond ``stability_radius`` is rejected (its residual is returned as
+    inf, which makes the trust region shrink), so every iterate, and the
+    result, is strictly stable.  ``fit_info["boundary"]`` lists the
+    polynomials with a root within 1e-4 of ``stability_radius`` (a
+    constrained optimum: treat with care).
 
-    *Covariance*: ``sigma^2 (J'J)^-1`` from the SVD of the Jacobian at the
-    optimum ([2]_ eq. 9.18); directions with singular value below
-    ``1e-12`` of the largest are dropped (pseudo-inverse) and
-    ``fit_info["rank_deficient"]`` is set.
+    *Delay screening*: per input, one long ARX with its FIR spanning
+    ``delay_range``; per candidate, the ARX + SRIV reduction of its
+    noise-free response to the structure at that delay, scored by the
+    output-error loss on the data (prefiltered by ``A_L`` for the prediction
+    focus), initial state fitted, over the same samples for all candidates.
+    The score is a cheap stand-in for the fit's loss; the final choice is
+    always by the full fit's loss among the best-scored candidates.
+
+    *Covariance*: ``sigma^2 (J'J)^-1`` of the model parameters from the SVD
+    of the column-normalised Jacobian at the optimum, the initial-state
+    columns projected out ([2]_ section 9.2).  For the simulation focus, the
+    output-error sandwich ``sigma^2 M^-1 Psi' H H' Psi M^-1`` (``M = Psi'
+    Psi``, ``H`` the Toeplitz matrix of ``C/D``; [2]_ section 9.3) for
+    ``B_j, F_j``, block-diagonal with the ARMA covariance of ``C, D``.
+    Parameters in a direction of relative singular value below 1e-10 get an
+    infinite variance (``fit_info["rank_deficient"]``).
+
+    *Which focus*: with the exact structure both are consistent; the
+    prediction focus is efficient.  With an under-modelled ``B/F`` and a
+    noise model whose innovations are tiny next to its low-frequency power
+    (smooth outputs sampled fast, e.g. steerfeel's noise-free-sensor
+    handwheel angle at 100 Hz), the prediction loss hardly depends on the
+    low-frequency input model, and its simulation VAF is then poorly
+    determined; the simulation focus gives the VAF upper bound directly.
     """
     y = _check_signal(y, "y", error=DataError)
     U = _check_data_inputs(u, len(y))
@@ -570,8 +629,8 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
         raise ParameterError(f"delay_search must be one of {_DELAY_SEARCHES}, got {delay_search!r}")
     n_candidates = _int_scalar(n_candidates, "n_candidates", minimum=1)
     max_iter = _int_scalar(max_iter, "max_iter", minimum=1)
-    if not (isinstance(tol, numbers.Real) and 0 < tol < 1):
-        raise ParameterError(f"tol must be in (0, 1), got {tol!r}")
+    if tol is not None and not (isinstance(tol, numbers.Real) and 0 < tol < 1):
+        raise ParameterError(f"tol must be None or in (0, 1), got {tol!r}")
     if not (isinstance(stability_radius, numbers.Real) and 0 < stability_radius <= 1):
         raise ParameterError(f"stability_radius must be in (0, 1], got {stability_radius!r}")
     max_lag = _int_scalar(max_lag, "max_lag", minimum=1)
@@ -590,7 +649,9 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
         raise ParameterError(f"max_lag {max_lag} must be below half the record length ({n // 2})")
 
     ic = initial == "estimate"
-    opts = _Options(max_iter=max_iter, tol=float(tol), radius=float(stability_radius), ic=ic, focus=focus)
+    ftol = 0.01 / n if tol is None else float(tol)
+    xtol = 1e-8 if tol is None else float(tol)
+    opts = _Options(max_iter=max_iter, tol=xtol, radius=float(stability_radius), ic=ic, focus=focus, ftol=ftol)
     searched = [j for j in range(m) if fixed[j] is None]
     n_skip = max_lag_model - 1 if ic else 0
     st = _Structure(nb_t, nf_t, nc, nd, tuple(lo if d is None else d for d in fixed), ic=ic, n_skip=n_skip)
@@ -757,6 +818,7 @@ class _Options:
     radius: float
     ic: bool
     focus: str = "prediction"
+    ftol: float = 1e-8
 
 
 @dataclass
@@ -971,7 +1033,7 @@ def _pem(y, U, st, theta0, opts, prefilter=None):
         eps = problem.fun(theta0)
         return _Fit(st, theta0, float(np.mean(eps ** 2)), None, problem)
     ls = scipy.optimize.least_squares(problem.fun, theta0, jac=problem.jac, method="trf", x_scale="jac",
-                                      ftol=opts.tol, xtol=opts.tol, gtol=opts.tol, max_nfev=opts.max_iter)
+                                      ftol=opts.ftol, xtol=opts.tol, gtol=opts.tol, max_nfev=opts.max_iter)
     theta = ls.x
     eps = problem.fun(theta)
     return _Fit(st, theta, float(np.mean(eps ** 2)), ls, problem)
@@ -1027,7 +1089,8 @@ def _oe_loss(r, u, b, F, nk, skip):
         impulse[0] = 1.0
         h = scipy.signal.lfilter([1.0], F, impulse)
         Psi = np.column_stack([_shift(h, i) for i in range(nf)])
-        a = np.linalg.lstsq(Psi[skip:], e[skip:], rcond=None)[0]
+        P = Psi[skip:]
+        a = np.linalg.lstsq(P.T @ P, P.T @ e[skip:], rcond=1e-12)[0]  # normal equations: nf columns
         x = x + Psi @ a
         e = r - x
     return float(np.mean(e[skip:] ** 2)), x
@@ -1114,12 +1177,15 @@ def _initial_theta(y, U, st, opts, given=None):
 
     1. a long ARX ``A_L y = sum_j B_Lj u_j + e`` ([2]_ section 10.4): ``1/A_L``
        estimates the noise model and ``B_Lj/A_L`` the input models;
-    2. each ``B_j, F_j`` by ARX then SRIV ([4]_) model reduction of the
-       noise-free long-ARX response: target ``B_Lj u_j``, input ``A_L u_j``
-       (inputs in ``given``, index -> (b, F), are taken as they are);
-    3. output-error fit of all ``B_j, F_j``, on data prefiltered by ``A_L``
-       (prediction focus with a noise model: the Box-Jenkins loss with the
-       noise model fixed at ``1/A_L``) or raw (simulation focus);
+    2. two candidate starts for the ``B_j, F_j`` (inputs in ``given``, index
+       -> (b, F), are taken as they are): (a) ARX then SRIV ([4]_) reduction
+       of the noise-free long-ARX response of each input, weighted like the
+       criterion; (b) SRIV on the data themselves (backfitting over the
+       inputs).  The data are prefiltered by ``A_L`` for the prediction
+       focus with a noise model (the criterion is then the Box-Jenkins loss
+       with the noise model fixed at ``1/A_L``), raw otherwise;
+    3. an output-error fit of all ``B_j, F_j`` from each start, on the same
+       (prefiltered) data; the one of least loss is kept;
     4. prediction focus: ``C, D`` by Hannan-Rissanen ([5]_) and an ARMA
        prediction-error fit of its output error.
 
@@ -1130,20 +1196,47 @@ def _initial_theta(y, U, st, opts, given=None):
     m, n = st.m, len(y)
     L = _init_ar_order(n)
     A, BL = _long_arx(y, U, st.nk, [nb + L for nb in st.nb], L)
-    skip = max(st.n_skip, L)
-    Bs, Fs = [None] * m, [None] * m
+    weighted = opts.focus == "prediction" and st.nc + st.nd > 0
+    skip = max(st.n_skip, L) if weighted else st.n_skip
+    P = A if weighted else np.array([1.0])
+    yP = scipy.signal.lfilter(P, [1.0], y)
+    UP = scipy.signal.lfilter(P, [1.0], U, axis=0)
+    A_stable = _stabilise(A, radius)
+    fixed = {j: (np.asarray(b, float), _stabilise(np.asarray(F, float), radius)) for j, (b, F) in given.items()}
+    # (a) reduction of the long ARX's noise-free response
+    start_a = dict(fixed)
     for j in range(m):
-        if j in given:
-            Bs[j], Fs[j] = np.asarray(given[j][0], float), _stabilise(np.asarray(given[j][1], float), radius)
-            continue
-        uf = scipy.signal.lfilter(A, [1.0], U[:, j])
-        xf = scipy.signal.lfilter(BL[j], [1.0], U[:, j])
-        Bs[j], Fs[j], _ = _oe_init(xf, uf, st.nb[j], st.nf[j], st.nk[j], radius, skip)
-    st_oe = dataclasses.replace(st, nc=0, nd=0)
-    if opts.focus == "prediction" and st.nc + st.nd:
-        oe = _pem(y, U, dataclasses.replace(st_oe, n_skip=skip), _pack(Bs, Fs, [1.0], [1.0]), opts, prefilter=A)
-    else:
-        oe = _pem(y, U, st_oe, _pack(Bs, Fs, [1.0], [1.0]), opts)
+        if j not in fixed:
+            if weighted:
+                target = scipy.signal.lfilter(BL[j], [1.0], U[:, j])
+                inp = scipy.signal.lfilter(A, [1.0], U[:, j])
+            else:
+                target = scipy.signal.lfilter(BL[j], A_stable, U[:, j])
+                inp = U[:, j]
+            b, F, _ = _oe_init(target, inp, st.nb[j], st.nf[j], st.nk[j], radius, max(skip, L))
+            start_a[j] = (b, F)
+    # (b) SRIV on the (prefiltered) data, backfitting over the inputs
+    start_b = dict(fixed)
+    w = np.zeros((m, n))
+    for j, (b, F) in fixed.items():
+        w[j] = scipy.signal.lfilter(_full_b(b, st.nk[j]), F, UP[:, j])
+    for sweep in range(1 if m == 1 else _SWEEPS):
+        for j in range(m):
+            if j in fixed:
+                continue
+            r = yP - w.sum(axis=0) + w[j]
+            b, F, _ = _oe_init(r, UP[:, j], st.nb[j], st.nf[j], st.nk[j], radius, skip)
+            start_b[j] = (b, F)
+            w[j] = scipy.signal.lfilter(_full_b(b, st.nk[j]), F, UP[:, j])
+    st_oe = dataclasses.replace(st, nc=0, nd=0, n_skip=skip)
+    fits = []
+    for start in (start_a, start_b) if len(fixed) < m else (start_a,):
+        theta = _pack([start[j][0] for j in range(m)], [start[j][1] for j in range(m)], [1.0], [1.0])
+        fits.append(_pem(y, U, st_oe, theta, opts, prefilter=P if weighted else None))
+    # least loss, preferring fits without an F root at the stability boundary (a spurious
+    # pole-zero pair whose free response fits slow noise through the estimated initial state)
+    interior = [f for f in fits if all(_max_root(F) < opts.radius - 1e-4 for F in st_oe.unpack(f.theta)[1])]
+    oe = min(interior or fits, key=lambda f: f.loss)
     Bs, Fs, _, _ = st_oe.unpack(oe.theta)
     if opts.focus != "prediction":
         return _pack(Bs, Fs, [1.0], [1.0]), oe
@@ -1187,17 +1280,19 @@ def _screen(r, u, nb, nf, nc, nd, candidates, radius, skip, focus):
     L = _init_ar_order(n)
     lo, hi = min(candidates), max(candidates)
     A, BL = _long_arx(r, u[:, None], [lo], [hi - lo + nb + L], L)
-    uf = scipy.signal.lfilter(A, [1.0], u)
-    xf = scipy.signal.lfilter(BL[0], [1.0], u)
     if focus == "prediction" and nc + nd:
+        xf = scipy.signal.lfilter(BL[0], [1.0], u)
+        uf = scipy.signal.lfilter(A, [1.0], u)
         rs, us = scipy.signal.lfilter(A, [1.0], r), uf
     else:
+        xf = scipy.signal.lfilter(BL[0], _stabilise(A, radius), u)
+        uf = u
         rs, us = r, u
     skip = max(skip, L)
     scores = np.full(len(candidates), np.inf)
     starts = {}
     for c, nk in enumerate(candidates):
-        b, F, _ = _oe_init(xf, uf, nb, nf, nk, radius, skip)
+        b, F, _ = _oe_init(xf, uf, nb, nf, nk, radius, skip, n_iter=_SCREEN_SRIV)
         loss = _oe_loss(rs, us, b, F, nk, skip)[0]
         if np.isfinite(loss):
             scores[c] = loss
@@ -1218,7 +1313,7 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
     for j in searched:
         first[j] = _screen(y, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip, opts.focus)
         st = st.with_delay(j, candidates[int(np.argmin(first[j][0]))])
-    best = _fit(y, U, st, opts, given={j: first[j][1][st.nk[j]] for j in searched} if m == 1 else None)
+    best = _fit(y, U, st, opts)
     scan = {}
     for sweep in range(_SWEEPS if m > 1 else 1):
         changed = False
@@ -1242,9 +1337,7 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
             for c in chosen:
                 if c in losses:
                     continue
-                given = dict(given_base)
-                given[j] = starts[c]
-                fit = _fit(y, U, best.structure.with_delay(j, c), opts, given=given)
+                fit = _fit(y, U, best.structure.with_delay(j, c), opts, given=given_base)
                 losses[c] = fit.loss
                 if fit.loss < best.loss:
                     best = fit
@@ -1259,48 +1352,86 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
 # --------------------------------------------------------------------------- result assembly
 
 
-def _covariance(J, sigma2, p):
-    """``sigma2 (J'J)^-1`` (first p rows/columns) by SVD; also whether J is rank deficient."""
-    if J.shape[1] == 0:
+def _model_columns(J, p):
+    """Model-parameter columns of J with the nuisance (initial-state) columns projected out.
+
+    The model block of ``(J'J)^-1`` equals ``(Jt'Jt)^-1`` for these columns
+    ``Jt`` (Frisch-Waugh), and it is computed without the conditioning of the
+    nuisance columns.
+    """
+    Jm, Jn = J[:, :p], J[:, p:]
+    if Jn.shape[1] == 0 or p == 0:
+        return Jm
+    coef = np.linalg.lstsq(Jn, Jm, rcond=None)[0]
+    return Jm - Jn @ coef
+
+
+def _inverse_gram(J):
+    """``(J'J)^-1`` by SVD of the column-normalised J; infinite variance in null directions.
+
+    Returns (matrix, rank_deficient).  Parameters with a component above 1e-6
+    in a direction of relative singular value below 1e-10 get ``inf`` on the
+    diagonal and NaN elsewhere in their row and column.
+    """
+    p = J.shape[1]
+    if p == 0:
         return np.zeros((0, 0)), False
-    _, s, Vt = np.linalg.svd(J, full_matrices=False)
-    keep = s > 1e-12 * s[0] if s[0] > 0 else np.zeros_like(s, bool)
-    Vk = Vt[keep].T[:p]
-    cov = sigma2 * (Vk / s[keep] ** 2) @ Vk.T
-    return (cov + cov.T) / 2, bool(not np.all(keep))
+    scale = np.sqrt(np.sum(J ** 2, axis=0))
+    scale[scale == 0] = 1.0
+    _, s, Vt = np.linalg.svd(J / scale, full_matrices=False)
+    keep = s > 1e-10 * s[0] if s[0] > 0 else np.zeros_like(s, bool)
+    Vk = Vt[keep].T
+    inv = (Vk / s[keep] ** 2) @ Vk.T
+    inv = (inv + inv.T) / 2 / np.outer(scale, scale)
+    if np.all(keep):
+        return inv, False
+    bad = np.any(np.abs(Vt[~keep]) > 1e-6, axis=0)
+    inv[bad, :] = np.nan
+    inv[:, bad] = np.nan
+    inv[bad, bad] = np.inf
+    return inv, True
 
 
 def _make_result(fit, y, U, scan, how, max_lag, confidence):
     st = fit.structure
     if fit.noise is None:
-        # prediction focus: sigma^2 (J'J)^-1 of the joint fit, nuisance initial state included in J
+        # prediction focus: sigma^2 (J'J)^-1 of the joint fit, the initial state projected out
         eps = fit.problem.fun(fit.theta)
         sigma2 = float(eps @ eps) / max(len(eps) - st.n_total, 1)
-        cov, rank_deficient = _covariance(fit.problem.jac(fit.theta), sigma2, st.n_params)
+        inv, rank_deficient = _inverse_gram(_model_columns(fit.problem.jac(fit.theta), st.n_params))
+        cov = sigma2 * inv
         Bs, Fs, C, D = st.unpack(fit.theta)
         loss, ls, initial_state = fit.loss, fit.ls, fit.theta[st.n_params:]
     else:
         # simulation focus: output-error B, F with the sandwich covariance under v = (C/D) e
-        # ([2]_ eq. 9.42), block-diagonal with the ARMA covariance of C, D
+        # ([2]_ section 9.3), block-diagonal with the ARMA covariance of C, D
         noise = fit.noise
         eps = noise.problem.fun(noise.theta)
         sigma2 = float(eps @ eps) / max(len(eps) - noise.st.n_total, 1)
         _, _, C, D = noise.st.unpack(noise.theta)
         Bs, Fs, _, _ = fit.st.unpack(fit.theta)
-        psi = fit.problem.jac(fit.theta)
-        z = scipy.signal.lfilter(C, D, psi[::-1], axis=0)[::-1]
         p_g = fit.st.n_params
-        if psi.shape[1]:
-            minv, rank_deficient = _covariance(psi, 1.0, psi.shape[1])
-            cov_g = sigma2 * (minv @ (z.T @ z) @ minv)[:p_g, :p_g]
-        else:
-            cov_g, rank_deficient = np.zeros((0, 0)), False
-        cov_h, rd_h = _covariance(noise.problem.jac(noise.theta), sigma2, noise.st.n_params)
-        cov = scipy.linalg.block_diag(cov_g, cov_h)
+        psi = _model_columns(fit.problem.jac(fit.theta), p_g)
+        z = scipy.signal.lfilter(C, D, psi[::-1], axis=0)[::-1]
+        minv, rank_deficient = _inverse_gram(psi)
+        with np.errstate(invalid="ignore"):
+            cov_g = sigma2 * (minv @ (z.T @ z) @ minv) if p_g else np.zeros((0, 0))
+        if rank_deficient:
+            bad = ~np.isfinite(np.diag(minv))
+            cov_g[bad, :] = np.nan
+            cov_g[:, bad] = np.nan
+            cov_g[bad, bad] = np.inf
+        inv_h, rd_h = _inverse_gram(_model_columns(noise.problem.jac(noise.theta), noise.st.n_params))
+        cov = scipy.linalg.block_diag(cov_g, sigma2 * inv_h)
         rank_deficient = rank_deficient or rd_h
         loss, ls = noise.loss, fit.ls
         initial_state = np.concatenate([fit.theta[p_g:], noise.theta[noise.st.n_params:]])
-    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    diag = np.diag(cov).copy()
+    diag[~(diag > 0)] = np.nan
+    se = np.sqrt(diag)
+    near = fit.problem.radius - 1e-4
+    boundary = [f"F[{j}]" for j, f in enumerate(Fs) if _max_root(f) > near]
+    boundary += [name for name, poly in (("C", C), ("D", D)) if _max_root(poly) > near]
     ysim = _simulate_parts(Bs, Fs, st.nk, U).sum(axis=0)
     info = {
         "focus": "prediction" if fit.noise is None else "simulation",
@@ -1316,6 +1447,7 @@ def _make_result(fit, y, U, scan, how, max_lag, confidence):
         "delay_search": how,
         "delay_scan": scan,
         "rank_deficient": rank_deficient,
+        "boundary": tuple(boundary),
     }
     wt = whiteness_test(eps, U[len(y) - len(eps):], max_lag=max_lag, confidence=confidence,
                         n_noise_params=st.nc + st.nd)
@@ -1431,8 +1563,15 @@ def _delay_range(dr):
 
 
 def _poly_list(P, name):
-    if np.ndim(P) == 1 and all(np.ndim(x) == 0 for x in P):
-        P = [P]
+    """A list of 1-D arrays from one array (one input) or a sequence of them."""
+    if isinstance(P, np.ndarray):
+        P = [P] if P.ndim <= 1 else list(P)
+    elif isinstance(P, numbers.Real):
+        P = [[P]]
+    else:
+        P = list(P)
+        if all(isinstance(x, numbers.Real) for x in P):
+            P = [P]
     out = []
     for j, p in enumerate(P):
         try:

@@ -46,6 +46,13 @@ class FitConfig:
         Box-Jenkins ``(nb, nc, nd, nf)`` (MATLAB's ``bj`` counting).
     bj_delay_range : tuple of int
         Input delays searched [samples].
+    bj_focus : {"simulation", "prediction"}
+        Box-Jenkins criterion.  ``"simulation"`` (default): B/F by output
+        error, then C/D by an ARMA fit of the residual; ``"prediction"``:
+        MATLAB's one-step prediction-error fit of all polynomials together.
+        On 100 Hz steering records the prediction criterion barely constrains
+        the low-frequency input model and stalls at VAFs of 15-88 %
+        (docs/identification.md).
     cutoff : dict
         Low-pass cut-off f_c [Hz] per trial.
     bounds : dict
@@ -58,6 +65,9 @@ class FitConfig:
         scaled W (the alternative of its section 4.4).
     sensitivity_step : float
         Finite-difference step of the uncertainty analysis (search coordinates).
+    snr : bool
+        Also re-identify with SNR noise parameters from trials 2 and 3
+        (paper section 5); needs trials 2 and 3.
     """
 
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
@@ -67,11 +77,13 @@ class FitConfig:
     trials: tuple = (1, 2, 3)
     bj_orders: tuple = (6, 5, 5, 5)
     bj_delay_range: tuple = (0, 40)
+    bj_focus: str = "simulation"
     cutoff: dict = field(default_factory=_cutoff)
     bounds: dict = field(default_factory=dict)
     averaged: bool = True
     averaged_W: str = "scaled"
     sensitivity_step: float = 1e-4
+    snr: bool = True
 
     def __post_init__(self):
         steps = tuple(int(s) for s in self.steps)
@@ -80,6 +92,8 @@ class FitConfig:
             raise sf.ParameterError(f"steps: expected an increasing subset of 1-4 starting at 1, got {self.steps!r}")
         object.__setattr__(self, "steps", steps)
         object.__setattr__(self, "trials", tuple(sf.trial(n).number for n in self.trials))
+        if self.bj_focus not in ("simulation", "prediction"):
+            raise sf.ParameterError(f"bj_focus: expected 'simulation' or 'prediction', got {self.bj_focus!r}")
         if self.averaged_W not in ("scaled", "mean"):
             raise sf.ParameterError(f"averaged_W: expected 'scaled' or 'mean', got {self.averaged_W!r}")
         if len(self.bj_orders) != 4 or any(int(o) < 0 for o in self.bj_orders) or int(self.bj_orders[0]) < 1:
@@ -151,7 +165,7 @@ PROFILES = {
     "quick": FitConfig(optimizer=OptimizerConfig(pop_size=40, n_gen=6, n_refine=2, sqp_max_iter=40),
                        later_n_gen=3),
     "ci": FitConfig(optimizer=OptimizerConfig(pop_size=16, n_gen=2, n_refine=1, sqp_max_iter=12),
-                    later_n_gen=1, bj_delay_range=(0, 30)),
+                    later_n_gen=1, bj_delay_range=(0, 30), snr=False),
 }
 """dict of str to FitConfig: named profiles.
 

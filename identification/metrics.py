@@ -2,7 +2,7 @@
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024, eq. (4).
 .. [2] J. E. Nash and J. V. Sutcliffe, "River flow forecasting through

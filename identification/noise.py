@@ -20,7 +20,7 @@ correlated Gaussian sequence, ``var(s^2) = (2/N) sum_{|tau|<M} gamma(tau)^2``.
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024.
 .. [2] M. S. Bartlett, "On the theoretical specification and sampling

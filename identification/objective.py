@@ -17,7 +17,7 @@ An unstable closed loop gets the finite ``penalty`` (never NaN or inf).
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024, section 4.2.
 """

@@ -44,7 +44,7 @@ the feasible side, or 0 if both sides are infeasible.
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024, section 4.
 .. [2] K. Deb and R. B. Agrawal, "Simulated binary crossover for continuous

@@ -29,7 +29,7 @@ gives the same numbers as an uninterrupted one.
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024, sections 4 and 5, Table 2.
 """
@@ -143,7 +143,7 @@ def fit_box_jenkins(record, config: FitConfig):
     y = np.asarray(record.theta_sw, float)
     u = np.asarray(record[name], float)
     res = box_jenkins(y[k0:k1], u[k0:k1], nb=nb, nc=nc, nd=nd, nf=nf, delays=None,
-                      delay_range=config.bj_delay_range)
+                      delay_range=config.bj_delay_range, focus=config.bj_focus)
     return res, name
 
 
@@ -249,11 +249,12 @@ class IdentificationResult:
     config: dict = field(default_factory=dict)
     seed: int = 0
     versions: dict = field(default_factory=dict)
+    snr: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (``params`` as a dict of every field)."""
         out = {k: getattr(self, k) for k in ("driver", "se", "crb", "flags", "correlation", "vaf", "box_jenkins",
-                                              "steps", "config", "seed", "versions")}
+                                              "steps", "config", "seed", "versions", "snr")}
         out["params"] = self.params.as_dict()
         out["per_trial"] = {str(n): {**v, "params": v["params"].as_dict()} for n, v in self.per_trial.items()}
         out["vaf"] = {str(k): v for k, v in self.vaf.items()}
@@ -268,7 +269,7 @@ class IdentificationResult:
                    flags=d["flags"], correlation=d["correlation"], vaf={int(k): v for k, v in d["vaf"].items()},
                    box_jenkins={int(k): v for k, v in d["box_jenkins"].items()}, steps=d["steps"],
                    per_trial=per_trial, config=d.get("config", {}), seed=d.get("seed", 0),
-                   versions=d.get("versions", {}))
+                   versions=d.get("versions", {}), snr=d.get("snr", {}))
 
     def save(self, directory) -> None:
         """Write ``result.json`` and ``params.csv`` (name, value, se, crb, unit, status) atomically."""
@@ -496,6 +497,25 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
         for n in config.trials:
             result.per_trial[n] = _per_trial(n, targets[n], records[n], final, config, seed, engine, progress,
                                              ckpt, driver, bj_summ)
+
+    # 8. SNR re-identification from trials 2 and 3 (paper section 5)
+    if config.snr and {2, 3} <= set(records):
+        from .snr import identify_snr
+
+        unseen = sorted({x for n in (2, 3) if n in result.per_trial for x in result.per_trial[n]["flags"]["unseen"]}
+                        or {"k_r", "tau_theta_a", "V_theta_a"})
+        unseen = [x for x in unseen if x not in ("W",)]
+        if progress:
+            progress({"driver": driver, "stage": "snr", "event": "start", "free": []})
+        try:
+            snr = identify_snr({n: records[n] for n in (2, 3)}, final, trials=(2, 3), unseen=unseen,
+                               targets={n: targets[n] for n in (2, 3)}, bj_summaries=bj_summ, config=config,
+                               seed=_seed_for(seed, 30), engine=engine, checkpoint=checkpoint)
+            result.snr = snr.to_dict()
+        except (sf.SteerfeelError, ArithmeticError) as exc:
+            result.snr = {"error": f"SNR re-identification failed: {str(exc).splitlines()[0]}"}
+        if progress:
+            progress({"driver": driver, "stage": "snr", "event": "done", "fun": result.snr.get("cost", float("nan"))})
     return result
 
 

@@ -24,7 +24,7 @@ matrix; tests check it against the full one.
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024 (published online 29 Apr 2024).
 """

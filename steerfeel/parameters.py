@@ -10,7 +10,7 @@ properties of a trial (:class:`steerfeel.Trial`), not of the driver.
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024 (published online 29 Apr 2024).
 .. [2] A. J. Pick and D. J. Cole, "A mathematical model of driver steering

@@ -16,7 +16,7 @@ All quantities are SI with angles in rad; small angles and linear tyres.
 
 References
 ----------
-.. [1] X. Niu and D. J. Cole, "Experimental identification of a linear
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
    parametric driver steering control model with torque feedback",
    Vehicle System Dynamics, 2024 (published online 29 Apr 2024).
 """

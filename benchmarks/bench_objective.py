@@ -1,0 +1,61 @@
+"""Benchmark: one objective evaluation of the identification over three trials.
+
+The weighted prediction error (eq. 3 of Niu & Cole 2024) at the default model
+over trials 1-3 (300 s each), against the single-trial evaluation of the
+model issue (build the closed loop + predict theta_sw); the issue expects
+about 3x.  Also the SNR objective over trials 2 and 3 (one fixed point per
+trial).  One process, one BLAS thread.
+
+Run:  python benchmarks/bench_objective.py [--repeat N]
+"""
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import steerfeel as sf  # noqa: E402
+from identification.objective import PredictionError, TrialTarget  # noqa: E402
+from identification.procedure import fit_box_jenkins, _Restored, _bj_summary  # noqa: E402
+from identification.config import PROFILES  # noqa: E402
+from identification.snr import SNRPredictionError, implied_snr  # noqa: E402
+
+
+def timed(fn, repeat):
+    fn()
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out) * 1e3
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=15)
+    args = ap.parse_args(argv)
+    p = sf.DriverParams()
+    recs = {n: sf.simulate(p, sf.trial(n), seed=1, driver="bench") for n in (1, 2, 3)}
+    cfg = PROFILES["paper"]
+    targets = {}
+    for n, rec in recs.items():
+        bj, name = fit_box_jenkins(rec, cfg)
+        targets[n] = TrialTarget.from_record(rec, noise_model=_Restored(_bj_summary(rec, bj, name)))
+    single = timed(lambda: sf.DriverModel(p, sf.trial(3)).predict(recs[3].r, recs[3].T_d), args.repeat)
+    three = PredictionError([targets[n] for n in (1, 2, 3)], base=p)
+    t3 = timed(lambda: three({"c_a": 2.1}), args.repeat)
+    snr = implied_snr(p, targets[3])
+    snr_obj = SNRPredictionError([targets[2], targets[3]], base=p, snr={k: v for k, v in snr.items()})
+    tsnr = timed(lambda: snr_obj({"c_a": 2.1}), max(3, args.repeat // 3))
+    print(f"single-trial evaluation (build + predict, trial 3): {single:.1f} ms")
+    print(f"weighted prediction error, trials 1-3:              {t3:.1f} ms  ({t3 / single:.2f}x single)")
+    print(f"SNR objective, trials 2-3 (fixed point per trial):  {tsnr:.1f} ms  ({tsnr / single:.1f}x single)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""Parameter recovery of the identification procedure on synthetic drivers.
+
+Draws drivers from the cohort population (``steerfeel.cohort.draw_population``,
+stable by construction, not the defaults), simulates the three trials with
+noise, runs ``identification.identify`` on each driver and tabulates, per
+parameter: the truth, the estimate, the reported standard error, the
+Cramér-Rao bound, the error in standard errors, and whether the parameter was
+flagged unseen; then the coverage of the +-1.96 se intervals over all drivers
+and the validation VAF of the estimate against that of the true parameters on
+the same data.  Output: a markdown report on stdout (commit it to
+docs/validation.md with the command line that made it).
+
+Run:  python experiments/recovery/run.py --drivers 5 --profile paper --workers 2 --seed 1
+"""
+
+import argparse
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import math  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import steerfeel as sf  # noqa: E402
+from identification import identify, make_engine, profile  # noqa: E402
+from identification.procedure import validation_table  # noqa: E402
+from steerfeel.cohort import draw_population  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--drivers", type=int, default=5)
+    ap.add_argument("--profile", default="paper")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-per-trial", action="store_true", help="skip the per-trial sets (faster)")
+    args = ap.parse_args(argv)
+    cfg = profile(args.profile).replace(snr=False)
+    if args.no_per_trial:
+        cfg = cfg.replace(per_trial=False)
+    pop = draw_population(args.drivers, seed=args.seed)
+    rows, vaf_rows = [], []
+    t_start = time.perf_counter()
+    with make_engine(workers=args.workers) as engine:
+        for driver, truth in zip(pop.drivers, pop.params):
+            recs = {n: sf.simulate(truth, sf.trial(n), seed=args.seed, driver=driver) for n in (1, 2, 3)}
+            t0 = time.perf_counter()
+            res = identify(recs, config=cfg, seed=args.seed, engine=engine, driver=driver)
+            dt = time.perf_counter() - t0
+            true_vaf = validation_table(truth, recs)
+            for n in (1, 2, 3):
+                vaf_rows.append((driver, n, res.vaf[n]["vaf_validation"], true_vaf[n]["vaf_validation"],
+                                 res.vaf[n].get("bj_vaf_identification"), res.vaf[n]["vaf_identification"]))
+            for name in sf.IDENTIFIED:
+                t, e = getattr(truth, name), getattr(res.params, name)
+                se, crb = res.se.get(name, math.nan), res.crb.get(name, math.nan)
+                rows.append((driver, name, t, e, se, crb, (e - t) / se if se and np.isfinite(se) else math.nan,
+                             name in res.flags.get("unseen", ()), dt))
+    wall = time.perf_counter() - t_start
+    print(f"Command: python experiments/recovery/run.py --drivers {args.drivers} --profile {args.profile} "
+          f"--workers {args.workers} --seed {args.seed}{' --no-per-trial' if args.no_per_trial else ''}\n")
+    print(f"{args.drivers} drivers, wall time {wall:.0f} s ({wall / args.drivers:.0f} s per driver)\n")
+    print("| driver | parameter | truth | estimate | se | CRB | (est - truth)/se | unseen |")
+    print("|---|---|---|---|---|---|---|---|")
+    for d, n, t, e, se, crb, z, un, _ in rows:
+        print(f"| {d} | {n} | {t:.4g} | {e:.4g} | {se:.3g} | {crb:.3g} | {z:+.2f} | {'yes' if un else ''} |")
+    print("\n| parameter | coverage of +-1.96 se | median abs error [%] | drivers unseen |")
+    print("|---|---|---|---|")
+    for name in sf.IDENTIFIED:
+        sel = [r for r in rows if r[1] == name]
+        zs = [abs(r[6]) for r in sel if np.isfinite(r[6])]
+        cov = np.mean([z <= 1.96 for z in zs]) if zs else math.nan
+        err = np.median([abs(r[3] - r[2]) / abs(r[2]) * 100 if r[2] != 0 else math.nan for r in sel])
+        print(f"| {name} | {cov:.2f} ({len(zs)}) | {err:.1f} | {sum(r[7] for r in sel)} |")
+    allz = [abs(r[6]) for r in rows if np.isfinite(r[6]) and not r[7]]
+    print(f"\noverall coverage (parameters not flagged unseen): {np.mean([z <= 1.96 for z in allz]):.3f} "
+          f"over {len(allz)} estimates")
+    print("\n| driver | trial | validation VAF, estimate [%] | validation VAF, truth [%] | BJ VAF (ident.) | VAF (ident.) |")
+    print("|---|---|---|---|---|---|")
+    for d, n, ve, vt, bj, vi in vaf_rows:
+        print(f"| {d} | {n} | {ve:.2f} | {vt:.2f} | {bj:.2f} | {vi:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
