@@ -334,8 +334,9 @@ def _cmd_demo(args):
     _out(f"  steerfeel plot {example} --window 100:130 --out trial3.png")
     _out("  steerfeel simulate --trial 3 --set-param k_r=10 --seed 1 --out mine.csv")
     _out("  steerfeel cohort --drivers 13 --seed 1 --out cohort13")
-    _out("Identification of the eleven driver parameters from these records (`steerfeel fit`) comes with")
-    _out("the identification issue; this version simulates and plots only.")
+    _out("Identify the eleven driver parameters from these records (a few minutes per driver on 2 cores):")
+    _out(f"  steerfeel fit {out / 'cohort'} --profile quick --workers 2 --out {out}-fit")
+    _out("(the demo itself does not run the fit yet.)")
     return EXIT_OK
 
 

@@ -199,7 +199,7 @@ def _cases(tmp, good, no_theta):
          "argument --drivers", tmp / "c"),
         ("demo into a foreign directory", ["demo", "--out", busy], "busy: not a steerfeel output directory",
          busy / "demo.json"),
-        ("unknown command", ["fit", "x.csv"], "argument COMMAND: invalid choice: 'fit'", None),
+        ("unknown command", ["frobnicate", "x.csv"], "argument COMMAND: invalid choice: 'frobnicate'", None),
     ]
 
 
@@ -295,7 +295,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     assert len(manifest["files"]) == 9 and manifest["seed"] == 3
     assert "RMS after the first 60 s" in stdout
     assert "Trial 3 (trail d = 0.03 m" in stdout and "0.401 -> 0.370 m" in stdout
-    assert "steerfeel fit" in stdout and "identification issue" in stdout
+    assert "steerfeel fit" in stdout and "does not run the fit yet" in stdout
     assert str(out) in stdout
     summary = json.loads((out / "demo.json").read_text())["summary"]
     rows = {ln.split()[0]: ln.split() for ln in stdout.splitlines() if ln.split()[:1] in (["1"], ["2"], ["3"])}
