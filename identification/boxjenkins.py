@@ -76,7 +76,7 @@ import scipy.optimize
 import scipy.signal
 import scipy.stats
 
-from steerfeel.errors import DataError, ParameterError
+from steerfeel import DataError, ParameterError
 
 __all__ = ["BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test"]
 

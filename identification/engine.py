@@ -30,7 +30,7 @@ import os
 
 import numpy as np
 
-from steerfeel.errors import ParameterError
+from steerfeel import ParameterError
 
 __all__ = ["Engine", "SerialEngine", "DaskEngine", "make_engine"]
 

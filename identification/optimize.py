@@ -67,7 +67,7 @@ import numpy as np
 import scipy.optimize
 from deap import base, tools
 
-from steerfeel.errors import ParameterError
+from steerfeel import ParameterError
 
 from .engine import SerialEngine
 from .problem import Problem

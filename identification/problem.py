@@ -32,7 +32,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from steerfeel.errors import ParameterError, SteerfeelError
+from steerfeel import ParameterError, SteerfeelError
 
 __all__ = ["Problem", "TRANSFORMS", "DEFAULT_PENALTY"]
 
@@ -253,7 +253,7 @@ class Problem:
             ``lower < upper`` or leave the parameter's physical range (e.g.
             a lower bound <= 0 for a positive parameter).
         """
-        from steerfeel.parameters import IDENTIFIED, DriverParams, default_bounds, parameter_info
+        from steerfeel import IDENTIFIED, DriverParams, default_bounds, parameter_info
 
         free = _check_names(free, "free parameters")
         for name in free:
