@@ -78,6 +78,8 @@ import scipy.stats
 
 from steerfeel import DataError, ParameterError
 
+from .metrics import vaf
+
 __all__ = ["BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test"]
 
 _DELAY_SEARCHES = ("screen", "full")
@@ -896,11 +898,9 @@ def _stabilise(p, radius):
 
 
 def _vaf(y, ysim):
-    yy = float(y @ y)
-    if yy == 0.0:
+    if not np.any(y):
         raise DataError("VAF undefined: y is identically zero")
-    r = y - ysim
-    return (1.0 - float(r @ r) / yy) * 100.0
+    return vaf(y, ysim)
 
 
 def _tf(num, den, n, dt):
