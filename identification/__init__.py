@@ -19,9 +19,13 @@ from .problem import DEFAULT_PENALTY, TRANSFORMS, Problem
 from .procedure import IdentificationResult, identify
 from .config import PROFILES, FitConfig, load_config, profile
 from .runner import fit_cohort
+from .signal_noise import (estimate_activation_torque, fit_origin_line, measurement_noise_vs_signal,
+                           rms_activation_torque, signal_dependent_noise)
 from .snr import SNRPredictionError, SNRResult, identify_snr, snr_bounds, snr_fixed_point, snr_limits
 
 __all__ = [
+    "estimate_activation_torque", "fit_origin_line", "measurement_noise_vs_signal", "rms_activation_torque",
+    "signal_dependent_noise",
     "BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test",
     "FitConfig", "IdentificationResult", "PROFILES", "SNRPredictionError", "SNRResult", "fit_cohort", "identify",
     "identify_snr", "load_config", "profile", "snr_bounds", "snr_fixed_point", "snr_limits",

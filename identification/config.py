@@ -162,8 +162,8 @@ class FitConfig:
 PROFILES = {
     "paper": FitConfig(optimizer=OptimizerConfig(pop_size=100, n_gen=20, n_refine=3, sqp_max_iter=100),
                        later_n_gen=8),
-    "quick": FitConfig(optimizer=OptimizerConfig(pop_size=40, n_gen=6, n_refine=2, sqp_max_iter=40),
-                       later_n_gen=3),
+    "quick": FitConfig(optimizer=OptimizerConfig(pop_size=30, n_gen=5, n_refine=1, sqp_max_iter=30),
+                       later_n_gen=2),
     "ci": FitConfig(optimizer=OptimizerConfig(pop_size=16, n_gen=2, n_refine=1, sqp_max_iter=12),
                     later_n_gen=1, bj_delay_range=(0, 30), snr=False),
 }
@@ -173,7 +173,7 @@ PROFILES = {
     The paper's 100 random starting points, 20 GA generations in step 1, 8
     in the later steps, SQP from the best 3.
 ``quick``
-    For the demo: 40 individuals, 6 generations, SQP from the best 2.
+    For the demo: 30 individuals, 5 generations (2 later), SQP (30 iterations) from the best one.
 ``ci``
     For tests: 16 individuals, 2 generations, one short SQP.
 """

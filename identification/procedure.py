@@ -302,6 +302,49 @@ class IdentificationResult:
                         f"{self.crb.get(name, float('nan')):10.3g}  {status}")
         return "\n".join(rows)
 
+    def to_frame(self):
+        """The parameter table as a :class:`pandas.DataFrame` (pandas is optional).
+
+        One row per identified parameter (index ``parameter``), columns
+        ``value`` [unit], ``se`` [unit], ``crb``, ``unit``, ``status``
+        (``identified``, ``unseen``, ``at_bound``).
+
+        Raises
+        ------
+        steerfeel.ParameterError
+            pandas is not installed.
+        """
+        from .report import result_frame
+
+        return result_frame(self)
+
+    def to_latex(self) -> str:
+        r"""The parameter table as a booktabs LaTeX ``tabular`` (needs booktabs and siunitx).
+
+        Columns parameter, unit, value, standard error, status; numbers in
+        ``\num{}``, the se to 2 significant digits and the value to the same
+        decimal place (:func:`identification.report.round_to_se`).
+        """
+        from .report import latex_table
+
+        return latex_table(self)
+
+    def plot(self, *, names=None):
+        """Figure of this result's parameter set (:func:`steerfeel.plotting.plot_parameter_sets`).
+
+        Parameters
+        ----------
+        names : sequence of str, optional
+            Parameters to show (default the eleven identified ones).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from steerfeel.plotting import plot_parameter_sets
+
+        return plot_parameter_sets({self.driver: self.to_dict()}, names=names)
+
 
 def _json_default(obj):
     if isinstance(obj, np.ndarray):

@@ -11,7 +11,11 @@ when the averaged driver is requested), then fits each driver with
 * ``OUT/<driver>/error.txt`` when a driver fails (the others go on),
 * ``OUT/averaged/`` for the averaged driver,
 * ``OUT/summary.csv``, ``OUT/summary.json`` and ``OUT/fit.json`` (settings,
-  seed, data, versions).
+  seed, data, versions),
+* ``OUT/figures/`` (:func:`identification.report.write_fit_figures`: VAF,
+  parameter sets, time histories), written last; a figure that fails is
+  listed in ``OUT/figures/error.txt`` and as ``failed["figures"]`` of the
+  :class:`CohortFit`, the results being complete.
 
 With ``resume=True`` finished drivers are kept and unfinished ones continue
 from their last checkpoint; the final numbers are identical to an
@@ -50,7 +54,8 @@ class CohortFit:
     results : dict
         ``driver -> IdentificationResult`` of the finished drivers.
     failed : dict
-        ``driver -> one-line reason``.
+        ``driver -> one-line reason`` (``"figures"``: some figures could
+        not be made, see ``OUT/figures/error.txt``; the results are complete).
     resumed : tuple of str
         Drivers whose finished result was kept from an earlier run.
     """
@@ -223,7 +228,33 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
                     d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed)
                     _collect(d_, res, msg, results, failed, progress)
     _write_summary(out_dir, results, failed)
+    _write_figures(out_dir, results, {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed)
     return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed))
+
+
+def _write_figures(out_dir, results, records, failed):
+    """Figures of the fit (:func:`identification.report.write_fit_figures`); a failure is reported, never raised.
+
+    The results are on disk before this runs.  A figure that cannot be made
+    is listed in ``OUT/figures/error.txt`` and reported as ``failed["figures"]``.
+    """
+    from .report import FIGURES_DIR, write_fit_figures
+
+    err = out_dir / FIGURES_DIR / "error.txt"
+    try:
+        write_fit_figures(out_dir, results, records)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # figures must not lose the results
+        msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        try:
+            err.parent.mkdir(parents=True, exist_ok=True)
+            err.write_text(msg + "\n\n" + traceback.format_exc())
+        except OSError:
+            pass
+    if err.exists():
+        first = err.read_text().splitlines()[0] if err.stat().st_size else "see error.txt"
+        failed["figures"] = f"figures incomplete (results are complete): {first} (details in {err})"
 
 
 def _step1_W(result):

@@ -334,10 +334,51 @@ def _cmd_demo(args):
     _out(f"  steerfeel plot {example} --window 100:130 --out trial3.png")
     _out("  steerfeel simulate --trial 3 --set-param k_r=10 --seed 1 --out mine.csv")
     _out("  steerfeel cohort --drivers 13 --seed 1 --out cohort13")
-    _out("Identify the eleven driver parameters from these records (a few minutes per driver on 2 cores):")
-    _out(f"  steerfeel fit {out / 'cohort'} --profile quick --workers 2 --out {out}-fit")
-    _out("(the demo itself does not run the fit yet.)")
-    return EXIT_OK
+    if args.no_fit:
+        _out("Identify the eleven driver parameters from these records:")
+        _out(f"  steerfeel fit {out / 'cohort'} --profile quick --workers 2 --out {out}-fit")
+        return EXIT_OK
+    return _demo_fit(out, dict(cohort.params), seed)
+
+
+def _demo_fit(out, truth, seed, *, resume=False):
+    """The demo's identification: quick profile on the embedded cohort, true vs identified."""
+    from identification.config import profile
+    from identification.runner import fit_cohort
+
+    from .parameters import IDENTIFIED, parameter_info
+
+    config = profile("quick").replace(per_trial=False, snr=False)
+    _out("")
+    _out(f"Identifying the {len(truth)} drivers and the averaged driver (quick profile, 2 workers; "
+         f"a few minutes) ...")
+
+    def progress(ev):
+        if ev.get("stage") == "driver" and ev.get("event") in ("done", "failed"):
+            print(f"  {ev['driver']}: {ev['event']}", file=sys.stderr, flush=True)
+
+    fit = fit_cohort(out / "cohort", out / "fit", config=config, seed=seed, workers=2, progress=progress,
+                     resume=resume)
+    for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):
+        res = fit.results[driver]
+        _out("")
+        _out(f"{driver}: true vs identified (value +- standard error)")
+        _out(f"  {'parameter':12s} {'unit':10s} {'true':>10s} {'identified':>12s} {'+- se':>10s}  status")
+        for name in IDENTIFIED:
+            true = f"{getattr(truth[driver], name):10.4g}" if driver in truth else f"{'-':>10s}"
+            status = ("unseen: kept at its start, not identified" if name in res.flags.get("unseen", ()) else
+                      "at a bound" if name in res.flags.get("at_bound", ()) else "")
+            _out(f"  {name:12s} {parameter_info(name)['unit']:10s} {true} {getattr(res.params, name):12.4g} "
+                 f"{res.se.get(name, float('nan')):10.2g}  {status}")
+        vafs = ", ".join(f"trial {n} {v['vaf_identification']:.1f} % (Box-Jenkins {v['bj_vaf_identification']:.1f}, "
+                         f"validation {v['vaf_validation']:.1f})" for n, v in sorted(res.vaf.items()))
+        _out(f"  VAF: {vafs}")
+    for driver, msg in sorted(fit.failed.items()):
+        _out(f"FAILED {driver}: {msg}")
+    _out("")
+    _out(f"Fit results in {out / 'fit'}{os.sep} (summary.csv, <driver>/result.json). The paper's full settings:")
+    _out(f"  steerfeel fit {out / 'cohort'} --workers 2 --out {out}-fit")
+    return EXIT_OK if not fit.failed else 1
 
 
 # ----------------------------------------------------------------------------
@@ -586,6 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
     p.add_argument("--seed", type=_seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
+    p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
     p.set_defaults(func=_cmd_demo)
     return parser
 

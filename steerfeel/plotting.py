@@ -1,4 +1,15 @@
-"""Figures of trial records: time histories like Figure 11 of Niu & Cole [1]_.
+"""Figures of trial records and fits: Figures 6, 7 and 11 of Niu & Cole [1]_.
+
+* :func:`plot_time_histories`: time histories of trial records;
+* :func:`plot_vaf`: VAF per driver and trial (Figure 6);
+* :func:`plot_parameter_sets`: identified parameter sets per driver
+  (Figure 7);
+* :func:`plot_fit_time_history`: measured against simulated handwheel angle
+  (Figure 11).
+
+The fit figures take plain data: ``driver -> result dict`` as written to
+``result.json`` by the identification package (objects with a ``to_dict()``
+method are converted), so this module does not depend on that package.
 
 The figures are built on :class:`matplotlib.figure.Figure` directly, with
 the Agg canvas, so nothing here needs (or touches) a display or the pyplot
@@ -16,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import uuid
 
 import numpy as np
@@ -25,11 +37,14 @@ from matplotlib.figure import Figure
 from .errors import DataError, ParameterError, SteerfeelError
 from .signals import SIGNAL_UNITS
 
-__all__ = ["DEFAULT_SIGNALS", "FIGURE_FORMATS", "plot_time_histories", "resolve_signals", "save_figure",
-           "record_label"]
+__all__ = ["AVERAGED_DRIVER", "DEFAULT_SIGNALS", "FIGURE_FORMATS", "plot_fit_time_history", "plot_parameter_sets",
+           "plot_time_histories", "plot_vaf", "resolve_signals", "save_figure", "record_label"]
 
 DEFAULT_SIGNALS = ("theta_sw", "r", "T_d", "e")
 """tuple of str: signals plotted by default (handwheel angle first, as in [1]_ Figure 11)."""
+
+AVERAGED_DRIVER = "averaged"
+"""str: driver id of the averaged driver (drawn last in :func:`plot_vaf`, as a line in :func:`plot_parameter_sets`)."""
 
 FIGURE_FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 """dict: figure file extension -> matplotlib format."""
@@ -248,3 +263,357 @@ def save_figure(fig, path, *, dpi: int = 150) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+# -- fit figures (plain result dicts as in result.json) ---------------------------------------------------
+
+_VAF_SERIES = (
+    # (source, key, label, marker, colour, filled)
+    ("single", "bj_vaf_identification", "Box-Jenkins", "x", "tab:blue", True),
+    ("single", "vaf_identification", "single set", "^", "tab:red", True),
+    ("per_trial", "vaf_identification", "per-trial sets", "o", "tab:green", True),
+    ("single", "vaf_validation", "single set, validation", "^", "tab:red", False),
+    ("per_trial", "vaf_validation", "per-trial sets, validation", "o", "tab:green", False),
+)
+_VALIDATION_OFFSET = 0.25  # [driver spacing] validation markers sit beside the identification ones
+
+
+def _result_dicts(results) -> dict:
+    """``driver -> result dict``; objects with ``to_dict()`` are converted."""
+    if not isinstance(results, dict) or not results:
+        raise ParameterError("results: expected a non-empty dict driver -> result dict")
+    return {str(d): (r.to_dict() if hasattr(r, "to_dict") else r) for d, r in results.items()}
+
+
+def _driver_order(drivers) -> list:
+    """Drivers sorted by id, the averaged driver last."""
+    return sorted(drivers, key=lambda d: (d == AVERAGED_DRIVER, d))
+
+
+def _driver_labels(drivers) -> list:
+    """Short tick labels: ``driver_01`` -> ``1`` when every id is a common prefix and a number."""
+    plain = [d for d in drivers if d != AVERAGED_DRIVER]
+    prefix = os.path.commonprefix(plain) if len(plain) > 1 else ""
+    while prefix and prefix[-1].isdigit():
+        prefix = prefix[:-1]
+    short = {}
+    if prefix and all(d[len(prefix):].isdigit() for d in plain):
+        short = {d: str(int(d[len(prefix):])) for d in plain}
+    return [short.get(d, d) for d in drivers]
+
+
+def _finite(value) -> float:
+    """``value`` as a float, ``nan`` for None or anything not a finite number."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+    return v if math.isfinite(v) else float("nan")
+
+
+def _by_trial(table) -> dict:
+    """A ``{trial: ...}`` dict with int trial keys (result.json has str keys)."""
+    out = {}
+    for k, v in (table or {}).items():
+        try:
+            out[int(k)] = v
+        except (TypeError, ValueError):
+            continue
+    return out
+
+
+def _vaf_value(res, source, key, trial):
+    if source == "single":
+        row = _by_trial(res.get("vaf")).get(trial) or {}
+    else:
+        row = (_by_trial(res.get("per_trial")).get(trial) or {}).get("vaf") or {}
+    return _finite(row.get(key))
+
+
+def plot_vaf(results, *, ax=None) -> Figure:
+    """VAF of the fitted models per driver and trial, like Figure 6 of [1]_.
+
+    One panel per trial, drivers along the x axis (sorted, the averaged
+    driver last and labelled ``averaged``).  Markers: Box-Jenkins model
+    (blue crosses), single parameter set (red triangles) and per-trial sets
+    (green circles) on the identification window; open triangles and
+    circles beside them give the validation-window VAF of the single and
+    per-trial sets.  Missing values (no per-trial sets, an unstable loop)
+    are left out.
+
+    Parameters
+    ----------
+    results : dict
+        ``driver -> result dict`` as in ``result.json`` (``vaf``:
+        ``{trial: {vaf_identification, vaf_validation,
+        bj_vaf_identification, ...}}``, ``per_trial``: ``{trial: {vaf}}``).
+    ax : matplotlib.axes.Axes or sequence of Axes, optional
+        Axes to draw into, one per trial (in trial order); default a new
+        Agg figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ParameterError
+        Empty ``results``, or ``ax`` not one Axes per trial.
+    DataError
+        No result has a VAF table.
+    """
+    res = _result_dicts(results)
+    drivers = _driver_order(res)
+    trials = sorted({n for r in res.values() for n in _by_trial(r.get("vaf"))})
+    if not trials:
+        raise DataError("results: no VAF table in any result (nothing to plot)")
+    if ax is None:
+        fig = Figure(figsize=(max(6.5, 2.0 + 0.45 * len(drivers)), 1.4 + 2.2 * len(trials)), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = list(fig.subplots(len(trials), 1, sharex=True, squeeze=False)[:, 0])
+    else:
+        axes = [ax] if hasattr(ax, "plot") else list(ax)
+        if len(axes) != len(trials):
+            raise ParameterError(f"ax: {len(axes)} axes for {len(trials)} trials (one per trial)")
+        fig = axes[0].figure
+    x = np.arange(len(drivers), dtype=float)
+    lowest = 0.0
+    for a, n in zip(axes, trials):
+        for source, key, label, marker, colour, filled in _VAF_SERIES:
+            y = np.array([_vaf_value(res[d], source, key, n) for d in drivers])
+            keep = np.isfinite(y)
+            if not keep.any():
+                continue
+            dx = 0.0 if filled else _VALIDATION_OFFSET
+            a.plot(x[keep] + dx, y[keep], linestyle="none", marker=marker, markersize=6 if filled else 5,
+                   color=colour, markerfacecolor=colour if filled else "none", markeredgewidth=1.2, label=label)
+            lowest = min(lowest, float(np.min(y[keep])))
+        a.set_ylabel(f"trial {n}\nVAF [%]")
+        a.grid(True, linewidth=0.4, alpha=0.6)
+    for a in axes:
+        a.set_ylim(lowest - 5.0 if lowest < 0 else 0.0, 103.0)
+        a.set_xlim(-0.6, len(drivers) - 0.4)
+        a.set_xticks(x)
+        a.set_xticklabels(_driver_labels(drivers))
+    axes[-1].set_xlabel("driver")
+    handles = {}
+    for a in axes:
+        for h, lab in zip(*a.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    if handles:
+        order = [s[2] for s in _VAF_SERIES if s[2] in handles]
+        if ax is None:
+            fig.legend([handles[k] for k in order], order, loc="outside lower center", fontsize="small",
+                       ncol=min(len(order), 3))
+        else:
+            axes[0].legend([handles[k] for k in order], order, loc="lower left", fontsize="small",
+                           ncol=min(len(order), 3), framealpha=0.8)
+    if ax is None:
+        fig.suptitle("VAF: identification window (filled), validation window (open)", fontsize="medium")
+    return fig
+
+
+def _status(res, name) -> str:
+    flags = res.get("flags") or {}
+    if name in (flags.get("unseen") or ()):
+        return "unseen"
+    if name in (flags.get("at_bound") or ()):
+        return "at_bound"
+    return "identified"
+
+
+def _unit_text(unit: str) -> str:
+    """A unit for an axis label, powers as superscripts (``kg m^2`` -> ``kg m$^{2}$``)."""
+    return re.sub(r"\^(-?\d+)", r"$^{\1}$", unit)
+
+
+def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
+    """Identified single parameter sets per driver, like Figure 7 of [1]_.
+
+    One small panel per parameter: each driver's value as a black cross
+    (drivers along the x axis) with a ±1.96 standard-error bar where the
+    standard error is finite, and the averaged driver as a solid horizontal
+    line with a light ±1.96 se band.  Parameters flagged ``unseen`` (the
+    data cannot pin them down: the value is the start value, not an
+    estimate) are drawn grey and hollow, without error bar, and labelled
+    "unseen"; parameters at a search bound are labelled "at bound".
+
+    Parameters
+    ----------
+    results : dict
+        ``driver -> result dict`` as in ``result.json`` (``params``, ``se``,
+        ``flags``: ``{unseen, at_bound}``).
+    names : sequence of str, optional
+        Parameters to show, one panel each (default the eleven identified
+        parameters, in the paper's order).
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw into (cleared first); default a new Agg figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ParameterError
+        Empty ``results`` or ``names``, an unknown parameter name.
+    DataError
+        A result lacks a value of a requested parameter.
+    """
+    from .parameters import IDENTIFIED, parameter_info
+
+    res = _result_dicts(results)
+    names = list(IDENTIFIED if names is None else ([names] if isinstance(names, str) else names))
+    if not names:
+        raise ParameterError("names: no parameter given")
+    units = {n: parameter_info(n)["unit"] for n in names}
+    for d, r in res.items():
+        missing = [n for n in names if n not in (r.get("params") or {})]
+        if missing:
+            raise DataError(f"result of driver {d}: no value of parameter '{missing[0]}'")
+    individual = _driver_order(d for d in res if d != AVERAGED_DRIVER)
+    averaged = res.get(AVERAGED_DRIVER)
+    ncols = min(4, len(names))
+    nrows = math.ceil(len(names) / ncols)
+    if fig is None:
+        fig = Figure(figsize=(2.9 * ncols, 0.6 + 2.3 * nrows), layout="constrained")
+        FigureCanvasAgg(fig)
+    else:
+        fig.clear()
+    x = np.arange(1, len(individual) + 1, dtype=float)
+    legend = {}
+    for i, name in enumerate(names):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        seen_x, seen_y, grey_x, grey_y = [], [], [], []
+        for xi, d in zip(x, individual):
+            value = _finite(res[d]["params"][name])
+            se = _finite((res[d].get("se") or {}).get(name))
+            status = _status(res[d], name)
+            if status == "unseen":
+                grey_x.append(xi)
+                grey_y.append(value)
+                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6,
+                            color="0.5")
+                continue
+            seen_x.append(xi)
+            seen_y.append(value)
+            if math.isfinite(se):
+                ax.errorbar([xi], [value], yerr=[1.96 * se], fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
+            if status == "at_bound":
+                ax.annotate("at bound", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6)
+        if seen_x:
+            (h,) = ax.plot(seen_x, seen_y, linestyle="none", marker="x", color="k", markersize=6,
+                           markeredgewidth=1.2, label="driver")
+            legend.setdefault("driver", h)
+        if grey_x:
+            (h,) = ax.plot(grey_x, grey_y, linestyle="none", marker="o", markersize=5, markerfacecolor="none",
+                           markeredgecolor="0.6", color="0.6", label="unseen")
+            legend.setdefault("unseen", h)
+        if averaged is not None:
+            value = _finite(averaged["params"][name])
+            se = _finite((averaged.get("se") or {}).get(name))
+            status = _status(averaged, name)
+            if status == "unseen":
+                h = ax.axhline(value, color="0.6", linestyle="--", linewidth=1.2, label="averaged, unseen")
+                ax.annotate("averaged: unseen", (0.0, value), xycoords=("axes fraction", "data"),
+                            textcoords="offset points", xytext=(3, -8), ha="left", fontsize=6, color="0.5")
+            else:
+                h = ax.axhline(value, color="k", linestyle="-", linewidth=1.2, label="averaged")
+                if math.isfinite(se) and se > 0:
+                    ax.axhspan(value - 1.96 * se, value + 1.96 * se, color="k", alpha=0.08, linewidth=0)
+            legend.setdefault(h.get_label(), h)
+        ax.set_ylabel(f"{name} [{_unit_text(units[name])}]")
+        ax.grid(True, linewidth=0.4, alpha=0.6)
+        if individual:
+            ax.set_xlim(0.4, len(individual) + 0.6)
+            ax.set_xticks(x)
+            ax.set_xticklabels(_driver_labels(individual), fontsize="small")
+        else:
+            ax.set_xticks([])
+        if i >= len(names) - ncols:
+            ax.set_xlabel("driver")
+    if legend and len(names) > 1:
+        fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=len(legend),
+                   fontsize="small")
+    title = "identified single parameter sets (bars: ±1.96 standard errors)"
+    fig.suptitle(title, fontsize="medium")
+    return fig
+
+
+def _vaf_percent(measured, simulated) -> float:
+    """VAF [%] of eq. (4) of [1]_ over the finite samples."""
+    keep = np.isfinite(measured) & np.isfinite(simulated)
+    den = float(np.sum(measured[keep] ** 2))
+    if not keep.any() or den == 0.0:
+        return float("nan")
+    return 100.0 * (1.0 - float(np.sum((simulated[keep] - measured[keep]) ** 2)) / den)
+
+
+def plot_fit_time_history(time, measured, simulated, *, window=None, title=None, fig=None,
+                          linewidth: float = 0.8) -> Figure:
+    """Measured against simulated handwheel angle, like Figure 11 of [1]_.
+
+    The simulated curve's legend gives the VAF (eq. 4 of [1]_) over the
+    samples shown.
+
+    Parameters
+    ----------
+    time : array_like
+        Time stamps [s].
+    measured, simulated : array_like
+        Handwheel angle theta_sw [rad], measured and simulated, one value
+        per time stamp.
+    window : (float, float), optional
+        ``(start, end)`` [s]: show only ``start <= time < end``; default
+        everything given.
+    title : str, optional
+        Figure title (default: "handwheel angle, measured and simulated").
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw into (cleared first); default a new Agg figure.
+    linewidth : float
+        Line width [pt].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ParameterError
+        Arrays of different lengths or not 1-D, a bad ``window``.
+    DataError
+        No samples (in the window).
+    """
+    t = np.asarray(time, dtype=float)
+    y = np.asarray(measured, dtype=float)
+    s = np.asarray(simulated, dtype=float)
+    if t.ndim != 1 or y.shape != t.shape or s.shape != t.shape:
+        raise ParameterError(f"time, measured, simulated: expected 1-D arrays of one length, got shapes "
+                             f"{t.shape}, {y.shape}, {s.shape}")
+    if window is not None:
+        try:
+            start, end = (float(v) for v in window)
+        except (TypeError, ValueError):
+            raise ParameterError(f"window: expected (start, end) in s, got {window!r}") from None
+        if not (math.isfinite(start) and math.isfinite(end) and start < end):
+            raise ParameterError(f"window: need finite start < end, got ({start:g}, {end:g})")
+        mask = (t >= start) & (t < end)
+        t, y, s = t[mask], y[mask], s[mask]
+    if t.size == 0:
+        raise DataError("no samples to plot" + ("" if window is None else f" in the window {start:g} to {end:g} s"))
+    if fig is None:
+        fig = Figure(figsize=(9.0, 3.2), layout="constrained")
+        FigureCanvasAgg(fig)
+    else:
+        fig.clear()
+    ax = fig.subplots()
+    vaf = _vaf_percent(y, s)
+    ax.plot(t, y, color="k", linewidth=linewidth, label="measured")
+    ax.plot(t, s, color="tab:red", linewidth=linewidth,
+            label="simulated" + (f" (VAF {vaf:.1f} %)" if math.isfinite(vaf) else ""))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{_LABELS['theta_sw']}\ntheta_sw [{SIGNAL_UNITS.get('theta_sw', 'rad')}]")
+    ax.grid(True, linewidth=0.4, alpha=0.6)
+    ax.legend(loc="upper right", fontsize="small", ncol=2, framealpha=0.8)
+    fig.suptitle("handwheel angle, measured and simulated" if title is None else title)
+    return fig

@@ -285,7 +285,7 @@ def test_progress_line_on_a_terminal():
 @pytest.mark.slow
 def test_demo_end_to_end(tmp_path, capsys):
     out = tmp_path / "demo"
-    code, stdout, err = run(capsys, "demo", "--out", out, "--seed", 3)
+    code, stdout, err = run(capsys, "demo", "--out", out, "--seed", 3, "--no-fit")
     assert code == 0, err
     for n in (1, 2, 3):
         fig = out / f"figure_trial_{n}.png"
@@ -295,7 +295,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     assert len(manifest["files"]) == 9 and manifest["seed"] == 3
     assert "RMS after the first 60 s" in stdout
     assert "Trial 3 (trail d = 0.03 m" in stdout and "0.401 -> 0.370 m" in stdout
-    assert "steerfeel fit" in stdout and "does not run the fit yet" in stdout
+    assert "steerfeel fit" in stdout and "true vs identified" not in stdout
     assert str(out) in stdout
     summary = json.loads((out / "demo.json").read_text())["summary"]
     rows = {ln.split()[0]: ln.split() for ln in stdout.splitlines() if ln.split()[:1] in (["1"], ["2"], ["3"])}
@@ -305,3 +305,22 @@ def test_demo_end_to_end(tmp_path, capsys):
         assert 0 < summary[n]["a_y"] < 2.0  # the trials' design: RMS lateral acceleration below 2 m/s^2
     assert (out / "summary.txt").read_text().splitlines()[0].startswith("steerfeel")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demo"]
+
+
+@pytest.mark.slow
+def test_demo_runs_the_identification(tmp_path, capsys):
+    # the main job: cohort -> plots -> quick fit of every driver and the averaged driver
+    out = tmp_path / "demo"
+    code, stdout, err = run(capsys, "demo", "--out", out)
+    assert code == 0, err
+    for d in ("driver_01", "driver_02", "driver_03", "averaged"):
+        assert f"{d}: true vs identified" in stdout
+        res = json.loads((out / "fit" / d / "result.json").read_text())
+        assert all(np.isfinite(res["vaf"][str(n)]["vaf_identification"]) for n in (1, 2, 3))
+    truth = {ln.split(",")[0]: ln.split(",") for ln in (out / "cohort" / "truth.csv").read_text().splitlines()}
+    header = truth.pop("driver")
+    res = json.loads((out / "fit" / "driver_01" / "result.json").read_text())
+    # the well-determined parameters come back close to the truth even with the quick profile
+    for name, tol in (("I_arm", 0.15), ("q_e", 0.25), ("tau_vi", 0.25)):
+        true = float(truth["driver_01"][header.index(name)])
+        assert abs(res["params"][name] - true) < tol * true, (name, res["params"][name], true)
