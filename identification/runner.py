@@ -238,10 +238,11 @@ def _write_figures(out_dir, results, records, failed):
     The results are on disk before this runs.  A figure that cannot be made
     is listed in ``OUT/figures/error.txt`` and reported as ``failed["figures"]``.
     """
-    from .report import FIGURES_DIR, write_fit_figures
-
-    err = out_dir / FIGURES_DIR / "error.txt"
+    err = out_dir / "figures" / "error.txt"
+    msg = ""
     try:
+        from .report import write_fit_figures
+
         write_fit_figures(out_dir, results, records)
     except KeyboardInterrupt:
         raise
@@ -252,9 +253,11 @@ def _write_figures(out_dir, results, records, failed):
             err.write_text(msg + "\n\n" + traceback.format_exc())
         except OSError:
             pass
-    if err.exists():
-        first = err.read_text().splitlines()[0] if err.stat().st_size else "see error.txt"
-        failed["figures"] = f"figures incomplete (results are complete): {first} (details in {err})"
+    if not msg and err.exists():
+        lines = err.read_text().splitlines()
+        msg = lines[0] if lines else "see error.txt"
+    if msg:
+        failed["figures"] = f"figures incomplete (results are complete): {msg} (details in {err})"
 
 
 def _step1_W(result):
