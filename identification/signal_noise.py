@@ -39,9 +39,9 @@ disturbance-smoother form of de Jong and Durbin & Koopman [2]_:
 
 The steady-state covariance ``P`` solves the filter Riccati equation once
 per record, by the structure-preserving doubling algorithm [3]_ (about 18
-doublings, 0.05 s at 132 states; the method steerfeel uses for its own
-gains, re-implemented here because only steerfeel's public API is used);
-``scipy.linalg.solve_discrete_are`` is the fallback.  Doubling is the
+doublings, 0.05 s at 132 states), with steerfeel's own solver
+``steerfeel.solve_dare`` (residual-checked, ``scipy.linalg.solve_discrete_are``
+as the fallback), on the decorrelated form of the equation.  Doubling is the
 primary route because scipy's QZ-based solver fails ("too far from
 generalized Schur form") at the small measurement noise used here for most
 drivers in trial 1 (5 of 6 drawn from the cohort population), while
@@ -207,51 +207,23 @@ def _state_sequence(M, b, u, C=None, *, block=64):
     return Y.reshape(nb * L, p)[:N + 1]
 
 
-def _sda(A, B, R, H, *, tol=1e-13, max_iter=100):
-    """Structure-preserving doubling for ``X = A'XA - A'XB (R + B'XB)^-1 B'XA + H``.
-
-    Returns X, or None if it did not converge (reference [3] of the module).
-    """
-    n = A.shape[0]
-    eye = np.eye(n)
-    Ak, Gk, Hk = A.copy(), B @ np.linalg.solve(R, B.T), H.copy()
-    for _ in range(max_iter):
-        Wk = eye + Gk @ Hk
-        X1 = np.linalg.solve(Wk, Ak)
-        X2 = np.linalg.solve(Wk, Gk)
-        Hn = Hk + Ak.T @ Hk @ X1
-        Gk = Gk + Ak @ X2 @ Ak.T
-        Ak = Ak @ X1
-        Hn = 0.5 * (Hn + Hn.T)
-        Gk = 0.5 * (Gk + Gk.T)
-        if not np.all(np.isfinite(Hn)):
-            return None
-        change = np.max(np.abs(Hn - Hk))
-        Hk = Hn
-        if change <= tol * max(np.max(np.abs(Hk)), 1e-300):
-            return Hk
-    return None
-
-
 def _filter_riccati(A, z, Qx, Ry, s, measurement_std):
     """Steady-state predicted covariance P of the filter on ``theta_sw``.
 
     ``P = A P A' + Qx - (A P z' + s)(z P z' + Ry)^-1 (A P z' + s)'``,
-    solved by doubling on the decorrelated form (``A - s z / Ry``,
-    ``Qx - s s' / Ry``), with ``scipy.linalg.solve_discrete_are`` as the
-    fallback; the residual is checked.
+    solved by ``steerfeel.solve_dare`` (doubling, scipy fallback) on the
+    decorrelated form (``A - s z / Ry``, ``Qx - s s' / Ry``); the residual of
+    the original equation is checked.
     """
     Abar = A - np.outer(s, z) / Ry
     Qbar = Qx - np.outer(s, s) / Ry
     Qbar = 0.5 * (Qbar + Qbar.T)
-    P = _sda(Abar.T, z[:, None], np.array([[Ry]]), Qbar)
-    if P is None:
-        try:
-            P = scipy.linalg.solve_discrete_are(A.T, z[:, None], Qx, np.array([[Ry]]), s=s[:, None])
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise sf.ParameterError(f"smoother Riccati equation not solvable at measurement_std = "
-                                    f"{measurement_std:g} rad ({str(exc).splitlines()[0]}); try a larger one") from None
-        P = 0.5 * (P + P.T)
+    try:  # steerfeel's doubling solver, with its residual check and scipy fallback
+        P = sf.solve_dare(Abar.T, z[:, None], Qbar, np.array([[Ry]]))
+    except sf.RiccatiError as exc:
+        raise sf.ParameterError(f"smoother Riccati equation not solvable at measurement_std = "
+                                f"{measurement_std:g} rad ({str(exc).splitlines()[0]}); try a larger one") from None
+    P = 0.5 * (P + P.T)
     F = float(z @ P @ z) + Ry
     g = A @ P @ z + s
     resid = Qx + A @ P @ A.T - P - np.outer(g, g) / F

@@ -14,6 +14,7 @@ from .parameters import (FIXED, IDENTIFIED, PARAMETER_SETS, DriverParams, defaul
                          parameter_info, save_params)
 from .plant import discrete_plant, internal_model, plant
 from .signals import SIGNALS, SIGNAL_UNITS
+from .riccati import RiccatiError, solve_dare
 from .simulation import simulate
 from .trials import TRIALS, Disturbance, Trial, trial
 
@@ -24,5 +25,5 @@ __all__ = [
     "FIXED", "IDENTIFIED", "OutputCovariance", "PARAMETER_SETS", "ParameterError", "SIGNALS", "SIGNAL_UNITS",
     "SteerfeelError", "TRIALS", "Trial", "UnstableClosedLoop", "default_bounds", "discrete_plant",
     "internal_model", "load_params", "parameter_info", "plant", "save_params", "trial",
-    "TrialData", "read_trial_data", "write_trial_data", "simulate",
+    "TrialData", "read_trial_data", "write_trial_data", "simulate", "RiccatiError", "solve_dare",
 ]
