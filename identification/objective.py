@@ -68,11 +68,18 @@ def lowpass_coefficients(f_c: float, dt: float):
 
 
 def identification_window(record, name="identification"):
-    """Sample indices ``(k0, k1)`` of a window of a record (from its metadata)."""
-    windows = record.metadata.get("windows") or {}
-    if name not in windows:
-        raise sf.DataError(f"{record.metadata.get('file', '<record>')}: no '{name}' window in the metadata")
-    start, end = windows[name]
+    """Sample indices ``(k0, k1)`` of a window of a record.
+
+    ``name`` is a window of the record's metadata (``identification``,
+    ``validation``...) or a ``(start, end)`` pair [s] from the record's start.
+    """
+    if isinstance(name, str):
+        windows = record.metadata.get("windows") or {}
+        if name not in windows:
+            raise sf.DataError(f"{record.metadata.get('file', '<record>')}: no '{name}' window in the metadata")
+        start, end = windows[name]
+    else:
+        start, end = name
     t = np.asarray(record.time) - record.time[0]
     k0 = int(np.searchsorted(t, start - 1e-6 * record.dt))
     k1 = int(np.searchsorted(t, end - 1e-6 * record.dt))

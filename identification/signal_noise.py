@@ -256,16 +256,13 @@ def _measured_inputs(record, trial):
 
 def _window_slice(record, window):
     """Sample slice of a named window or a (start, end) [s] pair of a record."""
-    if isinstance(window, str):
-        k0, k1 = identification_window(record, window)
-    else:
+    if not isinstance(window, str):
         try:
-            start, end = (float(v) for v in window)
+            window = tuple(float(v) for v in window)
+            start, end = window
         except (TypeError, ValueError):
             raise sf.ParameterError(f"window must be a window name or (start, end) in s, got {window!r}") from None
-        t = np.asarray(record.time) - record.time[0]
-        k0 = int(np.searchsorted(t, start - 1e-6 * record.dt))
-        k1 = int(np.searchsorted(t, end - 1e-6 * record.dt))
+    k0, k1 = identification_window(record, window)
     if not 0 <= k0 < k1 <= record.n_samples:
         raise sf.DataError(f"{record.metadata.get('file', '<record>')}: window {window!r} holds no samples of the "
                            f"record ({record.n_samples} samples)")
