@@ -1,6 +1,6 @@
 """The ``steerfeel`` command line: a thin layer over the Python API.
 
-Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``fit``, ``demo`` (run
+Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``fit``, ``lanechange``, ``demo`` (run
 ``steerfeel COMMAND --help`` for options and examples).  Results go to
 stdout, progress and diagnostics to stderr.  Every user error (a
 :class:`~steerfeel.errors.SteerfeelError`, or misuse of the options) is
@@ -553,6 +553,84 @@ def _cmd_fit(args):
     return EXIT_OK if not fit.failed else 1
 
 
+_LANECHANGE_EPILOG = """\
+examples:
+  steerfeel lanechange fit drive.csv --model donges --method indirect
+  steerfeel lanechange fit drive.mat --model mcruer --method direct --json
+
+The log needs columns time [s], lane [m] (desired lateral position), wind [rad]
+(disturbance at the plant input), error [m] (lane minus vehicle position) and
+theta_sw [rad]. The sample period is the mean time step (the jitter is
+reported). The plant is the papers' K_S = 73, d_S = 40 double integrator. The
+model is fitted on the record after the first lane changes, and its ME is
+cross-validated on two folds (closed loop; open loop too for --method direct).
+"""
+
+
+def _cmd_lanechange_help(args):
+    args.lanechange_parser.print_help(sys.stderr)
+    return EXIT_USAGE
+
+
+def _parse_delays(text):
+    try:
+        lo, hi = (int(v) for v in text.split(","))
+    except ValueError:
+        raise ParameterError(f"--delays: expected LO,HI in samples, e.g. 0,60; got {text!r}") from None
+    if not 0 <= lo <= hi:
+        raise ParameterError(f"--delays: expected 0 <= LO <= HI, got {text!r}")
+    return lo, hi
+
+
+def _cmd_lanechange_fit(args):
+    from identification.lanechange import LaneChangeConfig, cross_validate, fit_lanechange, prepare
+
+    from .io import read_lanechange_data
+
+    if args.delay_step < 1:
+        raise ParameterError(f"--delay-step: expected an integer >= 1, got {args.delay_step}")
+    if args.removed < 0:
+        raise ParameterError(f"--removed: expected an integer >= 0, got {args.removed}")
+    cfg = LaneChangeConfig(delays=_parse_delays(args.delays), delay_step=args.delay_step, n_removed=args.removed)
+    record = read_lanechange_data(args.file, sampling=args.sampling)
+    data = prepare(record, n_removed=args.removed)
+    fit = fit_lanechange(data, model=args.model, method=args.method, config=cfg)
+    cv = cross_validate(data, model=args.model, method=args.method, config=cfg)
+    out = {"file": str(args.file), "model": fit.model, "method": fit.method, "params": fit.params,
+           "delay_steps": fit.delay_steps, "Ts": fit.Ts, "sampling_jitter": data.jitter,
+           "continuous": fit.continuous, "stable": fit.stable, "spectral_radius": fit.spectral_radius,
+           "me": cv.me["closed"], "me_open_loop": cv.me["open"] if fit.method == "direct" else None,
+           "me_train": fit.me_train, "n_unstable_folds": cv.n_unstable}
+    from identification.lanechange import _jsonable
+
+    out = _jsonable(out)
+    if args.json:
+        print(json.dumps(out, allow_nan=False))
+        return EXIT_OK
+
+    def fmt(v):
+        return "unstable" if v is None else f"{100.0 * v:.2f} %"
+
+    print(f"{args.file}: {fit.model} model, {fit.method} identification "
+          f"(Ts = {fit.Ts * 1e3:.3f} ms, jitter {100 * data.jitter:.2g} %)")
+    for k, v in fit.params.items():
+        print(f"  {k:8s} {v: .6g}")
+    print(f"  delay    {fit.delay_steps} samples ({fit.delay_steps * fit.Ts:.3f} s)")
+    c = fit.continuous
+    if c.get("exists"):
+        print("  continuous equivalent: " + ", ".join(f"{k} = {v:.4g}" for k, v in c.items()
+                                                     if k != "exists" and v is not None))
+    else:
+        print(f"  continuous equivalent: none ({c.get('reason')})")
+    print(f"  closed loop with the plant: {'stable' if fit.stable else 'UNSTABLE'} "
+          f"(spectral radius {fit.spectral_radius:.6f})")
+    m = cv.me["closed"]
+    print(f"  2-fold ME, closed loop: error {fmt(m['error'])}, theta_sw {fmt(m['theta_sw'])}, mean {fmt(m['mean'])}")
+    if fit.method == "direct":
+        print(f"  2-fold ME, open loop:   theta_sw {fmt(cv.me['open']['theta_sw'])}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``steerfeel`` command."""
     from .parameters import PARAMETER_SETS
@@ -623,6 +701,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in RESULTS")
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
     p.set_defaults(func=_cmd_fit)
+
+    p = add("lanechange", "lane-change driver models (McRuer, Donges): fit a log", _LANECHANGE_EPILOG)
+    lsub = p.add_subparsers(dest="lanechange_command", metavar="SUBCOMMAND", parser_class=_Parser)
+    q = lsub.add_parser("fit", help="identify a McRuer or Donges model from a lane-change log",
+                        description="Identify a McRuer or Donges driver model from a lane-change log "
+                                    "(columns time, lane, wind, error, theta_sw; .csv or .mat).",
+                        epilog=_LANECHANGE_EPILOG, formatter_class=_Formatter, allow_abbrev=False)
+    q.add_argument("file", metavar="FILE", help="lane-change log (.csv or .mat)")
+    q.add_argument("--model", required=True, choices=("donges", "mcruer", "mcruer1"), help="driver model")
+    q.add_argument("--method", required=True, choices=("indirect", "direct"),
+                   help="indirect (closed loop with the known plant) or direct (open loop)")
+    q.add_argument("--delays", default="0,60", metavar="LO,HI", help="driver delays scanned [samples] (default 0,60)")
+    q.add_argument("--delay-step", type=int, default=3, metavar="K",
+                   help="coarse step of the delay scan (1: exhaustive; default 3)")
+    q.add_argument("--removed", type=int, default=2, metavar="N",
+                   help="lane changes removed at the start (default 2)")
+    q.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
+                   help="force the time base (default: the mean time step, jitter reported)")
+    q.add_argument("--json", action="store_true", help="one JSON object on stdout instead of a table")
+    q.set_defaults(func=_cmd_lanechange_fit)
+    p.set_defaults(func=_cmd_lanechange_help, lanechange_parser=p)
 
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")

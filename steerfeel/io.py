@@ -50,12 +50,14 @@ import numpy as np
 import scipy.io
 
 from steerfeel.errors import DataError, ParameterError
-from steerfeel.signals import REQUIRED_TRIAL_COLUMNS, SIGNAL_UNITS
+from steerfeel.signals import REQUIRED_LANECHANGE_COLUMNS, REQUIRED_TRIAL_COLUMNS, SIGNAL_UNITS
 
 __all__ = [
     "SamplingWarning",
     "SamplingInfo",
     "TrialData",
+    "LaneChangeRecord",
+    "read_lanechange_data",
     "check_sampling",
     "resample_uniform",
     "read_trial_data",
@@ -510,6 +512,9 @@ class TrialData:
     signals: dict
     metadata: dict = field(default_factory=dict)
 
+    required_columns = REQUIRED_TRIAL_COLUMNS
+    """tuple of str: columns a record of this type must have (class attribute)."""
+
     def __post_init__(self):
         meta = self.metadata if self.metadata is not None else {}
         source = meta.get("file", "<data>") if isinstance(meta, dict) else "<data>"
@@ -531,7 +536,7 @@ class TrialData:
                     f"{source}: column {name!r} has shape {x.shape} but 'time' has {t.size} samples"
                 )
             sigs[name] = x
-        missing = [c for c in REQUIRED_TRIAL_COLUMNS if c != "time" and c not in sigs]
+        missing = [c for c in self.required_columns if c != "time" and c not in sigs]
         if missing:
             raise DataError(
                 f"{source}: missing required column{'s' if len(missing) > 1 else ''} "
@@ -575,7 +580,7 @@ class TrialData:
     def __repr__(self):
         m = self.metadata
         return (
-            f"TrialData(n_samples={self.n_samples}, dt={m.get('dt')!r}, "
+            f"{type(self).__name__}(n_samples={self.n_samples}, dt={m.get('dt')!r}, "
             f"signals={self.names!r}, trial={m.get('trial')!r}, driver={m.get('driver')!r})"
         )
 
@@ -603,7 +608,7 @@ class TrialData:
 
     def copy(self):
         """Return a deep copy (arrays and metadata copied)."""
-        return TrialData(
+        return type(self)(
             self.time.copy(),
             {k: v.copy() for k, v in self.signals.items()},
             _copy.deepcopy(self.metadata),
@@ -655,7 +660,7 @@ class TrialData:
         meta.pop("windows", None)
         meta["window"] = {"name": name, "start": start, "end": end}
         meta["duration"] = end - start
-        return TrialData(
+        return type(self)(
             self.time[mask].copy(),
             {k: v[mask].copy() for k, v in self.signals.items()},
             meta,
@@ -687,12 +692,14 @@ class TrialData:
     @classmethod
     def from_csv(cls, path, *, sampling=None, min_duration=None, require_ids=False):
         """Read and validate a ``.csv`` trial file (see :func:`read_trial_data`)."""
-        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids)
+        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
+                         record_type=cls)
 
     @classmethod
     def from_mat(cls, path, *, sampling=None, min_duration=None, require_ids=False):
         """Read and validate a ``.mat`` trial file (see :func:`read_trial_data`)."""
-        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids)
+        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
+                         record_type=cls)
 
     # -- writing --------------------------------------------------------------
 
@@ -790,8 +797,8 @@ def _check_file(src):
         raise DataError(f"{src}: file is empty")
 
 
-def _missing_columns_error(src, columns):
-    missing = [c for c in REQUIRED_TRIAL_COLUMNS if c not in columns]
+def _missing_columns_error(src, columns, required=REQUIRED_TRIAL_COLUMNS):
+    missing = [c for c in required if c not in columns]
     if missing:
         plural = "s" if len(missing) > 1 else ""
         raise DataError(
@@ -812,7 +819,7 @@ def _check_ids(src, meta, require_ids):
         )
 
 
-def _read_csv(path, *, sampling, min_duration, require_ids):
+def _read_csv(path, *, sampling, min_duration, require_ids, record_type):
     src = _src(path)
     _normalize_sampling_option(sampling)
     min_duration = _check_min_duration(min_duration)
@@ -880,7 +887,7 @@ def _read_csv(path, *, sampling, min_duration, require_ids):
         seen.add(name)
 
     meta = _validate_metadata(meta, src)
-    _missing_columns_error(src, columns)
+    _missing_columns_error(src, columns, record_type.required_columns)
     _check_ids(src, meta, require_ids)
 
     data_lines = lines[i + 1 :]
@@ -906,7 +913,7 @@ def _read_csv(path, *, sampling, min_duration, require_ids):
             raise DataError(f"{src}: non-numeric values in the data") from None
     else:
         arr = np.empty((0, ncol))
-    return _finish(src, columns, arr, meta, sampling, min_duration)
+    return _finish(src, columns, arr, meta, sampling, min_duration, record_type)
 
 
 def _raise_non_numeric(src, columns, rows):
@@ -923,7 +930,7 @@ def _raise_non_numeric(src, columns, rows):
                 ) from None
 
 
-def _read_mat(path, *, sampling, min_duration, require_ids):
+def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
     src = _src(path)
     _normalize_sampling_option(sampling)
     min_duration = _check_min_duration(min_duration)
@@ -975,17 +982,17 @@ def _read_mat(path, *, sampling, min_duration, require_ids):
         vectors.append(value.astype(float).ravel())
 
     meta = _validate_metadata(meta, src)
-    _missing_columns_error(src, columns)
+    _missing_columns_error(src, columns, record_type.required_columns)
     _check_ids(src, meta, require_ids)
     n = vectors[columns.index("time")].size
     for name, vec in zip(columns, vectors):
         if vec.size != n:
             raise DataError(f"{src}: column {name!r} has {vec.size} samples but 'time' has {n}")
     arr = np.column_stack(vectors) if n else np.empty((0, len(columns)))
-    return _finish(src, columns, arr, meta, sampling, min_duration)
+    return _finish(src, columns, arr, meta, sampling, min_duration, record_type)
 
 
-def _finish(src, columns, arr, meta, sampling, min_duration):
+def _finish(src, columns, arr, meta, sampling, min_duration, record_type):
     """Common checks after parsing; returns the validated TrialData."""
     bad = ~np.isfinite(arr)
     if bad.any():
@@ -1042,14 +1049,14 @@ def _finish(src, columns, arr, meta, sampling, min_duration):
     meta["dt"] = dt
     meta["sampling"] = record
     meta["file"] = src
-    return TrialData(time, signals, meta)
+    return record_type(time, signals, meta)
 
 
 def _extension(src):
     return os.path.splitext(src)[1].lower()
 
 
-def read_trial_data(path, *, sampling=None, min_duration=None, require_ids=False):
+def read_trial_data(path, *, sampling=None, min_duration=None, require_ids=False, record_type=None):
     """Read and validate a trial data file (``.csv`` or ``.mat``).
 
     Parameters
@@ -1063,6 +1070,9 @@ def read_trial_data(path, *, sampling=None, min_duration=None, require_ids=False
         the metadata ``duration`` and the end of the last metadata window.
     require_ids : bool, optional
         Refuse a file whose metadata lacks ``driver`` or ``trial``.
+    record_type : type, optional
+        :class:`TrialData` (default) or a subclass such as
+        :class:`LaneChangeRecord`; its ``required_columns`` are checked.
 
     Returns
     -------
@@ -1087,12 +1097,15 @@ def read_trial_data(path, *, sampling=None, min_duration=None, require_ids=False
     SamplingWarning
         Sampling jitter above 1 %.
     """
+    record_type = TrialData if record_type is None else record_type
     src = _src(path)
     ext = _extension(src)
     if ext == ".csv":
-        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids)
+        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
+                         record_type=record_type)
     if ext == ".mat":
-        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids)
+        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
+                         record_type=record_type)
     raise DataError(
         f"{src}: unknown file type {ext or '(no extension)'!r} (expected .csv or .mat)"
     )
@@ -1124,3 +1137,31 @@ def write_trial_data(data, path):
         raise DataError(
             f"{src}: unknown file type {ext or '(no extension)'!r} (expected .csv or .mat)"
         )
+
+
+class LaneChangeRecord(TrialData):
+    """One lane-change log (papers 000 and 001): ``time`` [s], ``lane`` [m],
+    ``wind`` [rad], ``error`` [m] (lane - y) and ``theta_sw`` [rad].
+
+    The same container, file formats, validation and sampling policy as
+    :class:`TrialData`; only the required columns differ.  Optional columns
+    written by :func:`steerfeel.lanechange.simulate_lanechange`: ``y`` [m],
+    ``h`` [m/s], ``psi`` [rad], ``remnant`` [rad].
+    """
+
+    required_columns = REQUIRED_LANECHANGE_COLUMNS
+
+
+def read_lanechange_data(path, *, sampling=None, min_duration=None):
+    """Read and validate a lane-change log (``.csv`` or ``.mat``).
+
+    The toolkit's one reader (:func:`read_trial_data`) with
+    ``record_type=LaneChangeRecord``: the sample period is the mean time
+    step, as in the papers, and the jitter is recorded in
+    ``metadata['sampling']``.
+
+    Returns
+    -------
+    LaneChangeRecord
+    """
+    return read_trial_data(path, sampling=sampling, min_duration=min_duration, record_type=LaneChangeRecord)

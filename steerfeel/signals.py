@@ -7,7 +7,7 @@ the driver's left (ISO 8855: y to the left, yaw anticlockwise seen from above).
 
 from dataclasses import dataclass
 
-__all__ = ["Signal", "SIGNALS", "SIGNAL_UNITS", "REQUIRED_TRIAL_COLUMNS"]
+__all__ = ["Signal", "SIGNALS", "SIGNAL_UNITS", "REQUIRED_TRIAL_COLUMNS", "REQUIRED_LANECHANGE_COLUMNS"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,13 @@ _TABLE = [
     ("v_e", "m", "measurement noise on the delayed path error"),
     ("v_psi", "rad", "measurement noise on the delayed heading"),
     ("v_theta_a", "rad", "measurement noise on the delayed muscle length"),
+    # lane-change strand (papers 000 and 001; steerfeel.lanechange)
+    ("lane", "m", "desired lateral position (centre of the desired lane), left positive"),
+    ("wind", "rad", "wind disturbance added to the steering-wheel angle at the plant input"),
+    ("error", "m", "control error lane - y (the lane-change papers' sign; opposite to e)"),
+    ("u_p", "rad", "lane-change plant input theta_sw + wind"),
+    ("h", "m/s", "lateral velocity of the lane-change plant, left positive"),
+    ("remnant", "rad", "driver remnant: the part of theta_sw not explained by the driver's linear response"),
 ]
 
 SIGNALS = {name: Signal(name, unit, desc) for name, unit, desc in _TABLE}
@@ -62,3 +69,6 @@ SIGNAL_UNITS = {name: s.unit for name, s in SIGNALS.items()}
 
 REQUIRED_TRIAL_COLUMNS = ("time", "r", "T_d", "theta_sw")
 """Columns every trial data file must have."""
+
+REQUIRED_LANECHANGE_COLUMNS = ("time", "lane", "wind", "error", "theta_sw")
+"""Columns every lane-change log must have (papers 000 and 001)."""

@@ -1,0 +1,22 @@
+"""The lane-change strand: plant, wind, forcing, driver models and their simulation.
+
+Papers 000 ("A Simple State-Space Model of Human Driver Applicable to Windy
+Conditions") and 001 ("Comparison of Direct and Indirect Identification of a
+Human Driver Model").  Identification lives in :mod:`identification.lanechange`.
+"""
+
+from steerfeel.lanechange.models import MODELS, DriverModel, DriverPolynomials, get_model
+from steerfeel.lanechange.plant import D_S, K_S, U, LaneChangePlant
+from steerfeel.lanechange.simulation import (
+    LoopStability,
+    closed_loop,
+    closed_loop_polynomials,
+    loop_stability,
+    open_loop,
+)
+
+__all__ = [
+    "MODELS", "DriverModel", "DriverPolynomials", "get_model",
+    "D_S", "K_S", "U", "LaneChangePlant",
+    "LoopStability", "closed_loop", "closed_loop_polynomials", "loop_stability", "open_loop",
+]
