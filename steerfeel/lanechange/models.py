@@ -191,7 +191,7 @@ class DriverModel:
         if self.name == "donges":
             a, b = p["a_lat"], p["b_lat"]
             if a <= 0.0:
-                return {"exists": False, "reason": f"pole a_lat = {a:.4g} is not on the positive real axis "
+                return {"exists": False, "reason": f"pole a_lat = {a:.4g} is on the negative real axis or at 0 "
                                                    "(no continuous equivalent)"}
             if a >= 1.0:
                 return {"exists": False, "reason": f"pole a_lat = {a:.4g} is outside the unit circle (unstable filter)"}
@@ -200,7 +200,7 @@ class DriverModel:
         if self.name == "mcruer1":
             a1, b1 = p["a1"], p["b1"]
             if a1 <= 0.0:
-                return {"exists": False, "reason": f"pole a1 = {a1:.4g} is not on the positive real axis "
+                return {"exists": False, "reason": f"pole a1 = {a1:.4g} is on the negative real axis or at 0 "
                                                    "(no continuous equivalent)"}
             if a1 >= 1.0:
                 return {"exists": False, "reason": f"pole a1 = {a1:.4g} is outside the unit circle (unstable filter)"}
