@@ -21,8 +21,9 @@ Methods
 
 Both scan the driver delay d_r over a range and keep the delay with the best
 training criterion (000 section 4).  For each delay the coefficients are
-found by the toolkit's one optimiser (:func:`identification.refine_sqp`, SLSQP
-with bounds on a :class:`identification.Problem`), started from the
+found by the toolkit's one optimiser (:func:`identification.optimize.refine_least_squares`,
+bounded trust-region least squares on a :class:`identification.Problem`:
+the criteria are sums of squared residuals), started from the
 equation-error (ARX) least-squares estimate at that delay; the indirect fit
 starts from the direct output-error optimum at that delay.  The scan is
 coarse to fine: every ``delay_step``-th delay, then every delay within
@@ -51,7 +52,7 @@ from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_s
 from steerfeel.lanechange.forcing import trim_start
 
 from .metrics import model_efficiency
-from .optimize import refine_sqp
+from .optimize import refine_least_squares
 from .problem import Problem
 
 __all__ = ["LaneChangeConfig", "LaneChangeData", "LaneChangeFit", "CrossValidation", "METHODS",
@@ -78,19 +79,13 @@ class LaneChangeConfig:
     n_removed : int
         Lane changes removed at the start of the record (000 section 5: 2).
     max_iter : int
-        SLSQP iterations per delay.
-    ftol : float
-        SLSQP precision goal on the criterion.
-    fd_step : float
-        Finite-difference step, relative to each coefficient's box width.
+        Least-squares iterations per delay (function evaluations / (n + 1)).
     """
 
     delays: tuple = (0, 60)
     delay_step: int = 3
     n_removed: int = 2
-    max_iter: int = 100
-    ftol: float = 1e-13
-    fd_step: float = 1e-7
+    max_iter: int = 50
 
     def __post_init__(self):
         lo, hi = self.delays
@@ -209,23 +204,35 @@ def _simulate(model, params, delay, data, segment, loop):
 
 
 class _Criterion:
-    """1 - ME (direct) or 1 - mean ME (indirect) of one model, delay and training segment."""
+    """1 - ME (direct) or 1 - mean ME (indirect) of one model, delay and training segment.
+
+    The criterion is a sum of squares: ``residuals`` r gives it as sum(r^2),
+    with r = (sim - measured) / sqrt(k SST) per output (k outputs).
+    """
 
     def __init__(self, model_name, delay, data, segment, method):
         self.model_name, self.delay, self.data, self.segment, self.method = model_name, delay, data, segment, method
+        a, b = segment
+        self._sst_t = float(np.sum((data.theta_sw[a:b] - data.theta_sw[a:b].mean()) ** 2))
+        self._sst_e = float(np.sum((data.error[a:b] - data.error[a:b].mean()) ** 2))
 
-    def __call__(self, values):
+    def residuals(self, values):
         model = get_model(self.model_name)
         a, b = self.segment
-        with np.errstate(all="ignore"):  # an unstable candidate filter: non-finite -> the optimiser's penalty
+        with np.errstate(all="ignore"):  # an unstable candidate filter: non-finite -> rejected / penalised
             if self.method == "direct":
                 sim = _simulate(model, values, self.delay, self.data, self.segment, "open")
-                return 1.0 - model_efficiency(self.data.theta_sw[a:b], sim["theta_sw"])
+                return (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(self._sst_t)
             sim = _simulate(model, values, self.delay, self.data, self.segment, "closed")
             if sim["diverged"]:
                 raise Diverged("closed loop diverged")
-            me_e, me_t = _me_pair(self.data, self.segment, sim)
-            return 1.0 - 0.5 * (me_e + me_t)
+            return np.concatenate([(sim["error"] - self.data.error[a:b]) / math.sqrt(2.0 * self._sst_e),
+                                   (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(2.0 * self._sst_t)])
+
+    def __call__(self, values):
+        r = self.residuals(values)
+        with np.errstate(all="ignore"):
+            return float(np.dot(r, r))
 
 
 def _bounds(model, Ts):
@@ -271,10 +278,10 @@ def _clip_into(values, bounds):
 def _fit_delay(model, delay, data, segment, method, config, starts):
     bounds = _bounds(model, data.Ts)
     names = model.param_names
-    problem = Problem(names, [bounds[n][0] for n in names], [bounds[n][1] for n in names],
-                      objective=_Criterion(model.name, delay, data, segment, method))
+    criterion = _Criterion(model.name, delay, data, segment, method)
+    problem = Problem(names, [bounds[n][0] for n in names], [bounds[n][1] for n in names], objective=criterion)
     z0 = [problem.to_search(_clip_into(s, bounds)) for s in starts]
-    results = refine_sqp(problem, z0, max_iter=config.max_iter, ftol=config.ftol, fd_step=config.fd_step)
+    results = refine_least_squares(problem, z0, residuals=criterion.residuals, max_iter=config.max_iter)
     best = min(results, key=lambda r: r.fun)
     return problem.from_search(best.x), float(best.fun), int(sum(r.n_evaluations for r in results))
 

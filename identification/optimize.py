@@ -14,6 +14,11 @@ identification and later models; it knows only a :class:`~identification.problem
   individuals, with central finite-difference gradients evaluated in one
   batch of ``2 n`` points through ``engine.map``.
 - :func:`minimize`: both, returning a JSON-serialisable :class:`FitResult`.
+- :func:`refine_least_squares`: for objectives that are a sum of squared
+  residuals, SciPy's trust-region-reflective least squares in the search
+  box (Gauss-Newton steps with scaling from the Jacobian); far better than
+  SLSQP in narrow curved valleys (the lane-change McRuer model, whose poles
+  lie within 1e-3 of z = 1).
 
 Seeding
 -------
@@ -72,7 +77,7 @@ from steerfeel import ParameterError
 from .engine import SerialEngine
 from .problem import Problem
 
-__all__ = ["OptimizerConfig", "GAResult", "FitResult", "run_ga", "refine_sqp", "minimize"]
+__all__ = ["OptimizerConfig", "GAResult", "FitResult", "run_ga", "refine_sqp", "refine_least_squares", "minimize"]
 
 _STREAM_POPULATION = 0
 _STREAM_DEAP = 1
@@ -511,6 +516,70 @@ def refine_sqp(problem: Problem, z0_list, *, max_iter: int = 100, ftol: float = 
         if progress is not None:
             progress({"stage": "sqp", "start": k, "n_starts": len(starts), "fun": float(res.fun),
                       "nit": int(res.nit), "success": bool(res.success)})
+    return results
+
+
+def refine_least_squares(problem: Problem, z0_list, *, residuals, max_iter: int = 100, xtol: float = 1e-12,
+                         ftol: float = 1e-14, gtol: float = 1e-14, diff_step: float = 1e-8) -> list:
+    """Refine starting points by bounded nonlinear least squares in the search box.
+
+    Parameters
+    ----------
+    problem : Problem
+        The search box and transforms (its objective should equal the sum of
+        squared ``residuals``; it is evaluated once at each result for
+        ``fun``).
+    z0_list : sequence of array_like
+        Starting points in the search space.
+    residuals : callable
+        ``residuals(values: dict[str, float]) -> 1-D array`` on physical
+        values.  Non-finite entries (or an exception listed in
+        ``problem.penalise``) make the trial step be rejected.
+    max_iter : int
+        Iteration limit (``max_nfev = max_iter * (n + 1)``).
+    xtol, ftol, gtol : float
+        scipy.optimize.least_squares tolerances.
+    diff_step : float
+        Relative finite-difference step of the Jacobian (forward differences).
+
+    Returns
+    -------
+    list of scipy.optimize.OptimizeResult
+        One per start, ``x`` in the search space (clipped onto the box),
+        ``fun`` the problem's objective at ``x``, ``z0``, ``nit`` (function
+        evaluations of least_squares), ``n_evaluations``.
+    """
+    _check_problem(problem)
+    zl, zu = problem.search_bounds
+    n_out = [None]
+
+    def res_z(z):
+        values = problem.from_search(np.clip(z, zl, zu))
+        try:
+            r = np.asarray(residuals(values), dtype=float).ravel()
+        except problem.penalise:
+            r = None
+        if r is None or not np.all(np.isfinite(r)):
+            if n_out[0] is None:
+                raise ParameterError("refine_least_squares: residuals are not finite at the starting point")
+            return np.full(n_out[0], 1e150)
+        n_out[0] = r.size
+        return r
+
+    results = []
+    for z0 in (problem._check_z(z) for z in z0_list):
+        n_out[0] = None
+        # a start exactly on a bound is moved inside (least_squares needs a strictly feasible start)
+        width = zu - zl
+        z_start = np.clip(z0, zl + 1e-10 * width, zu - 1e-10 * width)
+        sol = scipy.optimize.least_squares(res_z, z_start, bounds=(zl, zu), method="trf", x_scale="jac",
+                                           xtol=xtol, ftol=ftol, gtol=gtol, diff_step=diff_step,
+                                           max_nfev=max_iter * (z0.size + 1))
+        x = np.clip(sol.x, zl, zu)
+        out = scipy.optimize.OptimizeResult(x=x, fun=problem.evaluate(x), z0=z0, nit=int(sol.nfev),
+                                            n_evaluations=int(sol.nfev) + 1, success=bool(sol.success),
+                                            status=int(sol.status), message=str(sol.message))
+        results.append(out)
     return results
 
 

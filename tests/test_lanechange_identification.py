@@ -158,10 +158,9 @@ def test_a_pole_on_the_negative_real_axis_has_no_continuous_equivalent():
 # --------------------------------------------------------------------------- identification
 
 
-@pytest.mark.parametrize("model", ["donges"])
+@pytest.mark.parametrize("model", ["donges", "mcruer"])
 def test_indirect_identification_recovers_a_known_driver_from_noise_free_data(model):
-    # issue 4: "parameters to 1e-6 relative, delay exact".  Not yet for "mcruer": SLSQP in the
-    # (b1, a1, a2) coordinates stalls 4 % off in b1 (poles within 1e-3 of z = 1; see docs/lanechange.md)
+    # issue 4: "parameters to 1e-6 relative, delay exact"
     params, delay = donges_truth() if model == "donges" else mcruer_truth()
     data = prepare(noise_free_log(model, params, delay))
     cfg = LaneChangeConfig(delays=(delay - 9, delay + 9), delay_step=3)

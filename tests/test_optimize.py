@@ -438,3 +438,48 @@ def test_without_refinement_the_ga_best_is_the_result():
     assert result.sqp == [] and result.source == "ga"
     assert result.fun == result.ga_best["fun"] and result.x == result.ga_best["x"]
     assert result.settings["n_refine"] == 0 and len(result.logbook) == 6
+
+
+# least-squares refinement (used by the lane-change identification)
+
+class _ShiftedRosenbrockResiduals:
+    """Rosenbrock as residuals: r = (10 (x2 - x1^2), 1 - x1), minimum at (1, 1) (reference: its definition)."""
+
+    def residuals(self, v):
+        return np.array([10.0 * (v["x2"] - v["x1"] ** 2), 1.0 - v["x1"]])
+
+    def __call__(self, v):
+        r = self.residuals(v)
+        return float(r @ r)
+
+
+def test_least_squares_refinement_finds_the_rosenbrock_valley_minimum():
+    from identification.optimize import refine_least_squares
+
+    f = _ShiftedRosenbrockResiduals()
+    p = Problem(["x1", "x2"], [-2.0, -1.0], [2.0, 3.0], objective=f)
+    (res,) = refine_least_squares(p, [p.to_search({"x1": -1.2, "x2": 1.0})], residuals=f.residuals)
+    np.testing.assert_allclose(p.from_search(res.x)["x1"], 1.0, atol=1e-9)
+    np.testing.assert_allclose(p.from_search(res.x)["x2"], 1.0, atol=1e-9)
+    assert res.fun < 1e-18 and res.success
+
+
+def test_least_squares_refinement_respects_the_box_and_rejects_non_finite_steps():
+    from identification.optimize import refine_least_squares
+
+    class Res:
+        def residuals(self, v):
+            # NaN beyond x1 = 1.5 (an "unstable" region); constrained minimum on the bound x2 = 0.5
+            if v["x1"] > 1.5:
+                return np.array([np.nan, np.nan])
+            return np.array([v["x1"] - 1.0, v["x2"] - 0.0])
+
+        def __call__(self, v):
+            r = self.residuals(v)
+            return float(r @ r)
+
+    f = Res()
+    p = Problem(["x1", "x2"], [-2.0, 0.5], [2.0, 3.0], objective=f)
+    (res,) = refine_least_squares(p, [p.to_search({"x1": 1.4, "x2": 2.0})], residuals=f.residuals)
+    v = p.from_search(res.x)
+    assert v["x1"] == pytest.approx(1.0, abs=1e-8) and v["x2"] == pytest.approx(0.5, abs=1e-12)

@@ -248,28 +248,29 @@ _T_REM = ParameterRange(0.2, 0.5, "log-uniform", "s",
 
 POPULATIONS = MappingProxyType({
     "single": _ro({
-        "omega_c": ParameterRange(0.5, 0.85, "uniform", "rad/s",
-                                  "crossover frequency; K_p = omega_c / (K_S T_L).  Above about 0.9 rad/s "
-                                  "the 0.28 s plant delay plus the driver's lags leave too little phase"),
-        "T_L": ParameterRange(6.0, 12.0, "log-uniform", "s",
-                              "lead: the driver must supply about 90 deg of lead on a double integrator; "
-                              "omega_c T_L >= 3 keeps the lane-change overshoot of the type-2 loop "
-                              "below about 40 %"),
-        "T_I": ParameterRange(0.1, 0.4, "log-uniform", "s",
-                              "lag (perceptual smoothing); limits the steering kick at a lane step to "
-                              "0.04-0.14 rad, at 3-20 deg of phase at crossover"),
+        "omega_c": ParameterRange(0.7, 1.0, "uniform", "rad/s",
+                                  "crossover frequency; K_p = omega_c / (K_S T_L).  Above 1 rad/s the 0.28 s "
+                                  "plant delay plus the driver's delay and lags leave too little phase; below "
+                                  "0.7 rad/s the lane change settles too slowly"),
+        "T_L": ParameterRange(10.0, 25.0, "log-uniform", "s",
+                              "lead: the driver supplies about 90 deg of lead on the double integrator.  The "
+                              "zero 1/T_L of the type-2 loop leaves a slow overshoot tail; omega_c T_L >= 7 "
+                              "keeps it below about 30 % and within 10 % of the step after 6 s"),
+        "T_I": ParameterRange(0.08, 0.3, "log-uniform", "s",
+                              "lag (perceptual smoothing): limits the steering kick of the error-only lead "
+                              "at a lane step, at 4-17 deg of phase at crossover"),
         "T_N": _T_N,
         "tau": _TAU,
         "remnant_fraction": _REMNANT,
         "T_rem": _T_REM,
     }),
     "multiloop": _ro({
-        "K_psi": ParameterRange(0.25, 0.45, "log-uniform", "rad/rad",
-                                "heading gain; the heading loop crosses over at K_psi K_S / U = "
-                                "0.7-1.3 rad/s, the most the delays allow at 25-45 deg of phase margin"),
-        "T_p": ParameterRange(2.0, 3.2, "uniform", "s",
-                              "look-ahead time of the aim point (50-80 m at 25 m/s); K_Y = K_psi / (U T_p) "
-                              "= 0.003-0.009 rad/m.  Shorter look-ahead (larger K_Y) loses phase margin "
+        "K_psi": ParameterRange(0.3, 0.45, "log-uniform", "rad/rad",
+                                "heading gain; the heading loop crosses over near K_psi K_S / U = "
+                                "0.9-1.3 rad/s: higher costs phase margin (delays), lower settles slowly"),
+        "T_p": ParameterRange(2.3, 3.3, "uniform", "s",
+                              "look-ahead time of the aim point (58-83 m at 25 m/s); K_Y = K_psi / (U T_p) "
+                              "= 0.0036-0.0078 rad/m.  A shorter look-ahead (larger K_Y) loses phase margin "
                               "fast: K_Y = 0.01-0.03 rad/m is unstable or badly damped with this plant"),
         "T": ParameterRange(0.15, 0.5, "log-uniform", "s",
                             "lateral-error filter of 000's first-order Donges model (a step response, "
@@ -289,10 +290,13 @@ the reference steering RMS (:attr:`DriverAssessment.reference_rms`); ``tau``
 is rounded to a whole number of samples.
 """
 
-ACCEPTANCE = MappingProxyType({"phase_margin": 25.0, "gain_margin": 1.5, "overshoot": 0.40})
+ACCEPTANCE = MappingProxyType({"phase_margin": 25.0, "gain_margin": 1.5, "overshoot": 0.40,
+                               "settling_time": 6.0})
 """Acceptance of a drawn driver (besides a stable closed loop):
 phase margin >= 25 deg, gain margin >= 1.5 (3.5 dB), lane-change overshoot
-<= 40 % of the step.  A draw that fails is redrawn."""
+<= 40 % of the step, and the lane change settled (within 10 % of the step)
+within 6 s, the shortest default hold between lane changes.  A draw that
+fails is redrawn."""
 
 
 # --------------------------------------------------------------------------- the driver
@@ -518,13 +522,13 @@ class DriverAssessment:
         ----------
         acceptance : mapping, optional
             ``phase_margin`` [deg], ``gain_margin`` [-], ``overshoot`` [-]
-            limits; default :data:`ACCEPTANCE`.
+            and ``settling_time`` [s] limits; default :data:`ACCEPTANCE`.
 
         Returns
         -------
         tuple of str
             Any of ``"unstable"`` (then nothing else), ``"phase_margin"``,
-            ``"gain_margin"``, ``"overshoot"``.
+            ``"gain_margin"``, ``"overshoot"``, ``"settling_time"``.
         """
         acc = ACCEPTANCE if acceptance is None else acceptance
         if not self.stable:
@@ -536,6 +540,8 @@ class DriverAssessment:
             out.append("gain_margin")
         if not (self.overshoot <= acc["overshoot"]):
             out.append("overshoot")
+        if not (self.settling_time <= acc["settling_time"]):
+            out.append("settling_time")
         return tuple(out)
 
 
@@ -645,7 +651,8 @@ class VirtualCohort:
         Sample period of the checks [s] (``tau`` is a multiple of it).
     rejections : mapping of str to int
         Rejected draws by first failed criterion (``unstable``,
-        ``phase_margin``, ``gain_margin``, ``overshoot``); sums to ``redraws``.
+        ``phase_margin``, ``gain_margin``, ``overshoot``, ``settling_time``);
+        sums to ``redraws``.
     assessments : tuple of DriverAssessment
         Of each accepted driver.
     """
@@ -744,7 +751,7 @@ def draw_virtual_drivers(n, family, *, seed, Ts=0.007, population=None, max_redr
     max_redraws = 100 * n if max_redraws is None else _count(func, "max_redraws", max_redraws, minimum=0)
     rng = np.random.default_rng([seed, FAMILIES.index(family)])
     drivers, assessments = [], []
-    rejections = {"unstable": 0, "phase_margin": 0, "gain_margin": 0, "overshoot": 0}
+    rejections = {"unstable": 0, "phase_margin": 0, "gain_margin": 0, "overshoot": 0, "settling_time": 0}
     redraws = 0
     while len(drivers) < n:
         driver, assessment = _draw_one(family, population, rng, Ts, _driver_id(len(drivers) + 1))
