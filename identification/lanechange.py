@@ -20,15 +20,21 @@ Methods
     Nothing else steers the search away from unstable loops.
 
 Both scan the driver delay d_r over a range and keep the delay with the best
-training criterion (000 section 4).  For each delay the coefficients are
+training criterion (000 section 4); a best delay at the end of the range is
+flagged (``at_delay_bound``).  For each delay the coefficients are
 found by the toolkit's one optimiser (:func:`identification.optimize.refine_least_squares`,
 bounded trust-region least squares on a :class:`identification.Problem`:
 the criteria are sums of squared residuals), started from the
 equation-error (ARX) least-squares estimate at that delay; the indirect fit
 starts from the direct output-error optimum at that delay.  The scan is
-coarse to fine: every ``delay_step``-th delay, then every delay within
-``delay_step - 1`` of the best (``delay_step=1`` is the papers' exhaustive
-scan).
+coarse to fine for the indirect method: every ``delay_step``-th delay with
+a few least-squares iterations (enough to rank the delays: the indirect
+criterion varies smoothly with the delay), then, with fully converged fits,
+the best coarse delay and a walk to better neighbours within the coarse
+step.  ``delay_step=1`` converges every delay (the papers' exhaustive scan).
+The direct method always scans every delay: its fits are cheap, and its
+output-error criterion has local minima, so each delay also starts from
+the neighbouring delay's optimum.
 
 Validation (000 section 5, 001 section III): the first two lane changes are
 removed (``steerfeel.lanechange.trim_start``), the rest is split into two
@@ -79,13 +85,18 @@ class LaneChangeConfig:
     n_removed : int
         Lane changes removed at the start of the record (000 section 5: 2).
     max_iter : int
-        Least-squares iterations per delay (function evaluations / (n + 1)).
+        Least-squares iterations per delay of the fine scan (each about
+        n + 1 simulations with the finite-difference Jacobian).
+    coarse_iter : int
+        Least-squares iterations per delay of the coarse scan (enough to rank
+        the delays; the fine scan converges fully).
     """
 
-    delays: tuple = (0, 60)
-    delay_step: int = 3
+    delays: tuple = (0, 100)
+    delay_step: int = 5
     n_removed: int = 2
     max_iter: int = 50
+    coarse_iter: int = 4
 
     def __post_init__(self):
         lo, hi = self.delays
@@ -194,13 +205,14 @@ def _me_pair(data, segment, sim):
     return me_e, me_t
 
 
-def _simulate(model, params, delay, data, segment, loop):
+def _simulate(model, params, delay, data, segment, loop, check_stability=True):
     poly = model.polynomials(params, delay)
     a, b = segment
     if loop == "open":
         return {"theta_sw": open_loop(poly, error=data.error, theta_sw=data.theta_sw, psi=data.psi, start=a, stop=b)}
     return closed_loop(poly, plant=data.plant, lane=data.lane, wind=data.wind, error=data.error,
-                       theta_sw=data.theta_sw, start=a, stop=b, reconstruction=data.reconstruction(a))
+                       theta_sw=data.theta_sw, start=a, stop=b, reconstruction=data.reconstruction(a),
+                       check_stability=check_stability)
 
 
 class _Criterion:
@@ -223,7 +235,7 @@ class _Criterion:
             if self.method == "direct":
                 sim = _simulate(model, values, self.delay, self.data, self.segment, "open")
                 return (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(self._sst_t)
-            sim = _simulate(model, values, self.delay, self.data, self.segment, "closed")
+            sim = _simulate(model, values, self.delay, self.data, self.segment, "closed", check_stability=False)
             if sim["diverged"]:
                 raise Diverged("closed loop diverged")
             return np.concatenate([(sim["error"] - self.data.error[a:b]) / math.sqrt(2.0 * self._sst_e),
@@ -275,13 +287,14 @@ def _clip_into(values, bounds):
     return out
 
 
-def _fit_delay(model, delay, data, segment, method, config, starts):
+def _fit_delay(model, delay, data, segment, method, config, starts, max_iter=None):
     bounds = _bounds(model, data.Ts)
     names = model.param_names
     criterion = _Criterion(model.name, delay, data, segment, method)
     problem = Problem(names, [bounds[n][0] for n in names], [bounds[n][1] for n in names], objective=criterion)
     z0 = [problem.to_search(_clip_into(s, bounds)) for s in starts]
-    results = refine_least_squares(problem, z0, residuals=criterion.residuals, max_iter=config.max_iter)
+    results = refine_least_squares(problem, z0, residuals=criterion.residuals,
+                                   max_iter=config.max_iter if max_iter is None else max_iter)
     best = min(results, key=lambda r: r.fun)
     return problem.from_search(best.x), float(best.fun), int(sum(r.n_evaluations for r in results))
 
@@ -317,6 +330,8 @@ class LaneChangeFit:
     spectral_radius : float
     segment : tuple of int
     n_evaluations : int
+    at_delay_bound : bool
+        The best delay is an end of the scanned range (widen it).
     """
 
     model: str
@@ -332,13 +347,15 @@ class LaneChangeFit:
     spectral_radius: float
     segment: tuple
     n_evaluations: int
+    at_delay_bound: bool = False
 
     def polynomials(self):
         return get_model(self.model).polynomials(self.params, self.delay_steps)
 
     def to_dict(self):
         d = {k: getattr(self, k) for k in ("model", "method", "params", "delay_steps", "Ts", "criterion", "me_train",
-                                           "continuous", "stable", "spectral_radius", "n_evaluations")}
+                                           "continuous", "stable", "spectral_radius", "n_evaluations",
+                                           "at_delay_bound")}
         d["segment"] = list(self.segment)
         d["scan"] = {str(k): v for k, v in self.scan.items()}
         return _jsonable(d)
@@ -383,25 +400,72 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
     lo, hi = cfg.delays
 
     scan, fits, n_eval = {}, {}, 0
+    direct = {}
 
-    def at(delay):
+    def direct_at(d):
+        """Direct (open-loop) fit at delay d, started from the ARX estimate and from the nearest
+        delay already fitted (the output-error criterion has local minima)."""
         nonlocal n_eval
-        if delay in fits:
-            return
-        start = _arx_start(m, delay, data, seg)
-        p, f, ne = _fit_delay(m, delay, data, seg, "direct", cfg, [start])
-        n_eval += ne
-        if method == "indirect":
-            p, f, ne = _fit_delay(m, delay, data, seg, "indirect", cfg, [p])
+        if d not in direct:
+            near = min(direct, key=lambda k: abs(k - d)) if direct else None
+            starts = [_arx_start(m, d, data, seg)] + ([direct[near][0]] if near is not None else [])
+            if len(starts) > 1:  # refine only the better start (the criterion is cheap to evaluate)
+                crit = _Criterion(m.name, d, data, seg, "direct")
+                bounds = _bounds(m, data.Ts)
+                vals = []
+                for st in starts:
+                    v = crit(_clip_into(st, bounds))
+                    vals.append(v if math.isfinite(v) else math.inf)
+                n_eval += len(starts)
+                starts = [starts[int(np.argmin(vals))]]
+            p, f, ne = _fit_delay(m, d, data, seg, "direct", cfg, starts)
             n_eval += ne
-        fits[delay], scan[delay] = p, f
+            direct[d] = (p, f)
+        return direct[d]
 
-    for d in range(lo, hi + 1, cfg.delay_step):
-        at(d)
-    best = min(scan, key=scan.get)
-    for d in range(max(lo, best - cfg.delay_step + 1), min(hi, best + cfg.delay_step - 1) + 1):
-        at(d)
-    best = min(scan, key=scan.get)
+    if method == "direct":
+        for d in range(lo, hi + 1):  # cheap: every delay
+            direct_at(d)
+        scan = {d: f for d, (_, f) in direct.items()}
+        fits = {d: p for d, (p, _) in direct.items()}
+        best = min(scan, key=scan.get)
+    else:
+        def at(delay, max_iter, extra_starts=()):
+            nonlocal n_eval
+            if delay in fits and max_iter <= cfg.coarse_iter:
+                return
+            p, f, ne = _fit_delay(m, delay, data, seg, "indirect", cfg, [direct_at(delay)[0], *extra_starts],
+                                  max_iter=max_iter)
+            n_eval += ne
+            fits[delay], scan[delay] = p, f
+
+        # coarse: every delay_step-th delay, a few iterations (enough to rank the delays)
+        for d in range(lo, hi + 1, cfg.delay_step):
+            at(d, cfg.coarse_iter if cfg.delay_step > 1 else cfg.max_iter)
+        best = min(scan, key=scan.get)
+        if cfg.delay_step > 1:
+            # fine: converge at the best coarse delay, then walk to better neighbours (within the
+            # coarse step) with fully converged fits
+            converged = set()
+
+            def full(d):
+                if d not in converged:
+                    at(d, cfg.max_iter, extra_starts=(fits[best],) if best in fits else ())
+                    converged.add(d)
+                return scan[d]
+
+            window = range(max(lo, best - cfg.delay_step + 1), min(hi, best + cfg.delay_step - 1) + 1)
+            cur = best
+            full(cur)
+            while True:
+                cand = [d for d in (cur - 1, cur + 1) if d in window]
+                vals = {d: full(d) for d in cand}
+                nxt = min(vals, key=vals.get) if vals else cur
+                if vals and vals[nxt] < scan[cur]:
+                    cur = nxt
+                else:
+                    break
+            best = cur
     params = fits[best]
     me = evaluate(m.name, params, best, data, seg, loops=("open", "closed") if method == "direct" else ("closed",))
     train = {"theta_sw": me["open"]["theta_sw"] if method == "direct" else me["closed"]["theta_sw"]}
@@ -411,7 +475,8 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
     return LaneChangeFit(model=m.name, method=method, params=params, delay_steps=int(best), Ts=data.Ts,
                          criterion=scan[best], me_train=train, scan=dict(sorted(scan.items())),
                          continuous=m.continuous(params, best, data.Ts), stable=stab.stable,
-                         spectral_radius=stab.spectral_radius, segment=seg, n_evaluations=n_eval)
+                         spectral_radius=stab.spectral_radius, segment=seg, n_evaluations=n_eval,
+                         at_delay_bound=bool(best in (lo, hi) and lo != hi))
 
 
 def evaluate(model, params, delay, data: LaneChangeData, segment, *, loops=("closed", "open")) -> dict:

@@ -536,7 +536,9 @@ def refine_least_squares(problem: Problem, z0_list, *, residuals, max_iter: int 
         values.  Non-finite entries (or an exception listed in
         ``problem.penalise``) make the trial step be rejected.
     max_iter : int
-        Iteration limit (``max_nfev = max_iter * (n + 1)``).
+        Limit on least_squares' function evaluations (``max_nfev``; the
+        trust-region method makes about one per iteration, plus n more per
+        finite-difference Jacobian, which it does not count).
     xtol, ftol, gtol : float
         scipy.optimize.least_squares tolerances.
     diff_step : float
@@ -562,7 +564,7 @@ def refine_least_squares(problem: Problem, z0_list, *, residuals, max_iter: int 
         if r is None or not np.all(np.isfinite(r)):
             if n_out[0] is None:
                 raise ParameterError("refine_least_squares: residuals are not finite at the starting point")
-            return np.full(n_out[0], 1e150)
+            return np.full(n_out[0], 1e100)
         n_out[0] = r.size
         return r
 
@@ -572,9 +574,10 @@ def refine_least_squares(problem: Problem, z0_list, *, residuals, max_iter: int 
         # a start exactly on a bound is moved inside (least_squares needs a strictly feasible start)
         width = zu - zl
         z_start = np.clip(z0, zl + 1e-10 * width, zu - 1e-10 * width)
-        sol = scipy.optimize.least_squares(res_z, z_start, bounds=(zl, zu), method="trf", x_scale="jac",
-                                           xtol=xtol, ftol=ftol, gtol=gtol, diff_step=diff_step,
-                                           max_nfev=max_iter * (z0.size + 1))
+        with np.errstate(over="ignore", invalid="ignore"):  # rejected steps may be astronomically bad
+            sol = scipy.optimize.least_squares(res_z, z_start, bounds=(zl, zu), method="trf", x_scale="jac",
+                                               xtol=xtol, ftol=ftol, gtol=gtol, diff_step=diff_step,
+                                               max_nfev=max_iter)
         x = np.clip(sol.x, zl, zu)
         out = scipy.optimize.OptimizeResult(x=x, fun=problem.evaluate(x), z0=z0, nit=int(sol.nfev),
                                             n_evaluations=int(sol.nfev) + 1, success=bool(sol.success),

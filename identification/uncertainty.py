@@ -33,7 +33,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from .objective import lowpass_coefficients
 
 __all__ = ["Sensitivities", "prediction_sensitivities", "sandwich_covariance", "fisher_information",
            "Uncertainty", "assess_uncertainty"]

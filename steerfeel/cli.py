@@ -567,6 +567,46 @@ cross-validated on two folds (closed loop; open loop too for --method direct).
 """
 
 
+_LANECHANGE_STUDY_EPILOG = """\
+examples:
+  steerfeel lanechange study --paper 001 --family multiloop --out study001 --workers 2
+  steerfeel lanechange study --paper 000 --family single --drivers 4 --scenarios 1,3,4 --out s000
+  steerfeel lanechange study --paper 001 --family multiloop --out study001 --workers 2 --resume
+
+Each (driver, scenario, model, method) is written to DIR/tasks/ as soon as it is
+done; --resume skips those. DIR/summary.md and summary.tex hold the mean ME per
+scenario (closed-loop unstable models counted, never averaged in), and
+DIR/figures/ the ME bars, parameter plots and validation time histories.
+"""
+
+
+def _cmd_lanechange_study(args):
+    from identification.engine import make_engine
+    from identification.lanechange_study import DESIGNS, StudySpec, run_study, write_report
+
+    try:
+        scenarios = tuple(int(v) for v in args.scenarios.split(","))
+    except ValueError:
+        raise ParameterError(f"--scenarios: expected e.g. 1,2,3,4; got {args.scenarios!r}") from None
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ParameterError(f"--duration: expected a positive number of seconds, got {args.duration}")
+    n = DESIGNS[args.paper]["n_drivers"] if args.drivers is None else args.drivers
+    spec = StudySpec(paper=args.paper, family=args.family, n_drivers=n, scenarios=scenarios, seed=args.seed,
+                     duration=args.duration)
+
+    def progress(done, total, name, seconds):
+        print(f"[{done}/{total}] {name}: {seconds:.1f} s", file=sys.stderr, flush=True)
+
+    with make_engine(workers=args.workers, scheduler=args.scheduler) as engine:
+        summary = run_study(spec, args.out, engine=engine, resume=args.resume, progress=progress)
+    write_report(args.out)
+    from identification.lanechange_study import summary_markdown
+
+    print(summary_markdown(summary), end="")
+    print(f"tables and figures: {args.out}/summary.md, summary.tex, figures/", file=sys.stderr)
+    return EXIT_OK
+
+
 def _cmd_lanechange_help(args):
     args.lanechange_parser.print_help(sys.stderr)
     return EXIT_USAGE
@@ -576,7 +616,7 @@ def _parse_delays(text):
     try:
         lo, hi = (int(v) for v in text.split(","))
     except ValueError:
-        raise ParameterError(f"--delays: expected LO,HI in samples, e.g. 0,60; got {text!r}") from None
+        raise ParameterError(f"--delays: expected LO,HI in samples, e.g. 0,100; got {text!r}") from None
     if not 0 <= lo <= hi:
         raise ParameterError(f"--delays: expected 0 <= LO <= HI, got {text!r}")
     return lo, hi
@@ -597,7 +637,7 @@ def _cmd_lanechange_fit(args):
     fit = fit_lanechange(data, model=args.model, method=args.method, config=cfg)
     cv = cross_validate(data, model=args.model, method=args.method, config=cfg)
     out = {"file": str(args.file), "model": fit.model, "method": fit.method, "params": fit.params,
-           "delay_steps": fit.delay_steps, "Ts": fit.Ts, "sampling_jitter": data.jitter,
+           "delay_steps": fit.delay_steps, "at_delay_bound": fit.at_delay_bound, "Ts": fit.Ts, "sampling_jitter": data.jitter,
            "continuous": fit.continuous, "stable": fit.stable, "spectral_radius": fit.spectral_radius,
            "me": cv.me["closed"], "me_open_loop": cv.me["open"] if fit.method == "direct" else None,
            "me_train": fit.me_train, "n_unstable_folds": cv.n_unstable}
@@ -615,7 +655,8 @@ def _cmd_lanechange_fit(args):
           f"(Ts = {fit.Ts * 1e3:.3f} ms, jitter {100 * data.jitter:.2g} %)")
     for k, v in fit.params.items():
         print(f"  {k:8s} {v: .6g}")
-    print(f"  delay    {fit.delay_steps} samples ({fit.delay_steps * fit.Ts:.3f} s)")
+    bound = " -- at the end of the scanned range: widen --delays" if fit.at_delay_bound else ""
+    print(f"  delay    {fit.delay_steps} samples ({fit.delay_steps * fit.Ts:.3f} s){bound}")
     c = fit.continuous
     if c.get("exists"):
         print("  continuous equivalent: " + ", ".join(f"{k} = {v:.4g}" for k, v in c.items()
@@ -712,15 +753,33 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--model", required=True, choices=("donges", "mcruer", "mcruer1"), help="driver model")
     q.add_argument("--method", required=True, choices=("indirect", "direct"),
                    help="indirect (closed loop with the known plant) or direct (open loop)")
-    q.add_argument("--delays", default="0,60", metavar="LO,HI", help="driver delays scanned [samples] (default 0,60)")
-    q.add_argument("--delay-step", type=int, default=3, metavar="K",
-                   help="coarse step of the delay scan (1: exhaustive; default 3)")
+    q.add_argument("--delays", default="0,100", metavar="LO,HI",
+                   help="driver delays scanned [samples] (default 0,100)")
+    q.add_argument("--delay-step", type=int, default=5, metavar="K",
+                   help="coarse step of the indirect delay scan (1: exhaustive; default 5)")
     q.add_argument("--removed", type=int, default=2, metavar="N",
                    help="lane changes removed at the start (default 2)")
     q.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
                    help="force the time base (default: the mean time step, jitter reported)")
     q.add_argument("--json", action="store_true", help="one JSON object on stdout instead of a table")
     q.set_defaults(func=_cmd_lanechange_fit)
+    q = lsub.add_parser("study", help="re-run paper 000's or 001's comparison on a synthetic cohort",
+                        description="Re-run paper 000's (Donges vs McRuer, indirect) or 001's (direct vs "
+                                    "indirect McRuer) comparison on a virtual cohort: every driver and "
+                                    "scenario, 2-fold cross-validation, tables and figures.",
+                        epilog=_LANECHANGE_STUDY_EPILOG, formatter_class=_Formatter, allow_abbrev=False)
+    q.add_argument("--paper", required=True, choices=("000", "001"), help="which comparison")
+    q.add_argument("--family", required=True, choices=("single", "multiloop"), help="virtual-driver family")
+    q.add_argument("--drivers", type=int, default=None, metavar="N",
+                   help="cohort size (default the paper's: 12 for 000, 23 for 001)")
+    q.add_argument("--scenarios", default="1,2,3,4", metavar="LIST", help="wind scenarios (default 1,2,3,4)")
+    q.add_argument("--duration", type=float, default=200.0, metavar="S", help="record length [s] (default 200)")
+    q.add_argument("--out", required=True, metavar="DIR", help="study directory (tasks, tables, figures)")
+    q.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler (instead of local workers)")
+    q.add_argument("--resume", action="store_true", help="continue an interrupted study in DIR")
+    q.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="the one seed (default 0)")
+    q.set_defaults(func=_cmd_lanechange_study)
     p.set_defaults(func=_cmd_lanechange_help, lanechange_parser=p)
 
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)

@@ -7,6 +7,17 @@ Human Driver Model").  Identification lives in :mod:`identification.lanechange`.
 
 from steerfeel.lanechange.models import MODELS, DriverModel, DriverPolynomials, get_model
 from steerfeel.lanechange.plant import D_S, K_S, U, LaneChangePlant
+from steerfeel.lanechange.forcing import LaneSequence, lane_sequence, trim_start
+from steerfeel.lanechange.virtual import (
+    FAMILIES,
+    VirtualCohort,
+    VirtualDriver,
+    draw_virtual_drivers,
+    lanechange_cohort,
+    simulate_lanechange,
+    write_lanechange_cohort,
+)
+from steerfeel.lanechange.wind import SCENARIOS, WindScenario, wind_disturbance, wind_filter
 from steerfeel.lanechange.simulation import (
     LoopStability,
     closed_loop,
@@ -19,4 +30,8 @@ __all__ = [
     "MODELS", "DriverModel", "DriverPolynomials", "get_model",
     "D_S", "K_S", "U", "LaneChangePlant",
     "LoopStability", "closed_loop", "closed_loop_polynomials", "loop_stability", "open_loop",
+    "LaneSequence", "lane_sequence", "trim_start",
+    "FAMILIES", "VirtualCohort", "VirtualDriver", "draw_virtual_drivers", "lanechange_cohort", "simulate_lanechange",
+    "write_lanechange_cohort",
+    "SCENARIOS", "WindScenario", "wind_disturbance", "wind_filter",
 ]

@@ -158,15 +158,24 @@ def _ar_state(A, theta_past):
     return scipy.signal.lfiltic([1.0], A, past[::-1])
 
 
+def _split_delay(B):
+    """(leading zeros, the rest): B(q) = q^k0 B'(q), so the delay is an index shift, not a convolution."""
+    nz = np.flatnonzero(B)
+    k0 = int(nz[0]) if nz.size else len(B) - 1
+    return k0, np.asarray(B[k0:], float)
+
+
 def _fir(B, u, start, stop):
     """sum_i B[i] u(k - i) for k in [start, stop); u before 0 is zero."""
-    nb = len(B)
-    lo = start - (nb - 1)
+    k0, Bt = _split_delay(B)
+    nb = len(Bt)
+    lo = start - k0 - (nb - 1)
+    hi = stop - k0
     if lo >= 0:
-        window = u[lo:stop]
+        window = u[lo:hi]
     else:
-        window = np.concatenate([np.zeros(-lo), u[:stop]])
-    return np.convolve(window, B, mode="valid")
+        window = np.concatenate([np.zeros(-lo), u[:max(hi, 0)]])[: hi - lo]
+    return np.convolve(window, Bt, mode="valid")
 
 
 def open_loop(poly: DriverPolynomials, *, error, theta_sw, psi=None, start, stop):
@@ -206,7 +215,7 @@ def open_loop(poly: DriverPolynomials, *, error, theta_sw, psi=None, start, stop
 
 
 def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, error, theta_sw,
-                start, stop, reconstruction=None, remnant=None):
+                start, stop, reconstruction=None, remnant=None, check_stability=True):
     """The driver model in closed loop with the known plant over [start, stop).
 
     Parameters
@@ -226,6 +235,10 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
     reconstruction : dict, optional
         ``plant.reconstruct(theta_sw + wind, lane - error, stop=start)``, if
         already computed (it depends only on the data and ``start``).
+    check_stability : bool
+        Compute ``stable`` and ``spectral_radius`` from the closed-loop
+        polynomial (a few ms; an optimiser that only needs the simulation
+        passes False and gets None for both).
     remnant : array_like, optional
         Added to the model's output over the segment [rad] (a virtual
         driver's remnant): theta_sw = model response + remnant.  The model's
@@ -248,7 +261,9 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
         if x.size != n_all:
             raise DataError(f"closed_loop: {name} has {x.size} samples but lane has {n_all}")
     start, stop = _segment(start, stop, n_all)
-    stab = loop_stability(poly, plant)
+    if plant.d_S < 1:
+        raise ParameterError("closed_loop: the blocked simulation needs a plant delay d_S >= 1 sample")
+    stab = loop_stability(poly, plant) if check_stability else None
     if reconstruction is None:
         reconstruction = plant.reconstruct(theta_m + wind, lane - error_m, stop=start)
     y0, h0, history = reconstruction["state"]
@@ -273,37 +288,56 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
     ext_up = ext_theta + ext_wind  # past part = measured u_p
 
     inputs = {"error": ext_err, "psi": ext_psi}
+    split = {name: _split_delay(B) for name, B in poly.B.items()}
     if remnant is None:
         rem = np.zeros(n)
     else:
         rem = np.asarray(remnant, float)
         if rem.shape != (n,):
             raise DataError(f"closed_loop: remnant must have {n} samples (the segment), got {rem.shape}")
-    L = max(1, plant.d_S)  # block: its outputs and end state use plant inputs of earlier blocks only
+    # Block length: theta_sw(k) needs error and psi up to k - k0 (k0 = min over the inputs of the
+    # leading zeros of B: the driver's delay), and the plant's y, h up to time t and its state at
+    # t + 1 need plant inputs up to t - d_S.  So a block of L = d_S + k0 samples needs only plant
+    # inputs of earlier blocks; the plant is advanced just as far as each block needs.
+    lead = min(k0 for k0, _ in split.values())
+    L = max(1, plant.d_S + lead)
     K, T, U = plant.K_S, plant.Ts, plant.U
     zi = _ar_state(poly.A, theta_m[:start])
     y_seg = np.empty(n)
     h_seg = np.empty(n)
     ycur, hcur = y0, h0
+    tp = 0  # next plant time (segment index) whose y, h are not yet known
     diverged = False
 
+    def advance_plant(t_end):
+        """y, h (and error, psi) for segment times [tp, t_end)."""
+        nonlocal ycur, hcur, tp
+        m = t_end - tp
+        if m <= 0:
+            return
+        i0 = P + tp
+        u_d = ext_up[i0 - plant.d_S: i0 - plant.d_S + m]
+        hh = hcur + np.concatenate([[0.0], np.cumsum(K * T * u_d)])
+        yy = ycur + np.concatenate([[0.0], np.cumsum(T * hh[:-1])])
+        y_seg[tp:t_end], h_seg[tp:t_end] = yy[:-1], hh[:-1]
+        ycur, hcur = yy[-1], hh[-1]
+        ext_err[i0:i0 + m] = ext_lane[i0:i0 + m] - yy[:-1]
+        ext_psi[i0:i0 + m] = hh[:-1] / U
+        tp = t_end
+
     def run_blocks(b_start, b_stop):
-        nonlocal ycur, hcur, zi, diverged
+        nonlocal zi, diverged
         b0 = b_start
         while b0 < b_stop:
             b1 = min(b0 + L, b_stop)
             m = b1 - b0
             i0 = P + b0
-            u_d = ext_up[i0 - plant.d_S: i0 - plant.d_S + m]
-            hh = hcur + np.concatenate([[0.0], np.cumsum(K * T * u_d)])
-            yy = ycur + np.concatenate([[0.0], np.cumsum(T * hh[:-1])])
-            y_seg[b0:b1], h_seg[b0:b1] = yy[:-1], hh[:-1]
-            ycur, hcur = yy[-1], hh[-1]
-            ext_err[i0:i0 + m] = ext_lane[i0:i0 + m] - yy[:-1]
-            ext_psi[i0:i0 + m] = hh[:-1] / U
+            # plant outputs the block's driver inputs need (earliest: error at b1 - 1 - k0_e)
+            advance_plant(min(n, max(tp, b1 - lead)))
             s = np.zeros(m)
-            for name, B in poly.B.items():
-                s += np.convolve(inputs[name][i0 - (len(B) - 1): i0 + m], B, mode="valid")
+            for name, (k0, Bt) in split.items():
+                j1 = i0 + m - k0
+                s += np.convolve(inputs[name][j1 - m - (len(Bt) - 1): j1], Bt, mode="valid")
             if zi.size:
                 th, zi = scipy.signal.lfilter([1.0], poly.A, s, zi=zi)
             else:
@@ -315,15 +349,19 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
                 diverged = True
                 return b1
             b0 = b1
+        advance_plant(n)
         return b_stop
 
     with np.errstate(over="ignore", invalid="ignore"):
         reached = run_blocks(0, n)
+        if diverged:
+            advance_plant(n)
     theta_seg = ext_theta[P:].copy()
     if diverged:
         # from the first sample at or beyond the divergence limit on, nothing is meaningful
         first = int(np.argmax(~(np.abs(theta_seg[:reached]) < _DIVERGED)))
         theta_seg[first:] = y_seg[first:] = h_seg[first:] = np.nan
     return {"theta_sw": theta_seg, "error": lane[start:stop] - y_seg, "y": y_seg, "h": h_seg,
-            "psi": h_seg / U, "stable": stab.stable, "spectral_radius": stab.spectral_radius,
+            "psi": h_seg / U, "stable": None if stab is None else stab.stable,
+            "spectral_radius": None if stab is None else stab.spectral_radius,
             "diverged": diverged}

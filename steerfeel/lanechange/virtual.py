@@ -22,9 +22,9 @@ response (the driver's output), so it circulates in the loop.
 
 Parameters (``VirtualDriver.params``), SI units and rad:
 
-========== ======= ===================================================
+=========== ======= ===================================================
 name        unit    meaning
-========== ======= ===================================================
+=========== ======= ===================================================
 K_p         rad/m   single: gain
 T_L         s       single: lead time constant
 T_I         s       single: lag time constant
@@ -35,7 +35,7 @@ T_N         s       neuromuscular lag
 tau         s       transport delay (a multiple of Ts for drawn drivers)
 remnant_rms rad     RMS of the remnant
 T_rem       s       remnant filter time constant
-========== ======= ===================================================
+=========== ======= ===================================================
 
 Discrete form (:meth:`VirtualDriver.polynomials`): the exact zero-order-hold
 equivalent of each input channel (without the delay), all channels over one
@@ -57,18 +57,28 @@ quantities with a physical meaning,
   T_p) - psi), i.e. the driver steers the heading towards an aim point at
   the look-ahead time T_p [s] (distance U T_p at U = 25 m/s).
 
-and the remnant RMS is drawn as a fraction of the driver's own noise-free
-steering activity (``remnant_fraction``, see :func:`assess_driver`).
-
 The ranges were chosen numerically with this plant (K_S = 73 m/s^2/rad,
 d_S = 40 samples, i.e. 0.28 s of transport delay at Ts = 7 ms, on top of the
-driver's delay): crossover 0.5-0.9 rad/s (single) and 0.7-1.3 rad/s
-(multiloop, set by the heading loop), phase margin about 30-60 deg, and a
-3.5 m lane change 90 % complete in about 2 s (single, whose error-only lead
-reacts to the lane step with a steering "kick" and 15-40 % overshoot) or
-3-5 s (multiloop, little overshoot).  Each draw is kept only if its closed
-loop is stable and meets :data:`ACCEPTANCE` (phase margin, gain margin,
-lane-change overshoot); other draws are redrawn and counted.
+driver's delay): crossover 0.7-1.0 rad/s (single) and 0.85-1.25 rad/s
+(multiloop, set by the heading loop), phase margin 40-60 deg (single) and
+25-45 deg (multiloop), and a lane change 90 % complete after 1.6-2.2 s
+(single: its error-only lead reacts to the lane step with a steering "kick",
+then overshoots by 10-40 %) or 3.5-6 s (multiloop, overshoot below about
+15 %), settled within 10 % in at most 6 s.  Each draw is kept only if its
+closed loop is stable and meets :data:`ACCEPTANCE` (phase margin, gain
+margin, overshoot, settling time); other draws are redrawn and counted.
+
+The two families differ in kind, as the fits of [1]_ suggest: the
+single-loop driver's position gain K_p is weak (0.0004-0.0014 rad/m), so it
+rejects the low-frequency wind of scenarios 2-4 (and its own remnant)
+poorly, while the multiloop driver's K_Y (0.0036-0.0078 rad/m) is about
+five times larger.
+
+The remnant is specified as an absolute RMS [rad], drawn from the same
+range (0.4-1 mrad) for both families: 6-20 % of a multiloop driver's RMS
+steering in scenario 1, 1.5-4 % of a single-loop driver's, whose RMS is
+dominated by its kicks at the lane steps (a fraction of that would make it
+wander by metres).  :attr:`DriverAssessment.reference_rms` gives the scale.
 
 The ranges are illustrative (of the right order for a human driver on
 this simulator), not identified values: [1]_ and [2]_ publish the fitted
@@ -240,11 +250,13 @@ _T_N = ParameterRange(0.08, 0.16, "uniform", "s",
                       "neuromuscular lag of the arms and steering wheel; McRuer's T_N is about 0.1 s")
 _TAU = ParameterRange(0.12, 0.26, "uniform", "s",
                       "visual-motor reaction delay of a human operator, 0.1-0.3 s; rounded to a sample")
-_REMNANT = ParameterRange(0.10, 0.20, "uniform", "-",
-                          "remnant RMS as a fraction of the driver's noise-free steering RMS in scenario 1 "
-                          "(10-20 %: the linear response dominates, as in 000's scenario-1 fits)")
-_T_REM = ParameterRange(0.2, 0.5, "log-uniform", "s",
-                        "remnant corner 0.3-0.8 Hz: human remnant is concentrated at low frequencies")
+_REMNANT = ParameterRange(0.0004, 0.001, "log-uniform", "rad",
+                          "remnant RMS, the same motor noise for both families: 6-20 % of a multiloop "
+                          "driver's scenario-1 steering RMS, 1.5-4 % of a single-loop driver's (whose RMS "
+                          "is dominated by the kicks at the lane steps); more makes a single-loop driver, "
+                          "weak at low frequencies (small K_p), wander by metres")
+_T_REM = ParameterRange(0.1, 0.3, "log-uniform", "s",
+                        "remnant corner 0.5-1.6 Hz: broad-band but below the neuromuscular bandwidth")
 
 POPULATIONS = MappingProxyType({
     "single": _ro({
@@ -255,13 +267,13 @@ POPULATIONS = MappingProxyType({
         "T_L": ParameterRange(10.0, 25.0, "log-uniform", "s",
                               "lead: the driver supplies about 90 deg of lead on the double integrator.  The "
                               "zero 1/T_L of the type-2 loop leaves a slow overshoot tail; omega_c T_L >= 7 "
-                              "keeps it below about 30 % and within 10 % of the step after 6 s"),
+                              "keeps it below about 40 % and within 10 % of the step after 6 s"),
         "T_I": ParameterRange(0.08, 0.3, "log-uniform", "s",
                               "lag (perceptual smoothing): limits the steering kick of the error-only lead "
-                              "at a lane step, at 4-17 deg of phase at crossover"),
+                              "at a lane step, at 3-17 deg of phase at crossover"),
         "T_N": _T_N,
         "tau": _TAU,
-        "remnant_fraction": _REMNANT,
+        "remnant_rms": _REMNANT,
         "T_rem": _T_REM,
     }),
     "multiloop": _ro({
@@ -277,7 +289,7 @@ POPULATIONS = MappingProxyType({
                             "not a static gain, to a lane step)"),
         "T_N": _T_N,
         "tau": _TAU,
-        "remnant_fraction": _REMNANT,
+        "remnant_rms": _REMNANT,
         "T_rem": _T_REM,
     }),
 })
@@ -285,9 +297,8 @@ POPULATIONS = MappingProxyType({
 
 Drawn in this order, one value each, from ``numpy.random.default_rng([seed,
 family index])``.  Derived: ``K_p = omega_c / (K_S T_L)`` (single),
-``K_Y = K_psi / (U T_p)`` (multiloop), ``remnant_rms = remnant_fraction *``
-the reference steering RMS (:attr:`DriverAssessment.reference_rms`); ``tau``
-is rounded to a whole number of samples.
+``K_Y = K_psi / (U T_p)`` (multiloop); ``tau`` is rounded to a whole number
+of samples.  The other drawn quantities are the parameters themselves.
 """
 
 ACCEPTANCE = MappingProxyType({"phase_margin": 25.0, "gain_margin": 1.5, "overshoot": 0.40,
@@ -456,6 +467,7 @@ class VirtualDriver:
         """The same driver with ``remnant_rms = 0``."""
         return VirtualDriver(self.family, {**self.params, "remnant_rms": 0.0}, self.driver_id)
 
+
 # --------------------------------------------------------------------------- assessment
 
 
@@ -497,7 +509,8 @@ class DriverAssessment:
         RMS theta_sw [rad] of a noise-free scenario-1 run with lane steps of
         :data:`REFERENCE_LANE_WIDTH` every :data:`REFERENCE_HOLD` s on
         average, ``W sqrt(energy / hold)`` (the responses of successive lane
-        changes barely overlap); the remnant RMS is drawn as a fraction of it.
+        changes barely overlap; within about 5 % of a simulated 200 s run):
+        the scale against which to judge ``remnant_rms``.
     Ts : float
         Sample period of the assessment [s].
     """
@@ -696,13 +709,9 @@ def _draw_one(family, population, rng, Ts, driver_name):
     else:
         params = {"K_Y": v["K_psi"] / (_U * v["T_p"]), "T": v["T"], "K_psi": v["K_psi"], "T_N": v["T_N"],
                   "tau": tau}
-    params.update(remnant_rms=0.0, T_rem=v["T_rem"])
+    params.update(remnant_rms=v["remnant_rms"], T_rem=v["T_rem"])
     driver = VirtualDriver(family, params, driver_name)
-    assessment = assess_driver(driver, Ts=Ts)
-    if assessment.stable:
-        rms = v["remnant_fraction"] * assessment.reference_rms
-        driver = VirtualDriver(family, {**params, "remnant_rms": rms}, driver_name)
-    return driver, assessment
+    return driver, assess_driver(driver, Ts=Ts)
 
 
 def draw_virtual_drivers(n, family, *, seed, Ts=0.007, population=None, max_redraws=None) -> VirtualCohort:
@@ -1038,7 +1047,8 @@ def write_lanechange_cohort(cohort, directory) -> Path:
 
     References
     ----------
-    .. [1] Paper 000; .. [2] Paper 001 (the measurement sets re-created).
+    .. [1] Paper 000 (the measurement set re-created: 12 drivers, 4 scenarios).
+    .. [2] Paper 001 (23 drivers, 4 scenarios).
     """
     func = "write_lanechange_cohort"
     if not isinstance(cohort, dict) or not cohort:
