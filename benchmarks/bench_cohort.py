@@ -1,0 +1,67 @@
+"""Benchmark: the 13-driver cohort plus the averaged driver, serial against a local Dask cluster.
+
+``steerfeel cohort`` 's default design (13 drivers, trials 1-3, 300 s each,
+the same disturbance histories), fitted by ``identification.fit_cohort`` with
+one profile at ``--workers 1`` (the straightforward in-process loop) and at
+``--workers 2`` (a local Dask cluster; each GA generation and SQP gradient is
+one batch spread over the workers).  Reports wall time per configuration,
+the speed-up, the time per driver, and checks that both runs give the same
+parameters.  One BLAS thread per process.
+
+Run:  python benchmarks/bench_cohort.py --profile ci      (about 25 min on 2 cores)
+      python benchmarks/bench_cohort.py --profile paper   (hours: the paper profile is ~4.4 min per driver on 2 workers)
+"""
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+
+def main(argv=None):
+    from identification.config import profile
+    from identification.runner import fit_cohort
+    from steerfeel.cohort import make_cohort
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--profile", default="ci")
+    ap.add_argument("--drivers", type=int, default=13)
+    ap.add_argument("--workers", default="1,2", help="worker counts to compare")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--keep", metavar="DIR", help="keep the cohort and results here")
+    args = ap.parse_args(argv)
+    cfg = profile(args.profile).replace(snr=False) if args.profile != "paper" else profile("paper")
+    base = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_cohort_"))
+    cohort_dir = base / "cohort"
+    if not cohort_dir.exists():
+        make_cohort(cohort_dir, n_drivers=args.drivers, seed=args.seed)
+    rows, params = [], {}
+    for w in (int(v) for v in args.workers.split(",")):
+        out = base / f"fit_w{w}"
+        t0 = time.perf_counter()
+        fit_cohort(cohort_dir, out, config=cfg, seed=args.seed, workers=w)
+        wall = time.perf_counter() - t0
+        rows.append((w, wall))
+        params[w] = {d.name: json.loads((d / "result.json").read_text())["params"]
+                     for d in sorted(out.iterdir()) if (d / "result.json").exists()}
+        print(f"workers {w}: {wall:.0f} s ({wall / (args.drivers + 1):.1f} s per driver incl. the averaged)",
+              flush=True)
+    ref = rows[0][1]
+    print(f"\n{args.drivers} drivers + averaged, profile {args.profile}\n")
+    print("| workers | wall time [s] | per driver [s] | speed-up |")
+    print("|---|---|---|---|")
+    for w, wall in rows:
+        print(f"| {w} | {wall:.0f} | {wall / (args.drivers + 1):.1f} | {ref / wall:.2f} |")
+    ws = list(params)
+    same = all(params[w] == params[ws[0]] for w in ws[1:])
+    print(f"\nidentical parameters on {', '.join(map(str, ws))} workers: {same}")
+
+
+if __name__ == "__main__":
+    main()
