@@ -226,3 +226,20 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert main(["lanechange", "fit", str(bad), "--model", "donges", "--method", "direct",
                  "--delays", "9,3"]) == 2
     assert "--delays" in capsys.readouterr().err
+
+
+def test_cli_reports_the_sampling_jitter_and_uses_the_mean_time_step(tmp_path, capsys):
+    # the papers took the mean time-stamp difference as the sample period (000 section 4, 001 III-A)
+    params, delay = donges_truth()
+    rec = noise_free_log("donges", params, delay, duration=60.0)
+    rng = np.random.default_rng(0)
+    t = rec.time + rng.uniform(-0.5, 0.5, rec.time.size) * 0.003 * TS  # ~0.1 % jitter
+    jittered = LaneChangeRecord.from_arrays(t, **{k: rec[k] for k in ("lane", "wind", "error", "theta_sw")})
+    path = tmp_path / "jitter.mat"
+    jittered.to_mat(path)
+    assert main(["lanechange", "fit", str(path), "--model", "donges", "--method", "direct",
+                 "--delays", "22,28", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 0.0005 < out["sampling_jitter"] < 0.002
+    assert out["Ts"] == pytest.approx((t[-1] - t[0]) / (t.size - 1), rel=1e-12)
+    assert out["delay_steps"] == delay

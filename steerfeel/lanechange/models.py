@@ -188,24 +188,15 @@ class DriverModel:
         d = self._check_delay(delay)
         if not (math.isfinite(Ts) and Ts > 0):
             raise ParameterError(f"continuous: Ts must be > 0 (got {Ts!r})")
-        if self.name == "donges":
-            a, b = p["a_lat"], p["b_lat"]
-            if a <= 0.0:
-                return {"exists": False, "reason": f"pole a_lat = {a:.4g} is on the negative real axis or at 0 "
-                                                   "(no continuous equivalent)"}
-            if a >= 1.0:
-                return {"exists": False, "reason": f"pole a_lat = {a:.4g} is outside the unit circle (unstable filter)"}
-            return {"exists": True, "K_Y": b / (1.0 - a), "T": -Ts / math.log(a), "K_psi": p["K_psi"],
-                    "tau": d * Ts}
-        if self.name == "mcruer1":
-            a1, b1 = p["a1"], p["b1"]
-            if a1 <= 0.0:
-                return {"exists": False, "reason": f"pole a1 = {a1:.4g} is on the negative real axis or at 0 "
-                                                   "(no continuous equivalent)"}
-            if a1 >= 1.0:
-                return {"exists": False, "reason": f"pole a1 = {a1:.4g} is outside the unit circle (unstable filter)"}
-            T_R = -Ts / math.log(a1)
-            return {"exists": True, "K_R": b1 * T_R, "T_R": T_R, "zeta": None, "tau": d * Ts}
+        if self.name in ("donges", "mcruer1"):
+            pole = "a_lat" if self.name == "donges" else "a1"
+            T, reason = _first_order_time_constant(pole, p[pole], Ts)
+            if reason:
+                return {"exists": False, "reason": reason}
+            if self.name == "donges":
+                return {"exists": True, "K_Y": p["b_lat"] / (1.0 - p["a_lat"]), "T": T, "K_psi": p["K_psi"],
+                        "tau": d * Ts}
+            return {"exists": True, "K_R": p["b1"] * T, "T_R": T, "zeta": None, "tau": d * Ts}
         # second-order McRuer
         if d < 1:
             return {"exists": False, "reason": "d_r = 0: the exact ZOH equivalent carries one step, so tau < 0"}
@@ -248,6 +239,15 @@ class DriverModel:
         a1 = float((z[0] + z[1]).real)
         a2 = float(-(z[0] * z[1]).real)
         return {"b1": cont["K_R"] * _mcruer_zoh_gain(T_R, zeta, Ts), "a1": a1, "a2": a2}, int(round(cont["tau"] / Ts)) + 1
+
+
+def _first_order_time_constant(name, a, Ts):
+    """(T, None) with a = exp(-Ts / T) for a pole a in (0, 1); else (None, the reason there is no T)."""
+    if a <= 0.0:
+        return None, f"pole {name} = {a:.4g} is on the negative real axis or at 0 (no continuous equivalent)"
+    if a >= 1.0:
+        return None, f"pole {name} = {a:.4g} is outside the unit circle (unstable filter)"
+    return -Ts / math.log(a), None
 
 
 def _mcruer_zoh_gain(T_R, zeta, Ts):
