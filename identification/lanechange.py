@@ -26,7 +26,12 @@ found by the toolkit's one optimiser (:func:`identification.optimize.refine_leas
 bounded trust-region least squares on a :class:`identification.Problem`:
 the criteria are sums of squared residuals), started from the
 equation-error (ARX) least-squares estimate at that delay; the indirect fit
-starts from the direct output-error optimum at that delay.  The scan is
+starts from the better (by its own criterion) of the direct output-error
+optimum at that delay and a generic stable driver of the model's structure
+(crossover near 1 rad/s).  The second start matters: where the wind
+dominates, the direct estimate can have the wrong sign of the lateral gain
+(the bias towards the inverse plant that 000 and 001 describe), and a local
+refinement from it ends in an unstable basin.  The scan is
 coarse to fine for the indirect method: every ``delay_step``-th delay with
 a few least-squares iterations (enough to rank the delays: the indirect
 criterion varies smoothly with the delay), then, with fully converged fits,
@@ -278,6 +283,33 @@ def _arx_start(model, delay, data, segment):
     return {n: float(v) for n, v in x.items()}
 
 
+# a generic stable driver of each structure (crossover near 1 rad/s with the papers' plant): the
+# second start of every indirect fit, besides the direct estimate
+_PRIOR = {"donges": {"K_Y": 0.005, "T": 0.3, "K_psi": 0.4, "tau": 0.2},
+          "mcruer": {"K_R": 0.005, "T_R": 0.4, "zeta": 0.7, "tau": 0.2},
+          "mcruer1": {"K_R": 0.005, "T_R": 0.4, "tau": 0.2}}
+
+
+def _prior_start(model, Ts):
+    return model.from_continuous(_PRIOR[model.name], Ts)[0]
+
+
+def _best_start(model, delay, data, segment, method, starts):
+    """The start with the lowest criterion (one simulation each); returns ([start], evaluations)."""
+    if len(starts) == 1:
+        return starts, 0
+    crit = _Criterion(model.name, delay, data, segment, method)
+    bounds = _bounds(model, data.Ts)
+    vals = []
+    for st in starts:
+        try:
+            v = crit(_clip_into(st, bounds))
+        except Diverged:
+            v = math.inf
+        vals.append(v if math.isfinite(v) else math.inf)
+    return [starts[int(np.argmin(vals))]], len(starts)
+
+
 def _clip_into(values, bounds):
     out = {}
     for n, v in values.items():
@@ -409,15 +441,8 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
         if d not in direct:
             near = min(direct, key=lambda k: abs(k - d)) if direct else None
             starts = [_arx_start(m, d, data, seg)] + ([direct[near][0]] if near is not None else [])
-            if len(starts) > 1:  # refine only the better start (the criterion is cheap to evaluate)
-                crit = _Criterion(m.name, d, data, seg, "direct")
-                bounds = _bounds(m, data.Ts)
-                vals = []
-                for st in starts:
-                    v = crit(_clip_into(st, bounds))
-                    vals.append(v if math.isfinite(v) else math.inf)
-                n_eval += len(starts)
-                starts = [starts[int(np.argmin(vals))]]
+            starts, ne = _best_start(m, d, data, seg, "direct", starts)
+            n_eval += ne
             p, f, ne = _fit_delay(m, d, data, seg, "direct", cfg, starts)
             n_eval += ne
             direct[d] = (p, f)
@@ -434,8 +459,10 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
             nonlocal n_eval
             if delay in fits and max_iter <= cfg.coarse_iter:
                 return
-            p, f, ne = _fit_delay(m, delay, data, seg, "indirect", cfg, [direct_at(delay)[0], *extra_starts],
-                                  max_iter=max_iter)
+            starts = [direct_at(delay)[0], _prior_start(m, data.Ts), *extra_starts]
+            starts, ne = _best_start(m, delay, data, seg, "indirect", starts)
+            n_eval += ne
+            p, f, ne = _fit_delay(m, delay, data, seg, "indirect", cfg, starts, max_iter=max_iter)
             n_eval += ne
             fits[delay], scan[delay] = p, f
 

@@ -1,31 +1,20 @@
 """The lane-change papers' findings on small synthetic cohorts (issue 4, "What must hold").
 
-Per virtual-driver family: 2 drivers, scenarios 1, 3 and 4, 150 s records,
+Per virtual-driver family: 2 drivers, scenarios 1, 3 and 4, 90 s records,
 2-fold cross-validation of McRuer (direct and indirect) and Donges
 (indirect) with the default delay scan.  The full 12- and 23-driver cohorts
 are run by experiments/lanechange/run.py (docs/lanechange.md).
 
-Record length matters for the stability finding.  With 90 s records (folds
-of 35 s after the first two lane changes), indirect identification of a
-Donges model gave a closed-loop-unstable model for single-loop driver 2 in
-scenario 4 (spectral radius 1.0019 per sample, K_Y < 0).  Its slowly
-growing mode was barely excited in the 35 s training fold (training ME
-0.54), then diverged on the validation fold.  With longer folds the same
-fit is stable.  A short training segment cannot expose a slow unstable mode.
-
-Findings asserted:
-
-* 001 Table I: validating the directly identified McRuer models in open loop
-  overstates their closed-loop ME, in every scenario (the open-loop ME of
-  theta_sw against the closed-loop ME, mean of error and theta_sw, as the
-  table compares them);
-* 001 section IV-A: indirect identification never yields a model that is
-  unstable in closed loop (Donges and McRuer, every fold);
-* 000 Fig. 9, for the multiloop family only: the Donges model's closed-loop
-  ME is at least McRuer's in scenarios 3 and 4 and within 5 points of it in
-  scenario 1.  For the single-loop family the comparison is reported by the
-  experiment, not asserted: with a single-loop true driver there is no
-  reason for the multiloop model to win (docs/lanechange.md).
+The stability finding first failed here: an indirect Donges fit of
+single-loop driver 2 in scenario 4 came out unstable in closed loop
+(spectral radius 1.0019 per sample, negative lateral gain b_lat, training
+criterion 0.59; 0.64-0.85 with longer records).  The cause was the optimiser, not the method: that fit had been
+started only from the direct estimate, whose lateral gain has the wrong sign
+where the wind dominates (the direct method's bias towards the inverse
+plant, 000 section 4), and the local refinement stayed in that basin.  With
+a second start (a generic stable driver; the better of the two by the
+indirect criterion is refined) the same fits are stable and better
+(training criterion 0.37-0.50).
 """
 
 import numpy as np
@@ -38,7 +27,7 @@ from steerfeel.lanechange import draw_virtual_drivers, simulate_lanechange
 SCENARIOS = (1, 3, 4)
 FITS = (("mcruer", "direct"), ("mcruer", "indirect"), ("donges", "indirect"))
 SEED = 7
-DURATION = 150.0  # [s]; with 90 s records (35 s folds) see the module docstring
+DURATION = 90.0  # [s]
 
 
 class _Job:
