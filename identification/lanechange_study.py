@@ -27,7 +27,6 @@ running; the summary is built from the task files only.
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -39,6 +38,8 @@ from steerfeel.lanechange.virtual import FAMILIES, draw_virtual_drivers, simulat
 
 from .engine import SerialEngine
 from .lanechange import LaneChangeConfig, cross_validate, prepare
+from .procedure import _atomic_json
+from .report import _write_text
 
 __all__ = ["DESIGNS", "StudySpec", "run_study", "summarize", "summary_markdown", "summary_latex", "task_name",
            "record_for", "write_report"]
@@ -158,9 +159,8 @@ class _Task:
 
 
 def _write_json(path, obj):
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, allow_nan=False))
-    os.replace(tmp, path)
+    """Atomic, and refusing NaN (task results map non-finite values to None)."""
+    _atomic_json(Path(path), obj, allow_nan=False)
 
 
 def run_study(spec: StudySpec, out, *, engine=None, resume=False, progress=None) -> dict:
@@ -327,9 +327,7 @@ def write_report(out, *, time_history_drivers=1) -> list:
     written = []
     for name, text in (("summary.md", summary_markdown(summary)), ("summary.tex", summary_latex(summary))):
         p = out / name
-        tmp = p.with_name(f".{name}.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, p)
+        _write_text(p, text)
         written.append(p)
     _write_json(out / "summary.json", summary)
     figdir = out / "figures"

@@ -85,12 +85,12 @@ def _seed_for(seed, *key):
     return int(np.random.SeedSequence([int(seed), *key]).generate_state(1)[0] >> 1)
 
 
-def _atomic_json(path: Path, data):
+def _atomic_json(path: Path, data, *, allow_nan: bool = True):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1, sort_keys=True, allow_nan=True)
+            json.dump(data, fh, indent=1, sort_keys=True, allow_nan=allow_nan)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -266,7 +266,7 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
     stab = loop_stability(poly, plant) if check_stability else None
     if reconstruction is None:
         reconstruction = plant.reconstruct(theta_m + wind, lane - error_m, stop=start)
-    y0, h0, history = reconstruction["state"]
+    y0, h0, _ = reconstruction["state"]  # the delay line is the measured u_p, rebuilt below
 
     n = stop - start
     nb = max(len(B) for B in poly.B.values())
