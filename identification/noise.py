@@ -13,10 +13,21 @@ re-simulated at each ``W`` (W changes the Kalman gain too).  The root is
 bracketed inside W's bounds; where none exists the fit says so and keeps W
 at the bound.
 
-The standard error of W comes from this equation by the delta method:
-``se(W) = se(R) / |g'(W)|`` with ``R`` the summed residual variance and
-``se(R)`` from Bartlett's formula for the variance of a sample variance of a
-correlated Gaussian sequence, ``var(s^2) = (2/N) sum_{|tau|<M} gamma(tau)^2``.
+The standard error of W comes from this equation by the delta method.  W is
+an implicit function W(R, theta) of the summed residual variance ``R`` and of
+the other parameters ``theta``, so both contribute:
+
+    var(W) = var(R) / g_W^2  +  (g_theta / g_W)' cov(theta) (g_theta / g_W),
+
+with ``g_W = dg/dW`` and ``g_theta = dg/dtheta`` (central differences,
+W held fixed), ``var(R)`` from Bartlett's formula for the variance of a
+sample variance of a correlated Gaussian sequence,
+``var(s^2) = (2/N) sum_{|tau|<M} gamma(tau)^2``, and ``cov(theta)`` the
+covariance of the other estimates (:mod:`identification.uncertainty`).  The
+second term is what :func:`scale_process_noise` alone leaves out: the
+model's noise variance depends strongly on the measurement-noise stds and
+on the time constants, so their errors pass into W
+(:func:`propagate_W_uncertainty`; docs/validation.md shows the coverage).
 
 References
 ----------
@@ -38,7 +49,8 @@ import scipy.optimize
 
 import steerfeel as sf
 
-__all__ = ["NoiseScaling", "noise_balance", "scale_process_noise", "sample_variance_se"]
+__all__ = ["NoiseScaling", "noise_balance", "scale_process_noise", "sample_variance_se",
+           "propagate_W_uncertainty"]
 
 
 @dataclass(frozen=True)
@@ -159,3 +171,66 @@ def scale_process_noise(targets, params, *, bounds=None, rtol=1e-6) -> NoiseScal
     se = se_r / abs(dg) if dg != 0 else float("inf")
     return NoiseScaling(W, se, True, f"W scaled to {W:.4g} N m (model and prediction-error variances balanced)",
                         mv, rv)
+
+
+def _g(targets, params):
+    out = noise_balance(targets, params)
+    return float("nan") if out is None else out[0] - out[1]
+
+
+def propagate_W_uncertainty(targets, params, *, names, cov, bounds=None, step=1e-3) -> dict:
+    """Standard error of the scaled W with the other parameters' uncertainty propagated.
+
+    Parameters
+    ----------
+    targets : sequence of TrialTarget
+        The trials of the W equation.
+    params : DriverParams
+        The parameter set (W as scaled, the others as estimated).
+    names : sequence of str
+        The other estimated parameters (order of ``cov``).
+    cov : array_like
+        Their covariance (physical units), shape ``(p, p)``; NaN entries make
+        the propagated term NaN.
+    bounds : dict, optional
+        Bounds per parameter (default ``steerfeel.default_bounds()``): a
+        parameter whose range includes 0 gets an absolute step of ``step``
+        times its bound width, the others a relative step ``step``.
+    step : float
+        Relative finite-difference step.
+
+    Returns
+    -------
+    dict
+        ``se`` (total) [N m], ``se_sampling`` (the residual-variance term
+        alone, as :func:`scale_process_noise`), ``se_parameters`` (the
+        propagated term), ``dW_dtheta`` per parameter [N m per unit], and
+        ``W_resolved``: the root of the equation at ``params`` itself (W
+        scaled after step 1 and then fixed need not balance the final set;
+        the difference is reported, not applied).
+    """
+    bounds = sf.default_bounds() if bounds is None else bounds
+    W = float(params.W)
+    h = step * W
+    g_W = (_g(targets, params.replace(W=W + h)) - _g(targets, params.replace(W=W - h))) / (2 * h)
+    out = noise_balance(targets, params)
+    nan = float("nan")
+    if out is None or not math.isfinite(g_W) or g_W == 0.0:
+        return {"se": nan, "se_sampling": nan, "se_parameters": nan, "dW_dtheta": {}, "W_resolved": nan}
+    se_sampling = math.sqrt(sum(sample_variance_se(r) ** 2 for r in out[2])) / abs(g_W)
+    grad = []
+    for name in names:
+        x = float(getattr(params, name))
+        lo, hi = bounds[name]
+        d = step * (hi - lo) if lo <= 0.0 else step * abs(x)
+        up, dn = min(x + d, hi), max(x - d, lo)
+        grad.append((_g(targets, params.replace(**{name: up})) - _g(targets, params.replace(**{name: dn})))
+                    / (up - dn))
+    dW = -np.asarray(grad) / g_W
+    cov = np.asarray(cov, float)
+    var_par = float(dW @ cov @ dW) if cov.shape == (len(names), len(names)) else nan
+    se_par = math.sqrt(var_par) if math.isfinite(var_par) and var_par >= 0.0 else nan
+    resolved = scale_process_noise(targets, params, bounds=bounds["W"])
+    return {"se": math.hypot(se_sampling, se_par), "se_sampling": se_sampling, "se_parameters": se_par,
+            "dW_dtheta": dict(zip(names, dW.tolist())),
+            "W_resolved": resolved.W if resolved.bracketed else nan}

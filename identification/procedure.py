@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -50,7 +51,7 @@ import steerfeel as sf
 from . import metrics
 from .boxjenkins import box_jenkins
 from .config import FitConfig
-from .noise import scale_process_noise
+from .noise import propagate_W_uncertainty, scale_process_noise
 from .objective import PredictionError, TrialTarget, identification_window, trial_for_record
 from .optimize import FitResult, minimize
 from .problem import Problem
@@ -419,6 +420,28 @@ def _uncertainty(stage, targets, params, free, config, ckpt, engine):
     return saved
 
 
+def _W_uncertainty(stage, targets, params, scaling, unc, config, ckpt):
+    """se of W with the other estimates' covariance propagated (identification.noise)."""
+    if not math.isfinite(scaling.get("se", float("nan"))):
+        return {"se": scaling.get("se", float("nan")), "message": ""}  # W at a bound or fixed by the user
+    saved = ckpt.load(stage)
+    if saved is None:
+        names = list(unc["correlation"]["names"])
+        corr = np.asarray(unc["correlation"]["matrix"], float)
+        sd = np.array([unc["se"].get(n, float("nan")) for n in names], float)
+        cov = corr * np.outer(sd, sd) if corr.shape == (len(names), len(names)) else np.full((0, 0), np.nan)
+        saved = propagate_W_uncertainty(targets, params, names=names, cov=np.nan_to_num(cov, nan=0.0)
+                                        if np.isfinite(sd).all() else cov, bounds=sf.default_bounds(**config.bounds))
+        W, Wr = float(params.W), saved["W_resolved"]
+        saved["message"] = (f"se(W) {saved['se']:.3g} N m: {saved['se_sampling']:.3g} from the residual "
+                            f"variance, {saved['se_parameters']:.3g} propagated from the other estimates; the "
+                            f"equation at the final set gives W = {Wr:.4g} N m")
+        if math.isfinite(saved["se"]) and math.isfinite(Wr) and abs(Wr - W) > 2.0 * saved["se"]:
+            saved["message"] += f" ({abs(Wr - W) / saved['se']:.1f} se from the W kept since step 1)"
+        ckpt.save(stage, saved)
+    return saved
+
+
 def _crb_unseen(targets, params, candidates, config, engine):
     """Parameters among ``candidates`` whose Cramér-Rao bound on these trials exceeds their magnitude."""
     objective = PredictionError(targets, base=params)
@@ -522,12 +545,13 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
     # uncertainty of the single set: every parameter but W jointly; W from its noise equation
     free = tuple(n for n in sf.IDENTIFIED if n != "W")
     unc = _uncertainty("uncertainty", all_targets, final, free, config, ckpt, engine)
+    w_unc = _W_uncertainty("uncertainty_W", all_targets, final, scaling, unc, config, ckpt)
     se = dict(unc["se"])
-    se["W"] = scaling["se"]
+    se["W"] = w_unc["se"]
     crb = dict(unc["crb"])
     crb["W"] = float("nan")
     flags = {"unseen": unc["unseen"], "at_bound": unc["at_bound"], "W_scaling": scaling["message"],
-             "uncertainty": unc["message"]}
+             "W_uncertainty": w_unc["message"], "uncertainty": unc["message"]}
 
     result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
                                   correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),
@@ -581,7 +605,7 @@ def _per_trial(n, target, record, single, config, seed, engine, progress, ckpt, 
     unc = _uncertainty(f"{stage}_uncertainty", [target], params, free, config, ckpt, engine)
     se = {x: float("nan") for x in sf.IDENTIFIED}
     se.update(unc["se"])
-    se["W"] = scaling["se"]
+    se["W"] = _W_uncertainty(f"{stage}_uncertainty_W", [target], params, scaling, unc, config, ckpt)["se"]
     flags = {"unseen": unseen + [x for x in unc["unseen"] if x not in unseen], "fixed": list(PER_TRIAL_FIXED),
              "at_bound": unc["at_bound"], "W_scaling": scaling["message"]}
     return {"params": params, "se": se, "crb": {**saved["crb"], **unc["crb"]}, "flags": flags,

@@ -6,7 +6,7 @@ import scipy.signal
 
 import steerfeel as sf
 from identification.metrics import model_efficiency, vaf
-from identification.noise import sample_variance_se, scale_process_noise
+from identification.noise import propagate_W_uncertainty, sample_variance_se, scale_process_noise
 from identification.objective import PENALTY, PredictionError, TrialTarget, lowpass_coefficients
 from identification.problem import Problem
 
@@ -111,6 +111,33 @@ def test_noise_scaling_recovers_the_true_W():
     res = scale_process_noise(tg, truth.replace(W=2.0))
     assert res.bracketed and res.model_variance == pytest.approx(res.residual_variance, rel=1e-4)
     assert abs(res.W - 6.0) < 3 * res.se and res.se < 0.5
+
+
+def test_W_uncertainty_propagates_the_other_parameters_through_the_implicit_W(records):
+    # independent reference: dW/dtheta of the implicit function g(W, theta) = 0 equals the change of
+    # the re-solved root (brentq at theta +- h); with zero covariance the se is the sampling term alone,
+    # and with cov = diag(s^2) the propagated term is |dW/dtheta| s.
+    tg = [TrialTarget.from_record(_short_windows(records[n])) for n in (1, 3)]
+    base = sf.DriverParams()
+    root = scale_process_noise(tg, base)
+    p = base.replace(W=root.W)
+    names = ["V_psi", "tau_vi"]
+    zero = propagate_W_uncertainty(tg, p, names=names, cov=np.zeros((2, 2)))
+    assert zero["se_parameters"] == 0.0 and zero["se"] == pytest.approx(zero["se_sampling"], rel=1e-12)
+    assert zero["se_sampling"] == pytest.approx(root.se, rel=1e-2)  # same terms as scale_process_noise
+    assert zero["W_resolved"] == pytest.approx(root.W, rel=1e-5)
+    for name in names:
+        x = getattr(base, name)
+        h = 0.02 * x
+        Wp = scale_process_noise(tg, p.replace(**{name: x + h})).W
+        Wm = scale_process_noise(tg, p.replace(**{name: x - h})).W
+        assert zero["dW_dtheta"][name] == pytest.approx((Wp - Wm) / (2 * h), rel=2e-2)
+    s = np.array([0.1 * base.V_psi, 0.1 * base.tau_vi])
+    full = propagate_W_uncertainty(tg, p, names=names, cov=np.diag(s ** 2))
+    d = np.array([full["dW_dtheta"][n] for n in names])
+    assert full["se_parameters"] == pytest.approx(float(np.sqrt(np.sum((d * s) ** 2))), rel=1e-9)
+    assert full["se"] == pytest.approx(np.hypot(full["se_sampling"], full["se_parameters"]), rel=1e-12)
+    assert full["se"] > zero["se"]
 
 
 def test_noise_scaling_without_root_keeps_the_bound_and_says_so(records):
