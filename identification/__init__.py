@@ -12,6 +12,8 @@ prediction error (:mod:`identification.objective`), the W noise scaling
 """
 
 from .boxjenkins import BoxJenkinsResult, WhitenessTest, box_jenkins, whiteness_test
+from .frequency import (ParameterCovariance, band_from_covariance, box_jenkins_response, frequency_views,
+                        parameter_covariance, response_band)
 from .engine import DaskEngine, Engine, SerialEngine, make_engine
 from .metrics import model_efficiency, vaf
 from .optimize import FitResult, GAResult, OptimizerConfig, minimize, refine_sqp, run_ga
@@ -30,5 +32,7 @@ __all__ = [
     "FitConfig", "IdentificationResult", "PROFILES", "SNRPredictionError", "SNRResult", "fit_cohort", "identify",
     "identify_snr", "load_config", "profile", "snr_bounds", "snr_fixed_point", "snr_limits",
     "DEFAULT_PENALTY", "DaskEngine", "Engine", "FitResult", "GAResult", "OptimizerConfig", "Problem",
+    "ParameterCovariance", "band_from_covariance", "box_jenkins_response", "frequency_views", "parameter_covariance",
+    "response_band",
     "SerialEngine", "TRANSFORMS", "make_engine", "minimize", "model_efficiency", "refine_sqp", "run_ga", "vaf",
 ]

@@ -8,6 +8,8 @@ in rad, throughout.
 """
 
 from .driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel, OutputCovariance
+from .frequency import (FrequencyBand, FrequencyResponse, LoopMargins, closed_loop_response, driver_response,
+                        loop_transfer, open_visual_loop, path_loop_margins)
 from .errors import DataError, ParameterError, SteerfeelError, UnstableClosedLoop
 from .io import TrialData, read_trial_data, write_trial_data
 from .parameters import (FIXED, IDENTIFIED, PARAMETER_SETS, DriverParams, default_bounds, load_params,
@@ -26,4 +28,6 @@ __all__ = [
     "SteerfeelError", "TRIALS", "Trial", "UnstableClosedLoop", "default_bounds", "discrete_plant",
     "internal_model", "load_params", "parameter_info", "plant", "save_params", "trial",
     "TrialData", "read_trial_data", "write_trial_data", "simulate", "RiccatiError", "solve_dare",
+    "FrequencyBand", "FrequencyResponse", "LoopMargins", "closed_loop_response", "driver_response", "loop_transfer",
+    "open_visual_loop", "path_loop_margins",
 ]

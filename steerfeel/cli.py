@@ -378,6 +378,16 @@ def _demo_fit(out, truth, seed, *, resume=False):
     _out("")
     _out(f"Fit results in {out / 'fit'}{os.sep} (summary.csv, <driver>/result.json). The paper's full settings:")
     _out(f"  steerfeel fit {out / 'cohort'} --workers 2 --out {out}-fit")
+    from identification.html_report import write_report
+
+    try:
+        page = write_report(out / "fit", out / "report", workers=2)
+    except SteerfeelError as exc:
+        _out(f"Report not written: {' '.join(str(exc).split())}")
+        return 1
+    _out("")
+    _out(f"Report: {page}")
+    _out(f"  open it in a browser: {page.absolute().as_uri()}")
     return EXIT_OK if not fit.failed else 1
 
 
@@ -553,6 +563,33 @@ def _cmd_fit(args):
     return EXIT_OK if not fit.failed else 1
 
 
+_REPORT_EPILOG = """\
+Writes DIR/index.html, one page without external resources (figures embedded)
+with the fit's settings, notes, the flags of every driver (unseen, at a bound,
+unstable, failed), the paper tables and the figures of Niu & Cole (2024):
+VAF (Figure 6), parameter sets (7), noise against RMS muscle torque (8), SNR
+parameter sets (9), validation VAF (10), time histories (11), frequency
+responses and sensitivity results where available.  Every figure is also in
+DIR/figures/ as PNG and PDF; a figure that fails is listed in the page and in
+DIR/figures/error.txt, the others are written.  The records of the fit are
+found through RESULTS/fit.json; without them the time histories and Figure 8
+are left out with a note.  DIR is built aside and moved into place.
+
+Examples:
+  steerfeel report fit13 --out report13
+  steerfeel report fit13 --out report13 --sensitivity sens13 --workers 2
+"""
+
+
+def _cmd_report(args):
+    from identification.html_report import write_report
+
+    page = write_report(args.results, args.out, sensitivity_dir=args.sensitivity, workers=args.workers)
+    _out(f"Report: {page}")
+    _out(f"  open it in a browser: {page.absolute().as_uri()}")
+    return EXIT_OK
+
+
 _LANECHANGE_EPILOG = """\
 examples:
   steerfeel lanechange fit drive.csv --model donges --method indirect
@@ -672,6 +709,72 @@ def _cmd_lanechange_fit(args):
     return EXIT_OK
 
 
+_TABLE_EPILOG = """\
+Tables of a fit directory (written by 'steerfeel fit'), as in Niu & Cole (2024):
+  parameters  Table 3 layout: unit, n, mean and std over the individual drivers
+              (unseen estimates left out, n shown), the averaged driver, literature
+  drivers     every driver's set, value +- standard error, marks u unseen, b at bound
+  vaf         VAF per driver and trial: Box-Jenkins, single set, per-trial sets,
+              validation
+  snr         the SNR parameters of section 5 per driver (a note when there are none)
+  all         all of them (default), one after the other
+Numbers are rounded from their standard errors (LaTeX, Markdown); CSV is unrounded.
+LaTeX needs \\usepackage{booktabs,siunitx}; literature cells are \\cite{KEY}.
+--literature FILE: your own literature file (columns parameter, unit, low, high,
+value, source, citation; SI units) instead of the shipped one (docs/tables.md).
+
+Examples:
+  steerfeel table fit13
+  steerfeel table fit13 --kind parameters --format latex --out table3.tex
+  steerfeel table fit13 --kind parameters --sets snr --format latex
+  steerfeel table fit13 --kind vaf --format csv --out vaf.csv
+  steerfeel table fit13 --kind parameters --literature mylit.csv
+"""
+
+_TABLE_HEADINGS = {"parameters": "Parameters", "drivers": "Parameter sets per driver", "vaf": "VAF",
+                   "snr": "SNR parameters"}
+
+
+def _cmd_table(args):
+    from identification import tables
+
+    results = tables.load_results(args.results)
+    literature = tables.load_literature(args.literature) if args.literature else None
+    kinds = tables.KINDS if args.kind == "all" else (args.kind,)
+    makers = {"parameters": lambda: tables.parameter_table(results, fmt=args.format, literature=literature,
+                                                           sets=args.sets),
+              "drivers": lambda: tables.driver_table(results, fmt=args.format, sets=args.sets),
+              "vaf": lambda: tables.vaf_table(results, fmt=args.format),
+              "snr": lambda: tables.snr_table(results, fmt=args.format)}
+    parts = []
+    for kind in kinds:
+        text = makers[kind]()
+        if len(kinds) > 1:
+            heading = _TABLE_HEADINGS[kind]
+            text = {"latex": f"% {heading}\n", "markdown": f"## {heading}\n\n", "csv": f"# {kind}\n"}[args.format] + text
+        parts.append(text)
+    text = "\n".join(parts)
+    if not args.out:
+        sys.stdout.write(text)
+        return EXIT_OK
+    import tempfile
+
+    path = Path(args.out)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+        reason = exc.strerror or type(exc).__name__
+        raise SteerfeelError(f"--out {args.out}: cannot write file ({reason})") from None
+    _out(f"wrote {args.out}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``steerfeel`` command."""
     from .parameters import PARAMETER_SETS
@@ -743,6 +846,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
     p.set_defaults(func=_cmd_fit)
 
+    p = add("table", "paper tables of a fit: parameters (Table 3), drivers, VAF, SNR", _TABLE_EPILOG)
+    p.add_argument("results", metavar="RESULTS", help="results directory of 'steerfeel fit'")
+    p.add_argument("--format", default="markdown", choices=("latex", "markdown", "csv"),
+                   help="output format (default markdown)")
+    p.add_argument("--kind", default="all", choices=("parameters", "drivers", "vaf", "snr", "all"),
+                   help="which table (default all)")
+    p.add_argument("--sets", default="single", choices=("single", "snr"),
+                   help="parameter sets of the parameters and drivers tables: the single sets (default) or "
+                        "the SNR re-identification (section 5, the paper's Table 3)")
+    p.add_argument("--literature", metavar="FILE", help="literature file (CSV) instead of the shipped one")
+    p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    p.set_defaults(func=_cmd_table)
+
+    p = add("report", "the report of a fit: one self-contained HTML page with every table and figure",
+            _REPORT_EPILOG)
+    p.add_argument("results", metavar="RESULTS", help="results directory of 'steerfeel fit'")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="report directory (new, empty, or an earlier report, which is replaced)")
+    p.add_argument("--sensitivity", metavar="DIR",
+                   help="sensitivity results to include (default RESULTS/sensitivity when present)")
+    p.add_argument("--workers", type=_count_type, default=1, metavar="N",
+                   help="local worker processes for the frequency-response bands (default 1)")
+    p.set_defaults(func=_cmd_report)
+
     p = add("lanechange", "lane-change driver models (McRuer, Donges): fit a log", _LANECHANGE_EPILOG)
     lsub = p.add_subparsers(dest="lanechange_command", metavar="SUBCOMMAND", parser_class=_Parser)
     q = lsub.add_parser("fit", help="identify a McRuer or Donges model from a lane-change log",
@@ -782,12 +909,306 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=_cmd_lanechange_study)
     p.set_defaults(func=_cmd_lanechange_help, lanechange_parser=p)
 
+    p = add("sweep", "RMS metrics against one parameter, per trial (CSV, figure, table)", _SWEEP_EPILOG)
+    p.add_argument("param", metavar="PARAM", help="a DriverParams field (k_r, q_e, U, G, k_t ...) or the trail d")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--range", metavar="LO:HI[:N]", help="N evenly spaced values from LO to HI (default N = 11)")
+    g.add_argument("--values", metavar="V1,V2,...", help="explicit values (SI units)")
+    p.add_argument("--log", action="store_true", help="with --range: geometric spacing (LO > 0)")
+    p.add_argument("--trial", type=int, nargs="+", default=[1, 2, 3], metavar="N", help="trials (default 1 2 3)")
+    param_options(p)
+    p.add_argument("--method", choices=("simulation", "stationary"), default="simulation",
+                   help="simulation: seeded records, RMS after the first 60 s (default); stationary: exact "
+                        "steady-state RMS")
+    p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="first simulation seed (default 0)")
+    p.add_argument("--seeds", type=_count_type, default=1, metavar="N",
+                   help="number of seeds S..S+N-1 averaged (default 1)")
+    p.add_argument("--workers", type=_count_type, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default ./sweep_PARAM)")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = add("sensitivity", "global (Sobol', Morris) and local sensitivity, identifiability", _SENSITIVITY_EPILOG)
+    p.add_argument("--method", required=True, choices=("sobol", "morris", "local", "identifiability"),
+                   help="analysis (see below)")
+    p.add_argument("--params", metavar="A,B,...", help="parameters to vary (default the eleven identified)")
+    p.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI[:log]",
+                   help="range of one parameter [SI] (default its bounds; repeatable)")
+    p.add_argument("--trial", type=int, nargs="+", default=[3], metavar="N", help="trials (default 3)")
+    p.add_argument("--outputs", nargs="+", metavar="Q",
+                   help="rms_e rms_theta_sw rms_T_a margin cost driver_mag (default the first four, "
+                        "and cost with --data)")
+    p.add_argument("--omega", type=float, nargs="+", metavar="W", help="frequencies of driver_mag [rad/s]")
+    p.add_argument("--data", nargs="+", metavar="FILE", help="trial records: the cost output, identifiability")
+    p.add_argument("--prewhiten", action="store_true",
+                   help="Box-Jenkins noise models for --data (quick profile); default: no prewhitening")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--base", metavar="FILE.toml", help="base parameter file (values of everything not varied)")
+    g.add_argument("--set", metavar="NAME", help=f"named base parameter set ({sets})")
+    p.add_argument("--set-param", metavar="NAME=VALUE", action="append", default=[],
+                   help="change one base parameter (SI units; repeatable)")
+    p.add_argument("--n", type=_count_type, default=None, metavar="N",
+                   help="Sobol' base samples (power of 2, default 256) or Morris trajectories (default 20)")
+    p.add_argument("--second-order", action="store_true", help="sobol: also second-order indices")
+    p.add_argument("--unstable", choices=("drop", "clip"), default="drop",
+                   help="treatment of unstable samples (default drop)")
+    p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="the one seed (default 0)")
+    p.add_argument("--workers", type=_count_type, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler (instead of local workers)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted analysis in DIR")
+    p.set_defaults(func=_cmd_sensitivity)
+
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
     p.add_argument("--seed", type=_seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
     p.set_defaults(func=_cmd_demo)
     return parser
+
+
+_SWEEP_EPILOG = """\
+Varies one parameter in the default driver (or --params/--set/--set-param) and
+reports, per value and trial, the RMS path error e [m], handwheel angle
+theta_sw [rad], muscle activation torque T_a [N m] and lateral acceleration
+a_y [m/s^2].  PARAM is any DriverParams field or the trail d (replacing each
+trial's own).  --method simulation (default) computes them as 'steerfeel
+cohort' does: seeded records with driver noise, RMS after the first 60 s, mean
+over --seeds; --method stationary gives their exact steady-state values.
+Unstable closed loops are reported as such (status column, NaN metrics).
+DIR receives sweep.csv and sweep.png (each written atomically).
+
+Examples:
+  steerfeel sweep d --range 0:0.06:13 --trial 2 3 --seeds 5 --out trail
+  steerfeel sweep k_r --values 0,5,10,20,100,500 --trial 1 --method stationary
+  steerfeel sweep q_e --range 1:1000:13 --log --set-param k_r=8 --out qe
+  steerfeel sweep U --range 10:30:9 --trial 3
+  steerfeel sweep t_s --range=-1:2:7 --trial 2      (write --range=LO:HI when LO < 0)
+"""
+
+
+def _sweep_values(args):
+    """The swept values from --range LO:HI[:N] (linear or --log) or --values V1,V2,..."""
+    import numpy as np
+
+    if args.values is not None:
+        if args.log:
+            raise ParameterError("--log: only with --range")
+        try:
+            values = [float(v) for v in args.values.split(",")]
+        except ValueError:
+            raise ParameterError(f"--values: expected numbers separated by commas, got {args.values!r}") from None
+        if not all(math.isfinite(v) for v in values):
+            raise ParameterError(f"--values: expected finite numbers, got {args.values!r}")
+        return values
+    parts = args.range.split(":")
+    try:
+        if len(parts) not in (2, 3):
+            raise ValueError
+        lo, hi = float(parts[0]), float(parts[1])
+        n = int(parts[2]) if len(parts) == 3 else 11
+    except ValueError:
+        raise ParameterError(f"--range: expected LO:HI or LO:HI:N (N an integer), got {args.range!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ParameterError(f"--range: need finite LO < HI, got {args.range!r}")
+    if n < 2:
+        raise ParameterError(f"--range: need N >= 2 values, got {args.range!r}")
+    if args.log:
+        if lo <= 0:
+            raise ParameterError(f"--range with --log: need LO > 0, got {args.range!r}")
+        return [float(v) for v in np.geomspace(lo, hi, n)]
+    return [float(v) for v in np.linspace(lo, hi, n)]
+
+
+def _cmd_sweep(args):
+    from .plotting import save_figure
+    from .sweep import sweep, sweep_parameter_info
+    from .sweep_plots import plot_sweep, write_sweep_csv
+
+    sweep_parameter_info(args.param)  # unknown PARAM: one line, before any work
+    values = _sweep_values(args)
+    trials = [_get_trial(n).number for n in args.trial]
+    params = _params_from_args(args)
+    out = Path(args.out if args.out is not None else f"sweep_{args.param}")
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out}: exists and is not a directory")
+    from identification.engine import make_engine
+
+    # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
+    with make_engine(workers=args.workers) as engine:
+        result = sweep(args.param, values, map=engine.map, params=params, trials=trials, method=args.method,
+                       seed=args.seed, n_seeds=args.seeds)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SteerfeelError(f"--out {out}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
+    write_sweep_csv(result, out / "sweep.csv")
+    save_figure(plot_sweep(result), out / "sweep.png")
+    _out(result.table())
+    _out(f"wrote {out / 'sweep.csv'} and {out / 'sweep.png'}: {len(values)} value(s) x {len(trials)} trial(s), "
+         f"{result.n_unstable} not stable")
+    return EXIT_OK
+
+
+_SENSITIVITY_EPILOG = """\
+Methods (--method):
+  sobol            Sobol' S1 and ST with bootstrap intervals (Saltelli sampling, N = --n base samples,
+                   a power of 2; N (D + 2) model evaluations, twice that with --second-order)
+  morris           Morris screening: mu*, sigma (--n trajectories of D + 1 evaluations)
+  local            normalised derivatives at the base parameters (d/d log x; d/dx * bound width for
+                   k_r, t_s), central differences at two step sizes with a Richardson check
+  identifiability  eigenvectors of the normalised Fisher information of the cost against --data
+
+Outputs per trial (--outputs): rms_e [m], rms_theta_sw [rad], rms_T_a [N m] (exact stationary RMS:
+trial disturbance plus driver noise), margin (1 - spectral radius), cost (against --data),
+driver_mag (|theta_sw/e| of the driver alone at --omega rad/s).  Parameters are sampled
+log-uniformly where the identification searches them in log coordinates, uniformly otherwise
+(k_r, t_s); --range NAME=LO:HI[:log|:linear] overrides a range.  Unstable closed loops are
+counted; --unstable drop (default) leaves out every Saltelli block / trajectory with an unstable
+sample, clip replaces its RMS by the largest stable value.  Evaluated blocks are checkpointed in
+DIR/checkpoint: after an interruption the same command with --resume continues and gives the
+same indices.  DIR receives sensitivity.json, a CSV and the figure(s).
+
+Examples:
+  steerfeel sensitivity --method sobol --params c_a,k_r,q_e,W --trial 2 3 --n 256 --workers 2 --out s1
+  steerfeel sensitivity --method sobol --params c_a,k_r,q_e,W --trial 2 3 --n 256 --out s1 --resume
+  steerfeel sensitivity --method morris --n 30 --trial 1 --out m1
+  steerfeel sensitivity --method sobol --params k_r,c_a --range k_r=0:60 --unstable clip --out kr
+  steerfeel sensitivity --method local --set cocontracted --trial 1 3 --out local
+  steerfeel sensitivity --method sobol --params q_e,t_s --outputs driver_mag --omega 1 5 --out mag
+  steerfeel sensitivity --method identifiability --data d01_t1.csv d01_t3.csv --prewhiten --out ident
+"""
+
+_SENSITIVITY_DEFAULT_N = {"sobol": 256, "morris": 20}
+
+
+def _parse_ranges(items):
+    """``{name: (lo, hi)}`` and ``{name: scale}`` from --range NAME=LO:HI[:log|:linear]."""
+    ranges, scales = {}, {}
+    for item in items or ():
+        name, sep, spec = item.partition("=")
+        name = name.strip()
+        parts = spec.split(":")
+        try:
+            if not sep or not name or len(parts) not in (2, 3):
+                raise ValueError
+            lo, hi = float(parts[0]), float(parts[1])
+            if len(parts) == 3 and parts[2].strip() not in ("log", "linear"):
+                raise ValueError
+        except ValueError:
+            raise ParameterError(f"--range: expected NAME=LO:HI or NAME=LO:HI:log|linear, got {item!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"--range {item}: need finite LO < HI")
+        if name in ranges:
+            raise ParameterError(f"--range: '{name}' is given twice")
+        ranges[name] = (lo, hi)
+        if len(parts) == 3:
+            scales[name] = parts[2].strip()
+    return ranges, scales
+
+
+def _sensitivity_targets(paths, prewhiten):
+    from identification.objective import TrialTarget
+
+    from .io import read_trial_data
+
+    targets = []
+    for path in paths or ():
+        rec = read_trial_data(path)
+        if rec.metadata.get("trial") is None:
+            raise ParameterError(f"--data {path}: the record has no trial number in its header")
+        noise_model = None
+        if prewhiten:
+            from identification.config import profile
+            from identification.procedure import fit_box_jenkins
+
+            noise_model, _ = fit_box_jenkins(rec, profile("quick"))
+        targets.append(TrialTarget.from_record(rec, noise_model=noise_model))
+    return targets
+
+
+def _cmd_sensitivity(args):
+    from identification import sensitivity as sens
+    from identification.engine import make_engine
+
+    from . import sensitivity_plots as splots
+    from .parameters import parameter_info
+    from .plotting import save_figure
+
+    names = None
+    if args.params:
+        names = tuple(n.strip() for n in args.params.split(",") if n.strip())
+        for n in names:
+            try:
+                parameter_info(n)
+            except ParameterError as exc:
+                raise ParameterError(f"--params: {exc}") from None
+    ranges, scales = _parse_ranges(args.range)
+    for n in ranges:
+        try:
+            parameter_info(n)
+        except ParameterError as exc:
+            raise ParameterError(f"--range: {exc}") from None
+    base = _params_from_args(argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param))
+    trials = [_get_trial(n) for n in args.trial]
+    targets = _sensitivity_targets(args.data, args.prewhiten)
+    if args.method == "identifiability" and not targets:
+        raise ParameterError("--method identifiability needs a data set (--data FILE ...)")
+    outputs = tuple(args.outputs) if args.outputs else sens.DEFAULT_OUTPUTS + (("cost",) if targets else ())
+    if args.workers > 1 and args.scheduler:
+        raise ParameterError("--workers and --scheduler exclude each other (the cluster has its own workers)")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out}: exists and is not a directory")
+    if args.method in ("sobol", "morris"):
+        evaluator = sens.ModelOutputs(trials, outputs=outputs, base=base, targets=targets, omega=args.omega)
+        sens.parameter_space(names, ranges=ranges, scales=scales, default_names=evaluator.default_names)
+    elif args.method == "local":
+        sens.ModelOutputs(trials, outputs=outputs, base=base, targets=targets, omega=args.omega)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SteerfeelError(f"--out {out}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
+    bar = _Progress()
+    written = []
+    with make_engine(workers=args.workers, scheduler=args.scheduler) as engine:
+        if args.method in ("sobol", "morris"):
+            n = args.n if args.n is not None else _SENSITIVITY_DEFAULT_N[args.method]
+            run = sens.sobol_analysis if args.method == "sobol" else sens.morris_analysis
+            extra = {"second_order": args.second_order} if args.method == "sobol" else {}
+            result = run(evaluator, names=names, ranges=ranges, scales=scales, n=n, seed=args.seed,
+                         unstable=args.unstable, engine=engine, checkpoint=out / "checkpoint", resume=args.resume,
+                         progress=lambda done, total: bar(done, total, "model evaluations"), **extra)
+            bar.done()
+            result.write_json(out / "sensitivity.json")
+            result.write_csv(out / "indices.csv")
+            plot = splots.plot_sobol if args.method == "sobol" else splots.plot_morris
+            save_figure(plot(result), out / f"{args.method}.png")
+            written = ["sensitivity.json", "indices.csv", f"{args.method}.png"]
+            _out(result.table(with_warnings=False))
+        elif args.method == "local":
+            result = sens.local_sensitivities(base, trials, outputs=outputs, names=names, bounds=ranges or None,
+                                              targets=targets, omega=args.omega, engine=engine)
+            result.write_json(out / "sensitivity.json")
+            result.write_csv(out / "local.csv")
+            save_figure(splots.plot_local(result), out / "local.png")
+            written = ["sensitivity.json", "local.csv", "local.png"]
+            _out(result.table())
+        else:
+            result = sens.identifiability(targets, base, names=names, bounds=ranges or None, engine=engine)
+            table = result.table_markdown()
+            result.write_json(out / "sensitivity.json")
+            text = table + "\n"
+            tmp = out / "identifiability.md.tmp"
+            tmp.write_text(text)
+            tmp.replace(out / "identifiability.md")
+            save_figure(splots.plot_identifiability(result), out / "identifiability.png")
+            written = ["sensitivity.json", "identifiability.md", "identifiability.png"]
+            _out(table)
+            _out(f"condition number {result.condition_number:.3g}; normalised coordinates: log x, "
+                 f"or x / bound width for " + (", ".join(n for n, v in result.normalisation.items()
+                                                        if v != "log") or "none"))
+    _out(f"wrote {', '.join(str(out / w) for w in written)}")
+    return EXIT_OK
 
 
 def _error(message):
