@@ -581,7 +581,9 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
         except (sf.SteerfeelError, ArithmeticError) as exc:
             result.snr = {"error": f"SNR re-identification failed: {str(exc).splitlines()[0]}"}
         if progress:
-            progress({"driver": driver, "stage": "snr", "event": "done", "fun": result.snr.get("cost", float("nan"))})
+            fit_summary = result.snr.get("fit")
+            fun = fit_summary.get("fun", float("nan")) if isinstance(fit_summary, dict) else float("nan")
+            progress({"driver": driver, "stage": "snr", "event": "done", "fun": fun})
     return result
 
 

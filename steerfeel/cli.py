@@ -494,6 +494,13 @@ Examples:
 """
 
 
+def _cost_text(value) -> str:
+    try:
+        return f"{float(value):.6g}"
+    except (TypeError, ValueError):
+        return "n/a"
+
+
 def _cmd_fit(args):
     import signal
 
@@ -527,7 +534,7 @@ def _cmd_fit(args):
         if ev.get("event") == "start":
             print(f"{ev['driver']}: {ev['stage']} ...", file=sys.stderr, flush=True)
         elif ev.get("event") == "done" and ev.get("stage") != "driver":
-            print(f"{ev['driver']}: {ev['stage']} done (cost {ev.get('fun', float('nan')):.6g})",
+            print(f"{ev['driver']}: {ev['stage']} done (cost {_cost_text(ev.get('fun'))})",
                   file=sys.stderr, flush=True)
         elif ev.get("event") == "failed":
             print(f"{ev['driver']}: FAILED: {ev['message']}", file=sys.stderr, flush=True)

@@ -617,3 +617,429 @@ def plot_fit_time_history(time, measured, simulated, *, window=None, title=None,
     ax.legend(loc="upper right", fontsize="small", ncol=2, framealpha=0.8)
     fig.suptitle("handwheel angle, measured and simulated" if title is None else title)
     return fig
+
+
+# -- signal-dependent noise, SNR parameters, validation VAF (Figures 8-10 of [1]_) ----------------------------
+
+SNR_PARAMETERS = ("SNR_W", "SNR_e", "SNR_psi", "SNR_theta_a")
+"""tuple of str: the SNR noise parameters of [1]_ eq. (5), in the order of the stds they replace."""
+
+_SNR_OF_STD = {"W": "SNR_W", "V_e": "SNR_e", "V_psi": "SNR_psi", "V_theta_a": "SNR_theta_a"}
+_STD_OF_SNR = {v: k for k, v in _SNR_OF_STD.items()}
+_NOISE_CHANNELS = (  # (channel, std name, signal label, signal unit)
+    ("e", "V_e", "path error", "m"),
+    ("psi", "V_psi", "heading", "rad"),
+    ("theta_a", "V_theta_a", "muscle angle", "rad"),
+)
+
+
+def _plain(obj):
+    """A result object as its plain dict (``to_dict()``), dicts unchanged."""
+    return obj.to_dict() if hasattr(obj, "to_dict") else obj
+
+
+def _origin_line(ax, line, x_max, *, colour="k", label_prefix=""):
+    """Draw ``y = slope x`` from 0 to ``x_max`` with slope and R^2 in the label; returns the handle."""
+    slope = _finite((line or {}).get("slope"))
+    if not (math.isfinite(slope) and x_max > 0):
+        return None
+    r2 = _finite((line or {}).get("r_squared"))
+    label = f"{label_prefix}line through origin, slope {slope:.3g}" + (f", R² {r2:.2f}" if math.isfinite(r2) else "")
+    (h,) = ax.plot([0.0, x_max], [0.0, slope * x_max], color=colour, linewidth=1.0, label=label)
+    return h
+
+
+def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
+    """Signal-dependent driver noise, like Figure 8 of [1]_.
+
+    (a) the identified process-noise std ``W`` of each driver against the
+    RMS of its estimated muscle activation torque ``T_a(exp)``, with the
+    least-squares line through the origin; (b) the SNR ``RMS(T_a(exp))/W``
+    per driver (crosses) and its mean over the drivers (solid line); (c),
+    when ``measurement`` is given, the identified measurement-noise stds
+    ``V_e``, ``V_psi``, ``V_theta_a`` of each trial against the RMS of the
+    signals they corrupt (path error, heading, muscle angle), one panel
+    each, with lines through the origin.
+
+    Parameters
+    ----------
+    noise : dict
+        As ``identification.signal_noise.SignalDependentNoise.to_dict()``
+        (objects with ``to_dict()`` are converted): ``drivers``, a list of
+        ``{driver, W [N m], rms_T_a [N m], snr [-]}``; ``line``,
+        ``{slope, slope_se, r_squared, n}``; ``mean_snr`` [-].
+    measurement : dict, optional
+        As ``identification.signal_noise.MeasurementNoiseSignal.to_dict()``:
+        ``trials``, a list of ``{trial, stds: {V_e [m], V_psi [rad],
+        V_theta_a [rad]}, rms: {e [m], psi [rad], theta_a [rad]}}``, and
+        ``lines`` per channel.  Without it panel (c) is left out.
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw into (cleared first); default a new Agg figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    DataError
+        No driver in ``noise`` (or no trial in ``measurement``).
+    """
+    noise = _plain(noise) or {}
+    drivers = list(noise.get("drivers") or ())
+    if not drivers:
+        raise DataError("noise: no driver to plot (W against RMS T_a(exp))")
+    measurement = _plain(measurement) if measurement is not None else None
+    trials = list((measurement or {}).get("trials") or ())
+    if measurement is not None and not trials:
+        raise DataError("measurement: no trial to plot (measurement noise against RMS signal)")
+    if fig is None:
+        fig = Figure(figsize=(10.0, 7.2 if trials else 3.8), layout="constrained")
+        FigureCanvasAgg(fig)
+    else:
+        fig.clear()
+    if trials:
+        grid = fig.add_gridspec(2, 6)
+        ax_a, ax_b = fig.add_subplot(grid[0, :3]), fig.add_subplot(grid[0, 3:])
+        ax_c = [fig.add_subplot(grid[1, 2 * i:2 * i + 2]) for i in range(3)]
+    else:
+        ax_a, ax_b = fig.subplots(1, 2)
+        ax_c = []
+    order = _driver_order(str(d["driver"]) for d in drivers)
+    by_id = {str(d["driver"]): d for d in drivers}
+    labels = dict(zip(order, _driver_labels(order)))
+    x = np.array([_finite(by_id[d].get("rms_T_a")) for d in order])
+    y = np.array([_finite(by_id[d].get("W")) for d in order])
+    ax_a.plot(x, y, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3, label="driver")
+    for d, xi, yi in zip(order, x, y):
+        if math.isfinite(xi) and math.isfinite(yi):
+            ax_a.annotate(labels[d], (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7)
+    finite_x = x[np.isfinite(x)]
+    _origin_line(ax_a, noise.get("line"), 1.1 * float(finite_x.max()) if finite_x.size else 0.0)
+    ax_a.set_xlim(left=0.0)
+    ax_a.set_ylim(bottom=0.0)
+    ax_a.set_xlabel("RMS T_a(exp) [N m]")
+    ax_a.set_ylabel("W [N m]")
+    ax_a.set_title("(a) process noise against RMS muscle torque", fontsize="medium")
+    ax_a.legend(loc="upper left", fontsize="small", framealpha=0.8)
+
+    snr = np.array([_finite(by_id[d].get("snr")) for d in order])
+    pos = np.arange(1, len(order) + 1, dtype=float)
+    ax_b.plot(pos, snr, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3, label="driver")
+    mean = _finite(noise.get("mean_snr"))
+    if math.isfinite(mean):
+        ax_b.axhline(mean, color="k", linewidth=1.2, label=f"mean SNR {mean:.3g}")
+    ax_b.set_xlim(0.4, len(order) + 0.6)
+    ax_b.set_xticks(pos)
+    ax_b.set_xticklabels([labels[d] for d in order], fontsize="small")
+    top = np.nanmax(np.append(snr, mean)) if np.isfinite(np.append(snr, mean)).any() else 1.0
+    ax_b.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)
+    ax_b.set_xlabel("driver")
+    ax_b.set_ylabel("SNR = RMS T_a(exp) / W [-]")
+    ax_b.set_title("(b) signal-to-noise ratio per driver", fontsize="medium")
+    ax_b.legend(loc="lower right", fontsize="small", framealpha=0.8)
+    for a in (ax_a, ax_b):
+        a.grid(True, linewidth=0.4, alpha=0.6)
+
+    if trials:
+        lines = measurement.get("lines") or {}
+        for ax, (channel, std, what, unit) in zip(ax_c, _NOISE_CHANNELS):
+            xs = np.array([_finite((t.get("rms") or {}).get(channel)) for t in trials])
+            ys = np.array([_finite((t.get("stds") or {}).get(std)) for t in trials])
+            ax.plot(xs, ys, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3,
+                    label="trial")
+            for t, xi, yi in zip(trials, xs, ys):
+                if math.isfinite(xi) and math.isfinite(yi):
+                    ax.annotate(f"trial {t.get('trial')}", (xi, yi), textcoords="offset points", xytext=(4, 3),
+                                fontsize=7)
+            fx = xs[np.isfinite(xs)]
+            _origin_line(ax, lines.get(channel), 1.1 * float(fx.max()) if fx.size else 0.0)
+            ax.set_xlim(left=0.0)
+            ax.set_ylim(bottom=0.0)
+            ax.set_xlabel(f"RMS {what} {channel} [{unit}]")
+            ax.set_ylabel(f"{std} [{unit}]")
+            ax.grid(True, linewidth=0.4, alpha=0.6)
+            ax.legend(loc="upper left", fontsize="x-small", framealpha=0.8)
+        ax_c[1].set_title("(c) measurement noise against RMS signal", fontsize="medium")
+    fig.suptitle("signal-dependent driver noise", fontsize="medium")
+    return fig
+
+
+def _snr_block(res) -> dict:
+    """The SNR re-identification of a result dict (``{}`` when absent or failed)."""
+    block = res.get("snr") or {}
+    return block if isinstance(block, dict) and block.get("snr") is not None and "error" not in block else {}
+
+
+def _snr_value(block, name):
+    """(value, se, status) of one parameter of an SNR re-identification.
+
+    SNRs: the identified (or scaled) value; for a kept (unseen) noise std,
+    the geometric mean over the trials of the SNR it implies, status
+    ``unseen``.  Other parameters: their value (shared by the trials).
+    """
+    flags = block.get("flags") or {}
+    unseen = set(flags.get("unseen") or ())
+    se = _finite((block.get("se") or {}).get(name))
+    status = "at_bound" if name in (flags.get("at_bound") or ()) else (
+        "poorly identified" if name in (flags.get("poorly_identified") or ()) else "identified")
+    if name in SNR_PARAMETERS:
+        value = _finite((block.get("snr") or {}).get(name))
+        if not math.isfinite(value):
+            implied = [_finite((v or {}).get(name)) for v in _by_trial(block.get("implied_snr")).values()]
+            implied = [v for v in implied if math.isfinite(v) and v > 0]
+            value = float(np.exp(np.mean(np.log(implied)))) if implied else float("nan")
+            status = "unseen"
+        elif _STD_OF_SNR[name] in unseen:
+            status = "unseen"
+        return value, se, status
+    per_trial = _by_trial(block.get("params"))
+    value = _finite((per_trial[min(per_trial)] if per_trial else {}).get(name))
+    return value, se, ("unseen" if name in unseen else status)
+
+
+def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
+    """Parameter sets of the SNR re-identification per driver, like Figure 9 of [1]_.
+
+    The single sets fitting trials 2 and 3 with the noise parameterised by
+    signal-to-noise ratios ([1]_ section 5, eq. 5): one panel per parameter,
+    each driver's value as a black cross with a ±1.96 standard-error bar
+    where one is finite, the averaged driver as a solid horizontal line and,
+    on the SNR_W panel, the mean of the individual drivers' scaled SNR_W as
+    a red dashed line.  Parameters kept at their single-set values (unseen
+    by these trials) are drawn grey and hollow and labelled "unseen" (for a
+    kept noise std, the SNR it implies); "at bound" and "poorly identified"
+    are labelled too.  Drivers without an SNR result are listed under the
+    figure.
+
+    Parameters
+    ----------
+    results : dict
+        ``driver -> result dict`` as in ``result.json``; its ``snr`` entry
+        is ``identification.snr.SNRResult.to_dict()`` (``snr``, ``se``,
+        ``params`` per trial, ``implied_snr`` per trial, ``flags``).
+    names : sequence of str, optional
+        Parameters, one panel each (default: the eleven identified
+        parameters in the paper's order, the four noise stds replaced by
+        their SNRs).
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw into (cleared first); default a new Agg figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ParameterError
+        Empty ``results`` or ``names``, an unknown parameter name.
+    DataError
+        No result has an SNR re-identification.
+    """
+    from .parameters import IDENTIFIED, parameter_info
+
+    res = _result_dicts(results)
+    names = [_SNR_OF_STD.get(n, n) for n in IDENTIFIED] if names is None else \
+        ([names] if isinstance(names, str) else list(names))
+    if not names:
+        raise ParameterError("names: no parameter given")
+    units = {}
+    for n in names:
+        units[n] = "-" if n in SNR_PARAMETERS else parameter_info(n)["unit"]
+    blocks = {d: _snr_block(r) for d, r in res.items()}
+    missing = [d for d in _driver_order(res) if not blocks[d]]
+    have = {d: b for d, b in blocks.items() if b}
+    if not have:
+        raise DataError("results: no SNR re-identification in any result (nothing to plot)")
+    individual = _driver_order(d for d in have if d != AVERAGED_DRIVER)
+    averaged = have.get(AVERAGED_DRIVER)
+    ncols = min(4, len(names))
+    nrows = math.ceil(len(names) / ncols)
+    if fig is None:
+        fig = Figure(figsize=(2.9 * ncols, 0.9 + 2.3 * nrows), layout="constrained")
+        FigureCanvasAgg(fig)
+    else:
+        fig.clear()
+    x = np.arange(1, len(individual) + 1, dtype=float)
+    legend = {}
+    for i, name in enumerate(names):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        for xi, d in zip(x, individual):
+            value, se, status = _snr_value(have[d], name)
+            if not math.isfinite(value):
+                continue
+            if status == "unseen":
+                (h,) = ax.plot([xi], [value], linestyle="none", marker="o", markersize=5, markerfacecolor="none",
+                               markeredgecolor="0.6", color="0.6", label="unseen")
+                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6,
+                            color="0.5")
+            else:
+                (h,) = ax.plot([xi], [value], linestyle="none", marker="x", color="k", markersize=6,
+                               markeredgewidth=1.2, label="driver")
+                if math.isfinite(se):
+                    ax.errorbar([xi], [value], yerr=[1.96 * se], fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
+                if status != "identified":
+                    ax.annotate(status.replace("_", " "), (xi, value), textcoords="offset points", xytext=(4, 3),
+                                fontsize=6)
+            legend.setdefault(h.get_label(), h)
+        if averaged is not None:
+            value, se, status = _snr_value(averaged, name)
+            if math.isfinite(value):
+                unseen = status == "unseen"
+                h = ax.axhline(value, color="0.6" if unseen else "k", linestyle="--" if unseen else "-",
+                               linewidth=1.2, label="averaged, unseen" if unseen else "averaged")
+                if unseen:
+                    ax.annotate("averaged: unseen", (0.0, value), xycoords=("axes fraction", "data"),
+                                textcoords="offset points", xytext=(3, -8), ha="left", fontsize=6, color="0.5")
+                elif math.isfinite(se) and se > 0:
+                    ax.axhspan(value - 1.96 * se, value + 1.96 * se, color="k", alpha=0.08, linewidth=0)
+                legend.setdefault(h.get_label(), h)
+        if name == "SNR_W" and individual:
+            vals = [_snr_value(have[d], name) for d in individual]
+            vals = [v for v, _, s in vals if math.isfinite(v) and s != "unseen"]
+            if vals:
+                h = ax.axhline(float(np.mean(vals)), color="tab:red", linestyle="--", linewidth=1.2,
+                               label="mean of the drivers' SNR_W")
+                legend.setdefault(h.get_label(), h)
+        ax.margins(y=0.12)  # room for the "unseen" / "at bound" labels
+        ax.set_ylabel(f"{name} [{_unit_text(units[name])}]")
+        ax.grid(True, linewidth=0.4, alpha=0.6)
+        if individual:
+            ax.set_xlim(0.4, len(individual) + 0.6)
+            ax.set_xticks(x)
+            ax.set_xticklabels(_driver_labels(individual), fontsize="small")
+        else:
+            ax.set_xticks([])
+        if i >= len(names) - ncols:
+            ax.set_xlabel("driver")
+    if legend:
+        fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=min(len(legend), 4),
+                   fontsize="small")
+    trials = sorted({int(n) for b in have.values() for n in (b.get("trials") or ())})
+    title = "parameter sets with SNR noise parameters" + (f", trials {', '.join(map(str, trials))}" if trials else "")
+    title += " (bars: ±1.96 standard errors)"
+    if missing:
+        title += f"\nno SNR result: {', '.join(missing)}"
+    fig.suptitle(title, fontsize="medium")
+    return fig
+
+
+_VALIDATION_SERIES = (
+    # (key, label, marker, colour, linestyle)
+    ("bj_vaf_identification", "Box-Jenkins, identification data", "^", "k", "-"),
+    ("vaf_identification", "parametric model, identification data", "x", "tab:red", "-"),
+    ("vaf_validation", "parametric model, validation data", "x", "k", "--"),
+)
+
+
+def validation_vaf(results, *, source="snr") -> dict:
+    """Mean VAF over the trials per driver: the data of :func:`plot_validation_vaf`.
+
+    Parameters
+    ----------
+    results : dict
+        ``driver -> result dict`` (``result.json``).
+    source : {"snr", "single"}
+        ``"snr"``: the VAF table of the SNR re-identification
+        (``result["snr"]["vaf"]``, trials 2 and 3); ``"single"``: that of
+        the single parameter set (``result["vaf"]``, every fitted trial).
+
+    Returns
+    -------
+    dict
+        ``driver -> {key: mean VAF [%], "trials": [...], "unstable": [...]}``
+        for the keys ``bj_vaf_identification``, ``vaf_identification``,
+        ``vaf_validation`` (nan where a trial lacks the value; trials whose
+        parametric VAF is missing because the closed loop was unstable are
+        listed under ``unstable``); drivers without the table are left out.
+    """
+    if source not in ("snr", "single"):
+        raise ParameterError(f"source: expected 'snr' or 'single', got {source!r}")
+    out = {}
+    for d, r in _result_dicts(results).items():
+        table = _snr_block(r).get("vaf") if source == "snr" else r.get("vaf")
+        rows = _by_trial(table)
+        if not rows:
+            continue
+        entry = {"trials": sorted(rows), "unstable": sorted(n for n, v in rows.items()
+                                                            if (v or {}).get("vaf_identification", 0.0) is None
+                                                            or (v or {}).get("vaf_validation", 0.0) is None)}
+        for key, *_ in _VALIDATION_SERIES:
+            vals = [_finite((rows[n] or {}).get(key)) for n in sorted(rows)]
+            entry[key] = float(np.mean(vals)) if vals and all(math.isfinite(v) for v in vals) else float("nan")
+        out[d] = entry
+    return out
+
+
+def plot_validation_vaf(results, *, source="snr", ax=None) -> Figure:
+    """Identification and validation VAF per driver, like Figure 10 of [1]_.
+
+    Mean VAF over the trials for each driver, the averaged driver last
+    (``averaged``, driver 14 in [1]_): the Box-Jenkins model on the
+    identification data (triangles on a black solid line), the parametric
+    model on the identification data (red crosses on a red solid line) and
+    on the validation data (black crosses on a dashed line).  A driver whose
+    closed loop is unstable in some trial has no parametric VAF there: it is
+    marked "unstable" instead of a value.
+
+    Parameters
+    ----------
+    results : dict
+        ``driver -> result dict`` as in ``result.json``.
+    source : {"snr", "single"}
+        The parameter sets: the SNR re-identification of [1]_ section 5
+        (default, as the paper's figure) or the single sets of all trials
+        (see :func:`validation_vaf`).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; default a new Agg figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ParameterError
+        Empty ``results`` or an unknown ``source``.
+    DataError
+        No result has the VAF table of ``source``.
+    """
+    table = validation_vaf(results, source=source)
+    if not table:
+        what = "an SNR re-identification" if source == "snr" else "a VAF table"
+        raise DataError(f"results: no result has {what} (nothing to plot)")
+    drivers = _driver_order(table)
+    if ax is None:
+        fig = Figure(figsize=(max(6.5, 2.0 + 0.5 * len(drivers)), 4.2), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.subplots()
+    else:
+        fig = ax.figure
+    x = np.arange(len(drivers), dtype=float)
+    lowest = 0.0
+    for key, label, marker, colour, style in _VALIDATION_SERIES:
+        y = np.array([table[d][key] for d in drivers])
+        ax.plot(x, y, linestyle=style, marker=marker, color=colour, markersize=6, markeredgewidth=1.2,
+                markerfacecolor="none" if marker == "^" else colour, linewidth=1.0, label=label)
+        if np.isfinite(y).any():
+            lowest = min(lowest, float(np.nanmin(y)))
+    for xi, d in zip(x, drivers):
+        if table[d]["unstable"]:
+            ax.annotate("unstable: trial " + ", ".join(map(str, table[d]["unstable"])), (xi, 2.0), rotation=90,
+                        ha="center", va="bottom", fontsize=7, color="tab:red")
+    ax.set_xlim(-0.6, len(drivers) - 0.4)
+    ax.set_ylim(lowest - 5.0 if lowest < 0 else 0.0, 103.0)
+    ax.set_xticks(x)
+    ax.set_xticklabels(_driver_labels(drivers))
+    ax.set_xlabel("driver")
+    ax.set_ylabel("mean VAF over the trials [%]")
+    ax.grid(True, linewidth=0.4, alpha=0.6)
+    ax.legend(loc="lower left", fontsize="small", framealpha=0.8)
+    trials = sorted({n for d in drivers for n in table[d]["trials"]})
+    sets = "SNR noise parameters" if source == "snr" else "single parameter sets"
+    fig.suptitle(f"validation of the parametric model ({sets}), mean over trials {', '.join(map(str, trials))}",
+                 fontsize="medium")
+    return fig
+
+
+__all__ += ["SNR_PARAMETERS", "plot_signal_noise", "plot_snr_parameters", "plot_validation_vaf", "validation_vaf"]

@@ -1,0 +1,182 @@
+"""Niu & Cole (2024) end to end on a synthetic cohort: cohort -> fit -> tables -> report -> findings.
+
+The pipeline of the paper [1]_ (sections 4 and 5), run by steerfeel's own
+public API, as a user would run it on measured data:
+
+1. a synthetic cohort (``steerfeel.cohort.make_cohort``: drivers drawn
+   around the default driver, the paper's three trials, the same
+   disturbance histories for every driver, each driver its own noise);
+2. ``identification.fit_cohort``: per driver and for the averaged driver,
+   the Box-Jenkins bound per trial, the four-step identification of the
+   single parameter set (W scaled after step 1), the per-trial sets, the SNR
+   re-identification from trials 2 and 3, validation on the last minute;
+3. the paper's tables (``identification.tables.write_tables``: Table 3
+   layout, per-driver, VAF, SNR) as LaTeX, Markdown and CSV;
+4. the report (``identification.html_report.write_report``: one HTML page
+   with Figures 6-11, frequency responses and the tables);
+5. ``findings.md``: each of the paper's findings that a synthetic
+   reproduction can test, with the numbers, and the ones it cannot.
+
+Every step is resumable (``--resume``; finished drivers are kept), the seed
+is the only source of randomness, and the outputs go to ``--out``::
+
+    python experiments/niu_cole_2024/run.py --out niu_cole --drivers 13 --profile paper --workers 2
+    python experiments/niu_cole_2024/run.py --out niu_cole_quick --drivers 4 --profile quick --workers 2
+
+The paper profile (100 individuals, 20 generations, per-trial sets and SNR
+re-identification) takes of the order of 10 minutes per driver on 2 cores.
+
+References
+----------
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
+   parametric driver steering control model with torque feedback",
+   Vehicle System Dynamics, 2024.
+"""
+
+import argparse
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import steerfeel as sf  # noqa: E402
+from identification import fit_cohort, profile, signal_dependent_noise  # noqa: E402
+from identification.data import AVERAGED, load_records  # noqa: E402
+from identification.html_report import write_report  # noqa: E402
+from identification.tables import load_results, write_tables  # noqa: E402
+from steerfeel.cohort import make_cohort  # noqa: E402
+
+TRIALS = (1, 2, 3)
+
+
+def _mean(values):
+    v = [x for x in values if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if v else math.nan
+
+
+def _vaf(res, n, key):
+    v = res.vaf.get(n, {}).get(key)
+    return v if v is not None and math.isfinite(v) else math.nan
+
+
+def findings(results, records) -> list:
+    """The paper's findings checked on a fitted synthetic cohort: list of (finding, paper, here, verdict)."""
+    drivers = [d for d in results if d != AVERAGED]
+    out = []
+    bj = [_vaf(results[d], n, "bj_vaf_identification") for d in drivers for n in TRIALS]
+    single = [_vaf(results[d], n, "vaf_identification") for d in drivers for n in TRIALS]
+    out.append(("Box-Jenkins VAF, mean over drivers and trials", "90 % (measured data)",
+                f"{_mean(bj):.1f} %", "reported (set by the synthetic drivers' noise, not a test)"))
+    gap = [b - s for b, s in zip(bj, single)]
+    out.append(("the parametric model approaches the Box-Jenkins bound (section 4.3)",
+                "single sets close to BJ", f"mean shortfall {_mean(gap):.2f} points, largest {np.nanmax(gap):.2f}",
+                "holds" if _mean(gap) < 2.0 else "does not hold"))
+    per = [results[d].per_trial[n]["vaf"].get("vaf_identification") for d in drivers for n in TRIALS
+           if n in results[d].per_trial]
+    per_single = [_vaf(results[d], n, "vaf_identification") for d in drivers for n in TRIALS
+                  if n in results[d].per_trial]
+    if per:
+        diff = [p - s for p, s in zip(per, per_single)]
+        out.append(("one set fits all three trials almost as well as per-trial sets (section 4.3)",
+                    "single close to separate sets", f"per-trial minus single: mean {_mean(diff):.2f} points",
+                    "holds" if _mean(diff) < 2.0 else "does not hold"))
+    val = [_vaf(results[d], n, "vaf_validation") for d in drivers for n in TRIALS]
+    d_val = [v - s for v, s in zip(val, single)]
+    out.append(("validation VAF similar to identification VAF: not overfitted (section 5)",
+                "similar", f"validation minus identification: mean {_mean(d_val):+.2f} points",
+                "holds" if abs(_mean(d_val)) < 5.0 else "does not hold"))
+    if AVERAGED in results:
+        av = results[AVERAGED]
+        inside = []
+        for name in sf.IDENTIFIED:
+            vals = [getattr(results[d].params, name) for d in drivers]
+            inside.append(min(vals) <= getattr(av.params, name) <= max(vals))
+        out.append(("the averaged driver's parameters lie within the individual drivers' range (section 4.4)",
+                    "all", f"{sum(inside)} of {len(inside)}", "holds" if all(inside) else "partly"))
+        mean_W = _mean([results[d].params.W for d in drivers])
+        out.append(("the averaged driver's W is below the mean of the individual W (section 4.4)",
+                    "smaller (noise averaged out)", f"{av.params.W:.3g} N m vs mean {mean_W:.3g} N m",
+                    "holds" if av.params.W < mean_W else "does not hold"))
+        vv = [_vaf(av, n, "vaf_validation") for n in (2, 3)]
+        out.append(("the averaged driver's validation VAF over trials 2 and 3 (section 5)", "86.6 %",
+                    f"{_mean(vv):.1f} % (single set)", "reported (depends on the synthetic noise)"))
+    try:
+        sdn = signal_dependent_noise({d: (results[d].params, records[d]) for d in drivers})
+        w = np.array([x.W for x in sdn.drivers])
+        t = np.array([x.rms_T_a for x in sdn.drivers])
+        r = float(np.corrcoef(w, t)[0, 1]) if len(w) > 2 else math.nan
+        out.append(("W linear in RMS T_a(exp): signal-dependent process noise (section 4.5, Figure 8)",
+                    "clear linear relation, mean SNR 0.47",
+                    f"correlation {r:.2f}, mean SNR {sdn.mean_snr:.2f}",
+                    "not a test: the synthetic population draws W independently, and RMS T_a contains "
+                    "the response to W itself, so a correlation here is mechanical"))
+    except (sf.SteerfeelError, ArithmeticError, ValueError) as exc:
+        out.append(("W against RMS T_a(exp) (section 4.5)", "linear", f"not computed: {exc}", "-"))
+    snr_ok = sum(1 for d in drivers if results[d].snr and "error" not in results[d].snr)
+    out.append(("SNR re-identification from trials 2 and 3 (section 5)", "all drivers",
+                f"{snr_ok} of {len(drivers)} drivers", "holds" if snr_ok == len(drivers) else "partly"))
+    out.append(("q_e at its upper bound, and c_a, k_r larger in trial 1 (sections 4.4)", "measured drivers",
+                "-", "cannot be shown: each synthetic driver has one parameter set for all trials"))
+    out.append(("torque feedback lowers RMS e and RMS theta_sw (section 3.4)", "-8 % and -10 %",
+                "see experiments/torque_feedback", "not reproduced by the model with unchanged weights "
+                "(docs/model.md)"))
+    return out
+
+
+def findings_markdown(rows, *, header) -> str:
+    lines = [header, "", "| finding | paper | this run | verdict |", "|---|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--drivers", type=int, default=13)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--profile", default="paper")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--scheduler", default=None)
+    ap.add_argument("--resume", action="store_true")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = profile(args.profile).replace(per_trial=True, snr=True)
+    cohort_dir = out / "cohort"
+    if not (cohort_dir / "manifest.json").exists():
+        print(f"cohort: {args.drivers} drivers, seed {args.seed}", file=sys.stderr, flush=True)
+        make_cohort(cohort_dir, n_drivers=args.drivers, seed=args.seed, trials=TRIALS, overwrite=True)
+    fit_dir = out / "fit"
+
+    def progress(ev):
+        if ev.get("event") == "done" and ev.get("stage") in ("step4", "snr"):
+            print(f"{ev.get('driver')}: {ev.get('stage')} done", file=sys.stderr, flush=True)
+
+    fit = fit_cohort(cohort_dir, fit_dir, config=cfg, seed=args.seed, workers=args.workers,
+                     scheduler=args.scheduler, resume=args.resume or fit_dir.exists(), progress=progress)
+    if fit.failed:
+        print(f"failed: {json.dumps(fit.failed)}", file=sys.stderr)
+    results = load_results(fit_dir)
+    paths = write_tables(results, out / "tables")
+    page = write_report(fit_dir, out / "report")
+    records = load_records(cohort_dir, trials=TRIALS)
+    rows = findings(results, records)
+    text = findings_markdown(rows, header=(
+        f"Niu & Cole (2024) on a synthetic cohort: {args.drivers} drivers + the averaged driver, seed {args.seed}, "
+        f"profile {args.profile}.\n\nCommand: python experiments/niu_cole_2024/run.py --out {args.out} "
+        f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"))
+    tmp = out / "findings.md.tmp"
+    tmp.write_text(text)
+    os.replace(tmp, out / "findings.md")
+    print(text)
+    print(f"tables: {len(paths)} files in {out / 'tables'}; report: {page}")
+
+
+if __name__ == "__main__":
+    main()
