@@ -1,6 +1,7 @@
 """The ``steerfeel`` command line: a thin layer over the Python API.
 
-Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``fit``, ``lanechange``, ``demo`` (run
+Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``fit``, ``table``, ``report``,
+``sensitivity``, ``sweep``, ``lanechange``, ``demo`` (run
 ``steerfeel COMMAND --help`` for options and examples).  Results go to
 stdout, progress and diagnostics to stderr.  Every user error (a
 :class:`~steerfeel.errors.SteerfeelError`, or misuse of the options) is
@@ -405,6 +406,10 @@ Examples:
   steerfeel plot cohort/driver_01_trial_3.csv --out t3.png --window validation
   steerfeel params --set cocontracted
   steerfeel fit cohort --profile quick --workers 2 --out fit
+  steerfeel table fit --kind parameters --format latex
+  steerfeel report fit --out fit-report
+  steerfeel sensitivity --method sobol --params c_a,k_r,q_e --trial 3 --n 256 --out sens
+  steerfeel sweep k_r --range 0:15:16 --trial 1 --out sweep_kr
 
 Errors are reported as one line on stderr with exit status 2.
 """
