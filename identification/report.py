@@ -246,9 +246,10 @@ def _time_history(driver, result, record):
 
 
 def _write_text(path: Path, text: str) -> None:
+    """Write UTF-8 text atomically (temporary file in the same directory, then rename)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as fh:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
     except BaseException:

@@ -718,6 +718,37 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
     return Y
 
 
+def _evaluate_design(evaluator, space, U, *, method, group, n, seed, options, engine, checkpoint, resume,
+                     block_rows, progress):
+    """Evaluate the unit design ``U`` of a Sobol' or Morris analysis: ``(Y, spec)``.
+
+    ``spec`` describes the analysis (``method``, the space, ``n``, ``seed``,
+    the method's ``options``, ``block_rows``, evaluator, SALib version) and is
+    what a checkpoint must match; ``block_rows`` defaults to whole groups of
+    ``group`` rows (Saltelli blocks, Morris trajectories), about 256 rows.
+    """
+    block_rows = group * max(1, math.ceil(256 / group)) if block_rows is None else int(block_rows)
+    spec = {"method": method, "names": list(space.names), "ranges": space.ranges(), "scales": list(space.scales),
+            "n": n, "seed": int(seed), **options, "block_rows": block_rows,
+            "evaluator": evaluator.spec() if hasattr(evaluator, "spec") else repr(evaluator),
+            "salib": _salib_version()}
+    Y = _evaluate(evaluator, space, U, engine=engine, checkpoint=checkpoint, resume=resume, spec=spec,
+                  block_rows=block_rows, progress=progress)
+    return Y, spec
+
+
+def _global_result(method, evaluator, space, U, Y, *, outputs, n, seed, group, unstable, per_out, indices,
+                   messages, settings):
+    """The :class:`GlobalSensitivity` of a Sobol' or Morris analysis of the design ``U`` with outputs ``Y``."""
+    unst = {"rule": _rule_text(unstable, group, method), "rule_name": unstable,
+            "n_rows_nonfinite": int(np.sum(~np.all(np.isfinite(Y), axis=1))), "per_output": per_out}
+    return GlobalSensitivity(method=method, names=space.names, ranges=space.ranges(),
+                             scales=dict(zip(space.names, space.scales)), outputs=outputs,
+                             units=dict(getattr(evaluator, "units", {})), n=n, n_evaluations=int(U.shape[0]),
+                             seed=int(seed), indices=indices, unstable=unst, warnings=tuple(messages),
+                             settings=settings)
+
+
 def _treat(y, group, rule):
     """Apply the unstable rule to one output: (values used, n groups kept, n rows non-finite, n groups dropped)."""
     bad = ~np.isfinite(y)
@@ -984,13 +1015,9 @@ def sobol_analysis(evaluator, *, names=None, ranges=None, scales=None, n=256, se
     U, _ = _salib_quiet(sobol_sample.sample, problem, n, calc_second_order=bool(second_order), scramble=True,
                         seed=_derived_seed(seed, 1))
     boot_seed = _derived_seed(seed, 2)
-    block_rows = group * max(1, math.ceil(256 / group)) if block_rows is None else int(block_rows)
-    spec = {"method": "sobol", "names": list(space.names), "ranges": space.ranges(), "scales": list(space.scales),
-            "n": n, "seed": int(seed), "second_order": bool(second_order), "block_rows": block_rows,
-            "evaluator": evaluator.spec() if hasattr(evaluator, "spec") else repr(evaluator),
-            "salib": _salib_version()}
-    Y = _evaluate(evaluator, space, U, engine=engine, checkpoint=checkpoint, resume=resume, spec=spec,
-                  block_rows=block_rows, progress=progress)
+    Y, spec = _evaluate_design(evaluator, space, U, method="sobol", group=group, n=n, seed=seed,
+                               options={"second_order": bool(second_order)}, engine=engine, checkpoint=checkpoint,
+                               resume=resume, block_rows=block_rows, progress=progress)
     outputs = tuple(evaluator.output_names)
     indices, per_out, messages = {}, {}, []
     for k, o in enumerate(outputs):
@@ -1019,16 +1046,12 @@ def sobol_analysis(evaluator, *, names=None, ranges=None, scales=None, n=256, se
         messages += _sobol_too_small(o, ind, n_used, min_n, max_conf)
     messages = list(dict.fromkeys(messages))
     _warn(messages)
-    unst = {"rule": _rule_text(unstable, group, "sobol"), "rule_name": unstable,
-            "n_rows_nonfinite": int(np.sum(~np.all(np.isfinite(Y), axis=1))), "per_output": per_out}
-    return GlobalSensitivity(method="sobol", names=space.names, ranges=space.ranges(),
-                             scales=dict(zip(space.names, space.scales)), outputs=outputs,
-                             units=dict(getattr(evaluator, "units", {})), n=n, n_evaluations=int(U.shape[0]),
-                             seed=int(seed), indices=indices, unstable=unst, warnings=tuple(messages),
-                             settings={"conf_level": conf_level, "num_resamples": int(num_resamples),
-                                       "second_order": bool(second_order), "min_n": int(min_n),
-                                       "max_conf": float(max_conf), "evaluator": spec["evaluator"],
-                                       "salib": spec["salib"], "sampling": "SALib.sample.sobol (scrambled)"})
+    return _global_result("sobol", evaluator, space, U, Y, outputs=outputs, n=n, seed=seed, group=group,
+                          unstable=unstable, per_out=per_out, indices=indices, messages=messages,
+                          settings={"conf_level": conf_level, "num_resamples": int(num_resamples),
+                                    "second_order": bool(second_order), "min_n": int(min_n),
+                                    "max_conf": float(max_conf), "evaluator": spec["evaluator"],
+                                    "salib": spec["salib"], "sampling": "SALib.sample.sobol (scrambled)"})
 
 
 def _sum_s1(y, D, N, second_order, num_resamples, conf_level, seed):
@@ -1102,13 +1125,9 @@ def morris_analysis(evaluator, *, names=None, ranges=None, scales=None, n=20, nu
     problem = space.problem()
     U, _ = _salib_quiet(morris_sample.sample, problem, n, num_levels=int(num_levels), seed=_derived_seed(seed, 3))
     boot_seed = _derived_seed(seed, 4)
-    block_rows = group * max(1, math.ceil(256 / group)) if block_rows is None else int(block_rows)
-    spec = {"method": "morris", "names": list(space.names), "ranges": space.ranges(), "scales": list(space.scales),
-            "n": n, "seed": int(seed), "num_levels": int(num_levels), "block_rows": block_rows,
-            "evaluator": evaluator.spec() if hasattr(evaluator, "spec") else repr(evaluator),
-            "salib": _salib_version()}
-    Y = _evaluate(evaluator, space, U, engine=engine, checkpoint=checkpoint, resume=resume, spec=spec,
-                  block_rows=block_rows, progress=progress)
+    Y, spec = _evaluate_design(evaluator, space, U, method="morris", group=group, n=n, seed=seed,
+                               options={"num_levels": int(num_levels)}, engine=engine, checkpoint=checkpoint,
+                               resume=resume, block_rows=block_rows, progress=progress)
     outputs = tuple(evaluator.output_names)
     indices, per_out, messages = {}, {}, []
     for k, o in enumerate(outputs):
@@ -1136,16 +1155,12 @@ def morris_analysis(evaluator, *, names=None, ranges=None, scales=None, n=20, nu
                             f"(±{_g(ind['mu_star_conf'][j])}): increase n")
     messages = list(dict.fromkeys(messages))
     _warn(messages)
-    unst = {"rule": _rule_text(unstable, group, "morris"), "rule_name": unstable,
-            "n_rows_nonfinite": int(np.sum(~np.all(np.isfinite(Y), axis=1))), "per_output": per_out}
-    return GlobalSensitivity(method="morris", names=space.names, ranges=space.ranges(),
-                             scales=dict(zip(space.names, space.scales)), outputs=outputs,
-                             units=dict(getattr(evaluator, "units", {})), n=n, n_evaluations=int(U.shape[0]),
-                             seed=int(seed), indices=indices, unstable=unst, warnings=tuple(messages),
-                             settings={"conf_level": conf_level, "num_resamples": int(num_resamples),
-                                       "num_levels": int(num_levels), "min_n": int(min_n),
-                                       "evaluator": spec["evaluator"], "salib": spec["salib"],
-                                       "effects": "output change per whole (log-)range of a parameter"})
+    return _global_result("morris", evaluator, space, U, Y, outputs=outputs, n=n, seed=seed, group=group,
+                          unstable=unstable, per_out=per_out, indices=indices, messages=messages,
+                          settings={"conf_level": conf_level, "num_resamples": int(num_resamples),
+                                    "num_levels": int(num_levels), "min_n": int(min_n),
+                                    "evaluator": spec["evaluator"], "salib": spec["salib"],
+                                    "effects": "output change per whole (log-)range of a parameter"})
 
 
 # ----------------------------------------------------------------------------

@@ -42,7 +42,6 @@ import json
 import math
 import os
 import re
-import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -52,7 +51,7 @@ import steerfeel as sf
 
 from .data import AVERAGED
 from .procedure import IdentificationResult
-from .report import _LATEX_NAMES, parameter_rows, round_to_se
+from .report import _LATEX_NAMES, _write_text, parameter_rows, round_to_se
 
 __all__ = ["FORMATS", "KINDS", "SETS", "LITERATURE_COLUMNS", "SNR_PARAMETERS", "load_results", "load_literature",
            "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables"]
@@ -819,18 +818,6 @@ def snr_table(results, *, fmt: str) -> str:
 
 # -- writing ------------------------------------------------------------------------------------------------
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_tables(results, out_dir, *, literature=None) -> list:
     """Write every table in every format to ``out_dir`` (created if missing).
 
@@ -866,6 +853,6 @@ def write_tables(results, out_dir, *, literature=None) -> list:
     for stem, make in makers:
         for fmt in FORMATS:
             path = out / f"{stem}{_EXTENSIONS[fmt]}"
-            _write_atomic(path, make(fmt))
+            _write_text(path, make(fmt))
             written.append(path)
     return written

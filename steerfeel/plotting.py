@@ -427,6 +427,124 @@ def _unit_text(unit: str) -> str:
     return re.sub(r"\^(-?\d+)", r"$^{\1}$", unit)
 
 
+def _set_value(res, name):
+    """``(value, se, status)`` of parameter ``name`` in a single-set result dict."""
+    return _finite(res["params"][name]), _finite((res.get("se") or {}).get(name)), _status(res, name)
+
+
+_DRIVER_MARKER = {"linestyle": "none", "marker": "x", "color": "k", "markersize": 6, "markeredgewidth": 1.2,
+                  "label": "driver"}
+_UNSEEN_MARKER = {"linestyle": "none", "marker": "o", "markersize": 5, "markerfacecolor": "none",
+                  "markeredgecolor": "0.6", "color": "0.6", "label": "unseen"}
+
+
+def _parameter_panels(fig, names, units, individual, averaged, value_of, *, top, skip_nan, grouped,
+                      panel_extra=None):
+    """The grid of parameter panels of :func:`plot_parameter_sets` and :func:`plot_snr_parameters`.
+
+    One panel per parameter, at most four a row, the individual drivers
+    along the x axis: a black cross with a ±1.96 standard-error bar where
+    the se is finite and the status printed beside it unless "identified";
+    "unseen" values grey and hollow with an "unseen" label; the averaged
+    driver as a horizontal line (grey dashed and labelled when unseen,
+    else solid black with a light ±1.96 se band).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure or None
+        Figure to draw into (cleared first); None: a new Agg figure.
+    names : list of str
+        Parameters, one panel each.
+    units : dict
+        ``name -> unit`` for the y labels.
+    individual : dict
+        ``driver -> block`` of the individual drivers, in x-axis order.
+    averaged : dict or None
+        Block of the averaged driver.
+    value_of : callable
+        ``value_of(block, name) -> (value, se, status)``.
+    top : float
+        Figure height besides the panel rows [in].
+    skip_nan : bool
+        Leave out non-finite values (else drawn as they are, i.e. not seen).
+    grouped : bool
+        One line per panel for all crosses and one for all hollow circles
+        (else one line per driver).
+    panel_extra : callable, optional
+        ``panel_extra(ax, name, legend)``, called after the averaged line,
+        before the axes are labelled.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    legend : dict
+        ``label -> handle``, in the order first drawn.
+    """
+    ncols = min(4, len(names))
+    nrows = math.ceil(len(names) / ncols)
+    if fig is None:
+        fig = Figure(figsize=(2.9 * ncols, top + 2.3 * nrows), layout="constrained")
+        FigureCanvasAgg(fig)
+    else:
+        fig.clear()
+    x = np.arange(1, len(individual) + 1, dtype=float)
+    legend = {}
+    for i, name in enumerate(names):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        points = {"driver": ([], []), "unseen": ([], [])}
+        for xi, block in zip(x, individual.values()):
+            value, se, status = value_of(block, name)
+            if skip_nan and not math.isfinite(value):
+                continue
+            unseen = status == "unseen"
+            if grouped:
+                xs, ys = points["unseen" if unseen else "driver"]
+                xs.append(xi)
+                ys.append(value)
+            else:
+                (h,) = ax.plot([xi], [value], **(_UNSEEN_MARKER if unseen else _DRIVER_MARKER))
+                legend.setdefault(h.get_label(), h)
+            if unseen:
+                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6,
+                            color="0.5")
+                continue
+            if math.isfinite(se):
+                ax.errorbar([xi], [value], yerr=[1.96 * se], fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
+            if status != "identified":
+                ax.annotate(status.replace("_", " "), (xi, value), textcoords="offset points", xytext=(4, 3),
+                            fontsize=6)
+        for style in (_DRIVER_MARKER, _UNSEEN_MARKER):
+            xs, ys = points[style["label"]]
+            if xs:
+                (h,) = ax.plot(xs, ys, **style)
+                legend.setdefault(style["label"], h)
+        if averaged is not None:
+            value, se, status = value_of(averaged, name)
+            if not skip_nan or math.isfinite(value):
+                unseen = status == "unseen"
+                h = ax.axhline(value, color="0.6" if unseen else "k", linestyle="--" if unseen else "-",
+                               linewidth=1.2, label="averaged, unseen" if unseen else "averaged")
+                if unseen:
+                    ax.annotate("averaged: unseen", (0.0, value), xycoords=("axes fraction", "data"),
+                                textcoords="offset points", xytext=(3, -8), ha="left", fontsize=6, color="0.5")
+                elif math.isfinite(se) and se > 0:
+                    ax.axhspan(value - 1.96 * se, value + 1.96 * se, color="k", alpha=0.08, linewidth=0)
+                legend.setdefault(h.get_label(), h)
+        if panel_extra is not None:
+            panel_extra(ax, name, legend)
+        ax.set_ylabel(f"{name} [{_unit_text(units[name])}]")
+        ax.grid(True, linewidth=0.4, alpha=0.6)
+        if individual:
+            ax.set_xlim(0.4, len(individual) + 0.6)
+            ax.set_xticks(x)
+            ax.set_xticklabels(_driver_labels(individual), fontsize="small")
+        else:
+            ax.set_xticks([])
+        if i >= len(names) - ncols:
+            ax.set_xlabel("driver")
+    return fig, legend
+
+
 def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
     """Identified single parameter sets per driver, like Figure 7 of [1]_.
 
@@ -471,67 +589,9 @@ def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
         missing = [n for n in names if n not in (r.get("params") or {})]
         if missing:
             raise DataError(f"result of driver {d}: no value of parameter '{missing[0]}'")
-    individual = _driver_order(d for d in res if d != AVERAGED_DRIVER)
-    averaged = res.get(AVERAGED_DRIVER)
-    ncols = min(4, len(names))
-    nrows = math.ceil(len(names) / ncols)
-    if fig is None:
-        fig = Figure(figsize=(2.9 * ncols, 0.6 + 2.3 * nrows), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
-    x = np.arange(1, len(individual) + 1, dtype=float)
-    legend = {}
-    for i, name in enumerate(names):
-        ax = fig.add_subplot(nrows, ncols, i + 1)
-        seen_x, seen_y, grey_x, grey_y = [], [], [], []
-        for xi, d in zip(x, individual):
-            value = _finite(res[d]["params"][name])
-            se = _finite((res[d].get("se") or {}).get(name))
-            status = _status(res[d], name)
-            if status == "unseen":
-                grey_x.append(xi)
-                grey_y.append(value)
-                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6,
-                            color="0.5")
-                continue
-            seen_x.append(xi)
-            seen_y.append(value)
-            if math.isfinite(se):
-                ax.errorbar([xi], [value], yerr=[1.96 * se], fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
-            if status == "at_bound":
-                ax.annotate("at bound", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6)
-        if seen_x:
-            (h,) = ax.plot(seen_x, seen_y, linestyle="none", marker="x", color="k", markersize=6,
-                           markeredgewidth=1.2, label="driver")
-            legend.setdefault("driver", h)
-        if grey_x:
-            (h,) = ax.plot(grey_x, grey_y, linestyle="none", marker="o", markersize=5, markerfacecolor="none",
-                           markeredgecolor="0.6", color="0.6", label="unseen")
-            legend.setdefault("unseen", h)
-        if averaged is not None:
-            value = _finite(averaged["params"][name])
-            se = _finite((averaged.get("se") or {}).get(name))
-            status = _status(averaged, name)
-            if status == "unseen":
-                h = ax.axhline(value, color="0.6", linestyle="--", linewidth=1.2, label="averaged, unseen")
-                ax.annotate("averaged: unseen", (0.0, value), xycoords=("axes fraction", "data"),
-                            textcoords="offset points", xytext=(3, -8), ha="left", fontsize=6, color="0.5")
-            else:
-                h = ax.axhline(value, color="k", linestyle="-", linewidth=1.2, label="averaged")
-                if math.isfinite(se) and se > 0:
-                    ax.axhspan(value - 1.96 * se, value + 1.96 * se, color="k", alpha=0.08, linewidth=0)
-            legend.setdefault(h.get_label(), h)
-        ax.set_ylabel(f"{name} [{_unit_text(units[name])}]")
-        ax.grid(True, linewidth=0.4, alpha=0.6)
-        if individual:
-            ax.set_xlim(0.4, len(individual) + 0.6)
-            ax.set_xticks(x)
-            ax.set_xticklabels(_driver_labels(individual), fontsize="small")
-        else:
-            ax.set_xticks([])
-        if i >= len(names) - ncols:
-            ax.set_xlabel("driver")
+    individual = {d: res[d] for d in _driver_order(d for d in res if d != AVERAGED_DRIVER)}
+    fig, legend = _parameter_panels(fig, names, units, individual, res.get(AVERAGED_DRIVER), _set_value,
+                                    top=0.6, skip_nan=False, grouped=True)
     if legend and len(names) > 1:
         fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=len(legend),
                    fontsize="small")
@@ -851,67 +911,20 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
     have = {d: b for d, b in blocks.items() if b}
     if not have:
         raise DataError("results: no SNR re-identification in any result (nothing to plot)")
-    individual = _driver_order(d for d in have if d != AVERAGED_DRIVER)
-    averaged = have.get(AVERAGED_DRIVER)
-    ncols = min(4, len(names))
-    nrows = math.ceil(len(names) / ncols)
-    if fig is None:
-        fig = Figure(figsize=(2.9 * ncols, 0.9 + 2.3 * nrows), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
-    x = np.arange(1, len(individual) + 1, dtype=float)
-    legend = {}
-    for i, name in enumerate(names):
-        ax = fig.add_subplot(nrows, ncols, i + 1)
-        for xi, d in zip(x, individual):
-            value, se, status = _snr_value(have[d], name)
-            if not math.isfinite(value):
-                continue
-            if status == "unseen":
-                (h,) = ax.plot([xi], [value], linestyle="none", marker="o", markersize=5, markerfacecolor="none",
-                               markeredgecolor="0.6", color="0.6", label="unseen")
-                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6,
-                            color="0.5")
-            else:
-                (h,) = ax.plot([xi], [value], linestyle="none", marker="x", color="k", markersize=6,
-                               markeredgewidth=1.2, label="driver")
-                if math.isfinite(se):
-                    ax.errorbar([xi], [value], yerr=[1.96 * se], fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
-                if status != "identified":
-                    ax.annotate(status.replace("_", " "), (xi, value), textcoords="offset points", xytext=(4, 3),
-                                fontsize=6)
-            legend.setdefault(h.get_label(), h)
-        if averaged is not None:
-            value, se, status = _snr_value(averaged, name)
-            if math.isfinite(value):
-                unseen = status == "unseen"
-                h = ax.axhline(value, color="0.6" if unseen else "k", linestyle="--" if unseen else "-",
-                               linewidth=1.2, label="averaged, unseen" if unseen else "averaged")
-                if unseen:
-                    ax.annotate("averaged: unseen", (0.0, value), xycoords=("axes fraction", "data"),
-                                textcoords="offset points", xytext=(3, -8), ha="left", fontsize=6, color="0.5")
-                elif math.isfinite(se) and se > 0:
-                    ax.axhspan(value - 1.96 * se, value + 1.96 * se, color="k", alpha=0.08, linewidth=0)
-                legend.setdefault(h.get_label(), h)
+    individual = {d: have[d] for d in _driver_order(d for d in have if d != AVERAGED_DRIVER)}
+
+    def mean_snr_w(ax, name, legend):
         if name == "SNR_W" and individual:
-            vals = [_snr_value(have[d], name) for d in individual]
+            vals = [_snr_value(b, name) for b in individual.values()]
             vals = [v for v, _, s in vals if math.isfinite(v) and s != "unseen"]
             if vals:
                 h = ax.axhline(float(np.mean(vals)), color="tab:red", linestyle="--", linewidth=1.2,
                                label="mean of the drivers' SNR_W")
                 legend.setdefault(h.get_label(), h)
         ax.margins(y=0.12)  # room for the "unseen" / "at bound" labels
-        ax.set_ylabel(f"{name} [{_unit_text(units[name])}]")
-        ax.grid(True, linewidth=0.4, alpha=0.6)
-        if individual:
-            ax.set_xlim(0.4, len(individual) + 0.6)
-            ax.set_xticks(x)
-            ax.set_xticklabels(_driver_labels(individual), fontsize="small")
-        else:
-            ax.set_xticks([])
-        if i >= len(names) - ncols:
-            ax.set_xlabel("driver")
+
+    fig, legend = _parameter_panels(fig, names, units, individual, have.get(AVERAGED_DRIVER), _snr_value,
+                                    top=0.9, skip_nan=True, grouped=False, panel_extra=mean_snr_w)
     if legend:
         fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=min(len(legend), 4),
                    fontsize="small")
