@@ -93,12 +93,16 @@ def findings(results, records) -> list:
                 "holds" if abs(_mean(d_val)) < 5.0 else "does not hold"))
     if AVERAGED in results:
         av = results[AVERAGED]
-        inside = []
+        inside, outside = [], []
         for name in sf.IDENTIFIED:
             vals = [getattr(results[d].params, name) for d in drivers]
-            inside.append(min(vals) <= getattr(av.params, name) <= max(vals))
+            a = getattr(av.params, name)
+            inside.append(min(vals) <= a <= max(vals))
+            if not inside[-1]:
+                outside.append(f"{name} {a:.4g} (drivers {min(vals):.4g}-{max(vals):.4g})")
         out.append(("the averaged driver's parameters lie within the individual drivers' range (section 4.4)",
-                    "all", f"{sum(inside)} of {len(inside)}", "holds" if all(inside) else "partly"))
+                    "all", f"{sum(inside)} of {len(inside)}" + (f"; outside: {', '.join(outside)}" if outside else ""),
+                    "holds" if all(inside) else "partly"))
         mean_W = _mean([results[d].params.W for d in drivers])
         out.append(("the averaged driver's W is below the mean of the individual W (section 4.4)",
                     "smaller (noise averaged out)", f"{av.params.W:.3g} N m vs mean {mean_W:.3g} N m",
