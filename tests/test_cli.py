@@ -315,12 +315,12 @@ def test_demo_runs_the_identification(tmp_path, capsys):
     assert code == 0, err
     for d in ("driver_01", "driver_02", "driver_03", "averaged"):
         assert f"{d}: true vs identified" in stdout
+        res = json.loads((out / "fit" / d / "result.json").read_text())
+        assert all(np.isfinite(res["vaf"][str(n)]["vaf_identification"]) for n in (1, 2, 3))
     # ... and ends with the report of that fit (the issue on reports, item 8)
     page = out / "report" / "index.html"
     assert f"Report: {page}" in stdout and page.stat().st_size > 100_000
     assert "<img" in page.read_text()
-        res = json.loads((out / "fit" / d / "result.json").read_text())
-        assert all(np.isfinite(res["vaf"][str(n)]["vaf_identification"]) for n in (1, 2, 3))
     truth = {ln.split(",")[0]: ln.split(",") for ln in (out / "cohort" / "truth.csv").read_text().splitlines()}
     header = truth.pop("driver")
     res = json.loads((out / "fit" / "driver_01" / "result.json").read_text())
