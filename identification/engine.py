@@ -174,6 +174,11 @@ class SerialEngine(Engine):
         return f"SerialEngine(blas_threads={self.blas_threads!r})"
 
 
+def _apply(fn, item):
+    """``fn(item)`` (runs on a worker; both arguments may arrive as scattered data)."""
+    return fn(item)
+
+
 def _run_chunk(fn, chunk):
     """Apply ``fn`` to each item of a chunk (runs on a worker)."""
     return [fn(item) for item in chunk]
@@ -330,7 +335,11 @@ class DaskEngine(Engine):
         items = list(items)
         if not items:
             return
-        futures = self._client.map(fn, items, pure=False)
+        # the items (e.g. a cohort's records, several MB per driver) and fn travel as scattered
+        # data, not inside the task graph
+        [fn_ref] = self._client.scatter([fn], hash=False)
+        refs = self._client.scatter(items, hash=False)
+        futures = self._client.map(_apply, [fn_ref] * len(refs), refs, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for future in as_completed(futures, loop=self._client.loop):
@@ -340,6 +349,9 @@ class DaskEngine(Engine):
                 if not f.done():
                     f.cancel()
                 f.release()
+            for ref in refs:
+                ref.release()
+            fn_ref.release()
 
     def submit(self, fn, /, *args, **kwargs):
         self._check_open()

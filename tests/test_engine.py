@@ -6,7 +6,9 @@ the context-manager test starts its own to watch it close.
 
 import os
 import time
+import warnings
 
+import numpy as np
 import pytest
 
 from identification.engine import DaskEngine, Engine, SerialEngine, make_engine
@@ -127,6 +129,21 @@ def test_dask_map_unordered_and_submit(dask_engine):
     results = dict(dask_engine.map_unordered(_slow_square, range(10)))
     assert results == {i: i * i for i in range(10)}
     assert dask_engine.submit(_add, 1, 2, c=3).result() == 6
+
+
+def _total(x):
+    return float(np.sum(x[1]))
+
+
+def test_dask_map_unordered_ships_data_outside_the_task_graph(dask_engine):
+    # a cohort's records are several MB per driver: scattered, not embedded in the graph
+    # (distributed warns "Sending large graph" above 10 MB)
+    items = [(i, np.full(750_000, float(i))) for i in range(4)]  # 4 x 6 MB
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = dict(dask_engine.map_unordered(_total, items))
+    assert results == {i: 750_000.0 * i for i in range(4)}
+    assert not [w for w in caught if "large graph" in str(w.message)], [str(w.message) for w in caught]
 
 
 def test_dask_workers_use_one_blas_thread(dask_engine):
