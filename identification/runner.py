@@ -201,10 +201,22 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
         else:
             todo.append(d)
 
+    averaged_done = averaged is None
+    if averaged is not None and resume and (out_dir / AVERAGED / "result.json").exists():
+        results[AVERAGED] = IdentificationResult.load(out_dir / AVERAGED)
+        resumed.append(AVERAGED)
+        averaged_done = True
     with make_engine(workers=workers, scheduler=scheduler) as engine:
-        if len(todo) > 1 and engine.n_workers > 1:
+        # with W scaled to its own residual the averaged driver needs no individual result: it is one more
+        # task beside them (otherwise it runs last, on the W of their results)
+        parallel_averaged = not averaged_done and config.averaged_W == "scaled"
+        n_tasks = len(todo) + parallel_averaged
+        if n_tasks > 1 and engine.n_workers > 1:
             task = _DriverTask(out_dir, config, seed)
             items = [(d, records[d], None) for d in todo]
+            if parallel_averaged:
+                items.append((AVERAGED, averaged, None))
+                averaged_done = True
             for _, (d, res, msg) in engine.map_unordered(task, items):
                 _collect(d, res, msg, results, failed, progress)
         else:
@@ -212,21 +224,17 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
                 inner = engine if engine.n_workers > 1 else SerialEngine()
                 d_, res, msg = _fit_one(d, records[d], out_dir, config, seed, inner, progress)
                 _collect(d_, res, msg, results, failed, progress)
-        if averaged is not None:
-            if resume and (out_dir / AVERAGED / "result.json").exists():
-                results[AVERAGED] = IdentificationResult.load(out_dir / AVERAGED)
-                resumed.append(AVERAGED)
-            else:
-                W_fixed = None
-                if config.averaged_W == "mean":
-                    Ws = [_step1_W(results[d]) for d in drivers if d in results]
-                    Ws = [w for w in Ws if math.isfinite(w)]
-                    if not Ws:
-                        failed[AVERAGED] = "no individual driver's scaled W to average"
-                    W_fixed = float(np.mean(Ws)) if Ws else None
-                if AVERAGED not in failed:
-                    d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed)
-                    _collect(d_, res, msg, results, failed, progress)
+        if not averaged_done:
+            W_fixed = None
+            if config.averaged_W == "mean":
+                Ws = [_step1_W(results[d]) for d in drivers if d in results]
+                Ws = [w for w in Ws if math.isfinite(w)]
+                if not Ws:
+                    failed[AVERAGED] = "no individual driver's scaled W to average"
+                W_fixed = float(np.mean(Ws)) if Ws else None
+            if AVERAGED not in failed:
+                d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed)
+                _collect(d_, res, msg, results, failed, progress)
     _write_summary(out_dir, results, failed)
     _write_figures(out_dir, results, {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed)
     return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed))
