@@ -24,13 +24,14 @@ from .runner import fit_cohort
 from .signal_noise import (estimate_activation_torque, fit_origin_line, measurement_noise_vs_signal,
                            rms_activation_torque, signal_dependent_noise)
 from .snr import SNRPredictionError, SNRResult, identify_snr, snr_bounds, snr_fixed_point, snr_limits
+from .uncertainty import ProfileInterval, profile_interval
 
 __all__ = [
     "estimate_activation_torque", "fit_origin_line", "measurement_noise_vs_signal", "rms_activation_torque",
     "signal_dependent_noise",
     "BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test",
     "FitConfig", "IdentificationResult", "PROFILES", "SNRPredictionError", "SNRResult", "fit_cohort", "identify",
-    "identify_snr", "load_config", "profile", "snr_bounds", "snr_fixed_point", "snr_limits",
+    "identify_snr", "load_config", "profile", "ProfileInterval", "profile_interval", "snr_bounds", "snr_fixed_point", "snr_limits",
     "DEFAULT_PENALTY", "DaskEngine", "Engine", "FitResult", "GAResult", "OptimizerConfig", "Problem",
     "ParameterCovariance", "band_from_covariance", "box_jenkins_response", "frequency_views", "parameter_covariance",
     "response_band",

@@ -68,6 +68,14 @@ class FitConfig:
     snr : bool
         Also re-identify with SNR noise parameters from trials 2 and 3
         (paper section 5); needs trials 2 and 3.
+    profile_intervals : tuple of str
+        Parameters of the single set (not W) that also get a 95 %
+        profile-likelihood interval
+        (:func:`identification.uncertainty.profile_interval`), for those
+        whose linearised interval is unreliable: ``("tau_theta_a",
+        "V_theta_a")`` is the pair docs/validation.md finds undercovered.
+        About a minute per parameter and driver on 300 s trials; off by
+        default.
     """
 
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
@@ -84,8 +92,20 @@ class FitConfig:
     averaged_W: str = "scaled"
     sensitivity_step: float = 1e-4
     snr: bool = True
+    profile_intervals: tuple = ()
 
     def __post_init__(self):
+        if isinstance(self.profile_intervals, str):
+            raise sf.ParameterError(f"profile_intervals: expected a list of parameter names, "
+                                    f"got {self.profile_intervals!r}")
+        names = tuple(self.profile_intervals)
+        for name in names:
+            if name not in sf.IDENTIFIED or name == "W":
+                raise sf.ParameterError(f"profile_intervals: '{name}' is not an identified parameter other than W "
+                                        f"(known: {', '.join(n for n in sf.IDENTIFIED if n != 'W')})")
+        if len(set(names)) != len(names):
+            raise sf.ParameterError(f"profile_intervals: a parameter is given twice in {list(names)}")
+        object.__setattr__(self, "profile_intervals", names)
         steps = tuple(int(s) for s in self.steps)
         if not steps or any(s not in (1, 2, 3, 4) for s in steps) or list(steps) != sorted(set(steps)) \
                 or steps[0] != 1:
@@ -127,6 +147,7 @@ class FitConfig:
         d["bj_delay_range"] = list(self.bj_delay_range)
         d["cutoff"] = {str(k): v for k, v in self.cutoff.items()}
         d["bounds"] = {k: list(v) for k, v in self.bounds.items()}
+        d["profile_intervals"] = list(self.profile_intervals)
         return d
 
     @classmethod

@@ -23,7 +23,7 @@
   also marks the directory as a report that a later run may replace.
 
 The report is built in a temporary sibling directory and moved into place
-with :func:`os.replace`, so ``OUT`` is either the previous report or the
+(:func:`steerfeel.atomic_directory`), so ``OUT`` is either the previous report or the
 complete new one.
 
 The records of the fit (for the time histories and Figure 8) are found
@@ -46,11 +46,8 @@ import datetime
 import html
 import json
 import math
-import os
 import re
-import shutil
 import traceback
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +57,7 @@ from steerfeel.plotting import (AVERAGED_DRIVER, plot_parameter_sets, plot_signa
                                 plot_validation_vaf, plot_vaf, save_figure)
 
 from .data import average_driver
-from .procedure import IdentificationResult
+from .procedure import IdentificationResult, profile_interval_text
 from .report import MAX_TIME_HISTORY_DRIVERS, _safe_name, _time_history, _trials_of, time_history_drivers
 
 __all__ = ["REPORT_PAGE", "REPORT_MARKER", "FIGURE_FORMATS", "write_report", "load_fit_records",
@@ -696,6 +693,7 @@ def _flags_rows(results, failed):
                 bits.append(f"at bound: {_status_list(sf_['at_bound'])}")
             snr_text = "; ".join(bits)
         messages = [str(flags[k]) for k in ("W_scaling", "uncertainty") if flags.get(k)]
+        messages += [profile_interval_text(n, iv) for n, iv in (res.profile_intervals or {}).items()]
         unstable_html = f"<span class='flag'>{_e('; '.join(unstable))}</span>" if unstable else "–"
         rows.append([f"<b>{_e(d)}</b>", _status_list(flags.get("unseen") or ()),
                      _status_list(flags.get("at_bound") or ()), unstable_html, per_trial, snr_text,
@@ -974,42 +972,20 @@ def write_report(results_dir, out_dir, *, sensitivity_dir=None, workers: int = 1
         sensitivity_dir = root / "sensitivity"
     out = Path(out_dir)
     _check_target(out, root)
-    parent = out.absolute().parent
-    tag = uuid.uuid4().hex[:12]
-    tmp = parent / f".{out.name}.{tag}.tmp"
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp.mkdir()
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise sf.SteerfeelError(f"--out {out}: cannot create directory ({reason})") from None
-    try:
-        results, failed, notes, manifest, sections, figs = _build(root, tmp, sensitivity_dir, workers)
-        page = _page(root, manifest, results, failed, notes, sections, figs)
-        (tmp / REPORT_PAGE).write_text(page, encoding="utf-8")
-        marker = {"steerfeel_version": sf.__version__, "results_dir": str(root.absolute()),
-                  "sensitivity_dir": None if sensitivity_dir is None else str(Path(sensitivity_dir).absolute()),
-                  "drivers": list(results), "figures": list(figs.made),
-                  "failed_figures": {s: r for s, r, _ in figs.failed}, "failed_drivers": failed, "notes": notes,
-                  "sections": [sid for sid, _, _ in sections]}
-        (tmp / REPORT_MARKER).write_text(json.dumps(marker, indent=1, allow_nan=True) + "\n", encoding="utf-8")
-        _check_target(out, root)  # it may have changed meanwhile
-        old = None
-        if os.path.lexists(out):
-            old = parent / f".{out.name}.{tag}.old"
-            os.replace(out, old)
+    with sf.atomic_directory(out, overwrite=True, marker=REPORT_MARKER) as tmp:
         try:
-            os.replace(tmp, out)
-        except OSError:
-            if old is not None:
-                os.replace(old, out)
-            raise
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except OSError as exc:
-        raise sf.SteerfeelError(f"--out {out}: cannot write the report ({exc.strerror or type(exc).__name__})") \
-            from None
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+            results, failed, notes, manifest, sections, figs = _build(root, tmp, sensitivity_dir, workers)
+            page = _page(root, manifest, results, failed, notes, sections, figs)
+            (tmp / REPORT_PAGE).write_text(page, encoding="utf-8")
+            marker = {"steerfeel_version": sf.__version__, "results_dir": str(root.absolute()),
+                      "sensitivity_dir": None if sensitivity_dir is None else str(Path(sensitivity_dir).absolute()),
+                      "drivers": list(results), "figures": list(figs.made),
+                      "failed_figures": {s: r for s, r, _ in figs.failed}, "failed_drivers": failed, "notes": notes,
+                      "sections": [sid for sid, _, _ in sections]}
+            (tmp / REPORT_MARKER).write_text(json.dumps(marker, indent=1, allow_nan=True) + "\n",
+                                             encoding="utf-8")
+        except OSError as exc:
+            raise sf.SteerfeelError(f"--out {out}: cannot write the report "
+                                    f"({exc.strerror or type(exc).__name__})") from None
+        _check_target(out, root)  # it may have changed meanwhile
     return out / REPORT_PAGE

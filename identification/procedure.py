@@ -55,7 +55,7 @@ from .noise import propagate_W_uncertainty, scale_process_noise
 from .objective import PredictionError, TrialTarget, identification_window, trial_for_record
 from .optimize import FitResult, minimize
 from .problem import Problem
-from .uncertainty import assess_uncertainty
+from .uncertainty import assess_uncertainty, profile_interval
 
 __all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_input", "fit_box_jenkins",
            "validation_table"]
@@ -203,6 +203,17 @@ def validation_table(params, records, bj_summaries=None) -> dict:
     return out
 
 
+def profile_interval_text(name, iv) -> str:
+    """One line for a profile interval of :attr:`IdentificationResult.profile_intervals`."""
+    if "error" in iv:
+        return f"{name}: {iv['error']}"
+    ends = (f"{iv['lower']:.4g}{' (open: bound)' if iv['lower_open'] else ''} .. "
+            f"{iv['upper']:.4g}{' (open: bound)' if iv['upper_open'] else ''}")
+    return (f"{name}: {100 * iv['level']:.0f} % profile-likelihood interval {ends} "
+            f"(linearised {iv['linear_lower']:.4g} .. {iv['linear_upper']:.4g})"
+            f"{'' if iv['converged'] else ', not converged'}")
+
+
 @dataclass
 class IdentificationResult:
     """Outcome of :func:`identify` for one driver.
@@ -234,6 +245,12 @@ class IdentificationResult:
     config : dict
     seed : int
     versions : dict
+    snr : dict
+        The SNR re-identification (paper section 5), when run.
+    profile_intervals : dict
+        ``name -> ProfileInterval.to_dict()`` for the parameters of
+        ``config.profile_intervals`` (95 % profile-likelihood intervals of
+        the single set; ``{"error": ...}`` where not computable).
     """
 
     driver: str
@@ -250,11 +267,12 @@ class IdentificationResult:
     seed: int = 0
     versions: dict = field(default_factory=dict)
     snr: dict = field(default_factory=dict)
+    profile_intervals: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (``params`` as a dict of every field)."""
         out = {k: getattr(self, k) for k in ("driver", "se", "crb", "flags", "correlation", "vaf", "box_jenkins",
-                                              "steps", "config", "seed", "versions", "snr")}
+                                              "steps", "config", "seed", "versions", "snr", "profile_intervals")}
         out["params"] = self.params.as_dict()
         out["per_trial"] = {str(n): {**v, "params": v["params"].as_dict()} for n, v in self.per_trial.items()}
         out["vaf"] = {str(k): v for k, v in self.vaf.items()}
@@ -269,7 +287,8 @@ class IdentificationResult:
                    flags=d["flags"], correlation=d["correlation"], vaf={int(k): v for k, v in d["vaf"].items()},
                    box_jenkins={int(k): v for k, v in d["box_jenkins"].items()}, steps=d["steps"],
                    per_trial=per_trial, config=d.get("config", {}), seed=d.get("seed", 0),
-                   versions=d.get("versions", {}), snr=d.get("snr", {}))
+                   versions=d.get("versions", {}), snr=d.get("snr", {}),
+                   profile_intervals=d.get("profile_intervals", {}))
 
     def save(self, directory) -> None:
         """Write ``result.json`` and ``params.csv`` (name, value, se, crb, unit, status) atomically."""
@@ -300,6 +319,7 @@ class IdentificationResult:
                       "at bound" if name in self.flags.get("at_bound", ()) else "identified")
             rows.append(f"{name:12s} {getattr(self.params, name):12.5g} {self.se.get(name, float('nan')):10.3g} "
                         f"{self.crb.get(name, float('nan')):10.3g}  {status}")
+        rows += [profile_interval_text(name, iv) for name, iv in self.profile_intervals.items()]
         return "\n".join(rows)
 
     def to_frame(self):
@@ -442,6 +462,26 @@ def _W_uncertainty(stage, targets, params, scaling, unc, config, ckpt):
     return saved
 
 
+def _profile_interval(stage, targets, params, free, name, config, ckpt, engine, progress, driver):
+    """Profile-likelihood interval of one parameter of the single set (checkpointed)."""
+    saved = ckpt.load(stage)
+    if saved is None:
+        if progress:
+            progress({"driver": driver, "stage": stage, "event": "start", "free": [name]})
+        objective = PredictionError(targets, base=params)
+        bounds = sf.default_bounds(**config.bounds)
+        problem = Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+        try:
+            saved = profile_interval(objective, problem, {n: getattr(params, n) for n in free}, name,
+                                     step=config.sensitivity_step, engine=engine).to_dict()
+        except ArithmeticError as exc:
+            saved = {"name": name, "error": f"profile interval not computed: {exc}"}
+        ckpt.save(stage, saved)
+        if progress:
+            progress({"driver": driver, "stage": stage, "event": "done", "fun": float("nan")})
+    return saved
+
+
 def _crb_unseen(targets, params, candidates, config, engine):
     """Parameters among ``candidates`` whose Cramér-Rao bound on these trials exceeds their magnitude."""
     objective = PredictionError(targets, base=params)
@@ -546,6 +586,9 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
     free = tuple(n for n in sf.IDENTIFIED if n != "W")
     unc = _uncertainty("uncertainty", all_targets, final, free, config, ckpt, engine)
     w_unc = _W_uncertainty("uncertainty_W", all_targets, final, scaling, unc, config, ckpt)
+    profiles = {name: _profile_interval(f"profile_{name}", all_targets, final, free, name, config, ckpt, engine,
+                                        progress, driver)
+                for name in config.profile_intervals}
     se = dict(unc["se"])
     se["W"] = w_unc["se"]
     crb = dict(unc["crb"])
@@ -556,7 +599,7 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
     result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
                                   correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),
                                   box_jenkins=bj_summ, steps=steps, config=config.to_dict(), seed=int(seed),
-                                  versions=_versions())
+                                  versions=_versions(), profile_intervals=profiles)
 
     # 6. per-trial sets
     if config.per_trial:

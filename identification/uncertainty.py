@@ -35,6 +35,7 @@ import scipy.signal
 
 
 __all__ = ["Sensitivities", "prediction_sensitivities", "sandwich_covariance", "fisher_information",
+           "ProfileInterval", "profile_interval",
            "Uncertainty", "assess_uncertainty"]
 
 
@@ -175,6 +176,26 @@ def fisher_information(objective, sens):
     return F
 
 
+def _search_covariances(objective, problem, values, *, step, max_lag, engine):
+    """Sensitivities, the sandwich covariance and (J'J)^-1, both in search coordinates.
+
+    ``J`` is the Jacobian of the weighted residuals as the objective scales
+    them (each trial divided by sqrt(n_window * innovation variance)), so
+    the criterion near the optimum is ``S_min + dz' J'J dz``.
+    """
+    sens = prediction_sensitivities(objective, problem, values, step=step, engine=engine)
+    res = objective.residuals(values)
+    if res is None:
+        raise ArithmeticError("the closed loop is unstable at the optimum")
+    scale = [1.0 / math.sqrt(len(r) * tg.innovation_variance) for r, tg in zip(res, objective.targets)]
+    jr = []
+    for tg, J, s in zip(objective.targets, sens.jac, scale):
+        jr.append(np.column_stack([tg.weight(J[:, j]) for j in range(J.shape[1])]) * s)
+    cov_z = sandwich_covariance(jr, res, max_lag=max_lag)
+    JtJ_inv = np.linalg.pinv(sum(J.T @ J for J in jr))
+    return sens, cov_z, JtJ_inv
+
+
 @dataclass(frozen=True)
 class Uncertainty:
     """Uncertainty of the free parameters at an optimum (physical units).
@@ -219,15 +240,7 @@ def assess_uncertainty(objective, problem, values, *, step=1e-4, max_lag=200, en
     -------
     Uncertainty
     """
-    sens = prediction_sensitivities(objective, problem, values, step=step, engine=engine)
-    res = objective.residuals(values)
-    if res is None:
-        raise ArithmeticError("the closed loop is unstable at the optimum")
-    scale = [1.0 / math.sqrt(len(r) * tg.innovation_variance) for r, tg in zip(res, objective.targets)]
-    jr = []
-    for tg, J, s in zip(objective.targets, sens.jac, scale):
-        jr.append(np.column_stack([tg.weight(J[:, j]) for j in range(J.shape[1])]) * s)
-    cov_z = sandwich_covariance(jr, res, max_lag=max_lag)
+    sens, cov_z, _ = _search_covariances(objective, problem, values, step=step, max_lag=max_lag, engine=engine)
     D = np.diag(sens.dx_dz)
     cov = D @ cov_z @ D
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -249,3 +262,282 @@ def assess_uncertainty(objective, problem, values, *, step=1e-4, max_lag=200, en
             at_bound.append(n)
     return Uncertainty(names=names, se=dict(zip(names, sd.tolist())), crb=dict(zip(names, crb.tolist())),
                        correlation=corr, unseen=tuple(unseen), at_bound=tuple(at_bound))
+
+
+@dataclass(frozen=True)
+class ProfileInterval:
+    """A profile-likelihood confidence interval of one parameter.
+
+    Attributes
+    ----------
+    name : str
+    level : float
+        Confidence level (e.g. 0.95).
+    estimate : float
+        The parameter at the criterion's minimum [its unit]: the given
+        optimum polished (all free parameters re-minimised), or the lower
+        point the profile met (see ``max_rebase``).
+    lower, upper : float
+        Interval ends [its unit]; the search bound on an open side.
+    lower_open, upper_open : bool
+        The criterion stays below the threshold up to the search bound on
+        that side: the data do not bound the parameter there.
+    linear_lower, linear_upper : float
+        The linearised interval ``value -+ z se`` around the given value,
+        with its sandwich standard error, for comparison [its unit].
+    threshold : float
+        Rise of the criterion that defines the interval.
+    adjustment : float
+        Ratio of the sandwich variance to the white-residual variance
+        ``[(J'J)^-1]_jj`` of this parameter (search coordinates), which sets
+        the threshold.
+    min_rise : float
+        Smallest criterion rise met while profiling (negative: the profile
+        found a lower point than the polished optimum, so the interval is
+        relative to a value that is not the minimum; see ``converged``).
+    points : tuple of (float, float)
+        ``(value, rise)`` of every profile point evaluated.
+    converged : bool
+        Both ends located within ``rtol`` of the threshold (or open), and no
+        lower minimum met.
+    n_evaluations : int
+        Criterion evaluations spent (residual vectors).
+    """
+
+    name: str
+    level: float
+    estimate: float
+    lower: float
+    upper: float
+    lower_open: bool
+    upper_open: bool
+    linear_lower: float
+    linear_upper: float
+    threshold: float
+    adjustment: float
+    min_rise: float
+    points: tuple
+    converged: bool
+    n_evaluations: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready form."""
+        d = {k: getattr(self, k) for k in ("name", "level", "estimate", "lower", "upper", "lower_open",
+                                           "upper_open", "linear_lower", "linear_upper", "threshold",
+                                           "adjustment", "min_rise", "converged", "n_evaluations")}
+        d["points"] = [list(p) for p in self.points]
+        return d
+
+    def covers(self, value) -> bool:
+        """Whether ``value`` lies in the interval."""
+        return self.lower <= value <= self.upper
+
+
+class _Residuals:
+    """Concatenated weighted residuals as a function of the search vector (finite everywhere)."""
+
+    def __init__(self, objective, problem, penalty_residual):
+        self.objective = objective
+        self.problem = problem
+        self.penalty_residual = penalty_residual
+        self.n_evaluations = 0
+
+    def __call__(self, z):
+        self.n_evaluations += 1
+        res = self.objective.residuals(self.problem.from_search(z))
+        if res is None:  # unstable closed loop: a finite, much larger residual
+            return self.penalty_residual
+        r = np.concatenate(res)
+        return r if np.all(np.isfinite(r)) else self.penalty_residual
+
+
+def _minimise(resid, z_full, free, lo, hi, *, max_nfev):
+    """Least squares over the ``free`` coordinates of ``z_full``, the others held; returns (S, z)."""
+    import scipy.optimize
+
+    z_full = np.asarray(z_full, float).copy()
+    if not np.any(free):
+        r = resid(z_full)
+        return float(r @ r), z_full
+    lo_f, hi_f = lo[free], hi[free]
+    margin = 1e-9 * (hi_f - lo_f)
+    x0 = np.clip(z_full[free], lo_f + margin, hi_f - margin)
+
+    def fun(x):
+        z = z_full.copy()
+        z[free] = x
+        return resid(z)
+
+    def jac(x):  # forward differences with absolute steps (scipy's relative ones vanish at z = 0, i.e. a value 1)
+        f0 = fun(x)
+        cols = []
+        for i in range(len(x)):
+            h = 1e-6 * max(1.0, abs(x[i]))
+            xh = x.copy()
+            xh[i] = x[i] + h if x[i] + h <= hi_f[i] else x[i] - h
+            cols.append((fun(xh) - f0) / (xh[i] - x[i]))
+        return np.column_stack(cols)
+
+    sol = scipy.optimize.least_squares(fun, x0, jac=jac, bounds=(lo_f, hi_f), method="trf", x_scale="jac",
+                                       ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+    z_full[free] = sol.x
+    r = resid(z_full)
+    return float(r @ r), z_full
+
+
+def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4, max_lag=200, rtol=0.05,
+                     max_points=12, max_nfev=100, max_rebase=2, engine=None) -> ProfileInterval:
+    """Profile-likelihood confidence interval of one free parameter.
+
+    The linearised interval ``estimate -+ z se`` fails where the criterion
+    is far from quadratic over the interval (strongly correlated pairs such
+    as ``tau_theta_a`` and ``V_theta_a``).  This interval holds the
+    parameter at trial values, re-minimises the criterion over every other
+    free parameter, and takes the values where the minimum has risen by the
+    threshold ``chi2_1(level) * a``.  The factor ``a`` is the ratio of the
+    sandwich variance of the parameter to its white-residual variance
+    ``[(J'J)^-1]_jj`` (the weighted residual is low-passed, hence not white):
+    for a criterion that is quadratic in the search coordinates, the
+    interval is exactly the linearised one, and elsewhere it follows the
+    criterion's shape (asymmetric, or open where the data do not bound the
+    parameter).  This is the magnitude-adjusted profile of a misspecified
+    (here: coloured-residual) likelihood [1]_.
+
+    Parameters
+    ----------
+    objective : PredictionError
+    problem : Problem
+        Free parameters, bounds and transforms (the profile runs in search
+        coordinates, log for positive parameters).
+    values : dict
+        Physical values of the free parameters at the optimum.
+    name : str
+        The parameter to profile (one of ``problem.names``).
+    level : float
+        Confidence level.
+    step, max_lag : see :func:`assess_uncertainty`.
+    rtol : float
+        Relative tolerance on the threshold at each end.
+    max_points : int
+        Profile points per side at most.
+    max_nfev : int
+        Residual evaluations per inner least-squares solve at most (plus
+        its Jacobians).
+    max_rebase : int
+        Where the profile meets a point below the polished optimum (a
+        second basin of the criterion along the profile), the interval is
+        re-based on that point and searched again, at most this many times.
+    engine : Engine, optional
+        Parallel map for the sensitivities.
+
+    Returns
+    -------
+    ProfileInterval
+
+    References
+    ----------
+    .. [1] Chandler, R. E. and Bate, S. (2007). Inference for clustered data
+       using the independence loglikelihood. Biometrika 94(1), 167-183.
+    .. [2] Venzon, D. J. and Moolgavkar, S. H. (1988). A method for computing
+       profile-likelihood-based confidence intervals. Applied Statistics
+       37(1), 87-94.
+    """
+    import scipy.stats
+
+    if name not in problem.names:
+        raise ValueError(f"cannot profile '{name}': not a free parameter ({', '.join(problem.names)})")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    j = list(problem.names).index(name)
+    sens, cov_z, jtj_inv = _search_covariances(objective, problem, values, step=step, max_lag=max_lag,
+                                               engine=engine)
+    k = float(scipy.stats.chi2.ppf(level, 1))
+    adjustment = float(cov_z[j, j] / jtj_inv[j, j]) if jtj_inv[j, j] > 0 else float("nan")
+    if not (math.isfinite(adjustment) and adjustment > 0):
+        raise ArithmeticError(f"cannot profile '{name}': its sensitivity is zero")
+    threshold = k * adjustment
+    lo, hi = (np.asarray(b, float) for b in problem.search_bounds)
+    z_hat = np.asarray(problem.to_search(values), float)
+    r0 = np.concatenate(objective.residuals(values))
+    resid = _Residuals(objective, problem, 10.0 * np.abs(r0) + 10.0 * np.sqrt(np.mean(r0 ** 2)))
+    all_free = np.ones(len(z_hat), bool)
+    others = all_free.copy()
+    others[j] = False
+    value_of = lambda z: problem.from_search(z)[name]  # noqa: E731
+    sd = math.sqrt(cov_z[j, j])
+    points = []  # (value, criterion S)
+    z_start = z_hat
+    for _ in range(max_rebase + 1):
+        s_min, z_min = _minimise(resid, z_start, all_free, lo, hi, max_nfev=4 * max_nfev)
+        points.append((value_of(z_min), s_min))
+        located, lowest = True, (s_min, z_min)
+        ends, open_ = {}, {}
+        for side in (-1, 1):
+            end, is_open, ok, low = _profile_side(resid, z_min, s_min, j, side, others, lo, hi, threshold,
+                                                  delta0=math.sqrt(k) * sd, rtol=rtol, max_points=max_points,
+                                                  max_nfev=max_nfev, record=lambda z, s: points.append(
+                                                      (value_of(z), s)))
+            located &= ok
+            if low[0] < lowest[0]:
+                lowest = low
+            z_end = z_min.copy()
+            z_end[j] = z_min[j] + side * end
+            ends[side], open_[side] = value_of(z_end), is_open
+        if lowest[0] >= s_min - rtol * threshold:
+            break
+        z_start = lowest[1]  # a lower point on the profile: re-base the interval on it and search again
+    estimate = value_of(z_min)
+    min_rise = min(s for _, s in points) - s_min
+    converged = located and min_rise >= -rtol * threshold
+    se = sd * _dx_dz(problem.transforms[j], values[name])
+    return ProfileInterval(name=name, level=level, estimate=estimate, lower=ends[-1], upper=ends[1],
+                           lower_open=open_[-1], upper_open=open_[1],
+                           linear_lower=values[name] - math.sqrt(k) * se,
+                           linear_upper=values[name] + math.sqrt(k) * se,
+                           threshold=threshold, adjustment=adjustment, min_rise=min_rise,
+                           points=tuple(sorted((v, s - s_min) for v, s in points)),
+                           converged=converged, n_evaluations=resid.n_evaluations)
+
+
+def _profile_side(resid, z_min, s_min, j, side, others, lo, hi, threshold, *, delta0, rtol, max_points, max_nfev,
+                  record):
+    """One end of a profile interval: ``(delta, open, located, (lowest S, its z))``.
+
+    Steps out from ``z_min`` along coordinate ``j`` by a scaled-quadratic
+    secant (``delta * sqrt(threshold / rise)``, at most 4x per step) until
+    the rise brackets the threshold, then by safeguarded regula falsi
+    inside the bracket.  Each point re-minimises the ``others``, warm-started
+    from the nearest inner point.
+    """
+    limit = (hi[j] - z_min[j]) if side > 0 else (z_min[j] - lo[j])
+    lowest = (math.inf, None)
+    if limit <= 0.0:
+        return 0.0, True, True, lowest
+    delta = min(delta0, limit)
+    inner, r_inner, outer, r_outer = 0.0, 0.0, math.inf, math.inf
+    warm = z_min
+    for _ in range(max_points):
+        z = warm.copy()
+        z[j] = z_min[j] + side * delta
+        s, z_opt = _minimise(resid, z, others, lo, hi, max_nfev=max_nfev)
+        record(z_opt, s)
+        if s < lowest[0]:
+            lowest = (s, z_opt)
+        rise = s - s_min
+        if abs(rise / threshold - 1.0) <= rtol:
+            return delta, False, True, lowest
+        if rise < threshold:
+            inner, r_inner, warm = delta, rise, z_opt
+            if delta >= limit:
+                return limit, True, True, lowest
+        else:
+            outer, r_outer = delta, rise
+        if math.isfinite(outer):  # bracketed: regula falsi, kept off the ends of the bracket
+            width = outer - inner
+            t = (threshold - r_inner) / (r_outer - r_inner) if r_outer > r_inner else 0.5
+            delta = inner + min(max(t, 0.1), 0.9) * width
+        else:
+            new = 2.0 * delta if rise <= 0.0 else delta * math.sqrt(threshold / rise)
+            delta = min(max(new, delta * 1.05), 4.0 * delta, limit)
+    # not located within max_points: the outer end of the bracket (conservative), else the last point
+    return (outer if math.isfinite(outer) else delta), False, False, lowest

@@ -19,6 +19,7 @@ from .signals import SIGNALS, SIGNAL_UNITS
 from .riccati import RiccatiError, solve_dare
 from .simulation import simulate
 from .trials import TRIALS, Disturbance, Trial, trial
+from .cohort import atomic_directory
 
 __version__ = "0.1.0"
 
@@ -29,5 +30,5 @@ __all__ = [
     "internal_model", "load_params", "parameter_info", "plant", "save_params", "trial",
     "TrialData", "read_trial_data", "write_trial_data", "simulate", "RiccatiError", "solve_dare",
     "FrequencyBand", "FrequencyResponse", "LoopMargins", "closed_loop_response", "driver_response", "loop_transfer",
-    "open_visual_loop", "path_loop_margins",
+    "open_visual_loop", "path_loop_margins", "atomic_directory",
 ]

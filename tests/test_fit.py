@@ -186,6 +186,11 @@ def test_config_file_and_profiles(tmp_path):
     assert PROFILES["paper"].optimizer.pop_size == 100  # the paper's 100 starting points
     with pytest.raises(sf.ParameterError, match="steps"):
         FitConfig(steps=(2, 3))
+    for bad, needle in ((["W"], "'W' is not an identified parameter other than W"), (["k_r", "k_r"], "twice"),
+                        ("tau_theta_a", "expected a list")):
+        with pytest.raises(sf.ParameterError, match=needle):
+            FitConfig(profile_intervals=bad)
+    assert FitConfig(profile_intervals=["V_theta_a"]).to_dict()["profile_intervals"] == ["V_theta_a"]
     # the documented default file is the paper profile
     doc = Path(__file__).resolve().parents[1] / "docs" / "fit.toml"
     assert load_config(doc, base=FitConfig()).to_dict() == PROFILES["paper"].to_dict()

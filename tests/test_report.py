@@ -585,3 +585,21 @@ def test_markdown_tables_become_html_tables():
     assert "text-align:right'>2.5 ± 0.1" in out and "&lt;1&gt;" in out
     assert "<p class='note'>A note &amp; more.</p>" in out
     assert markdown_table_html("No result has SNR results.\n") == "<p class='note'>No result has SNR results.</p>"
+
+
+def test_profile_intervals_of_a_result_appear_in_the_flags(light_fit_dir, tmp_path, quick_figures):
+    fit = tmp_path / "fit"
+    shutil.copytree(light_fit_dir, fit)
+    path = fit / "driver_01" / "result.json"
+    res = json.loads(path.read_text())
+    res["profile_intervals"] = {
+        "V_theta_a": {"name": "V_theta_a", "level": 0.95, "estimate": 0.004, "lower": 0.0021, "upper": 0.0093,
+                      "lower_open": False, "upper_open": True, "linear_lower": 0.0031, "linear_upper": 0.0049,
+                      "threshold": 1e-4, "adjustment": 2.6e-5, "min_rise": 0.0, "points": [], "converged": True,
+                      "n_evaluations": 40},
+        "k_r": {"name": "k_r", "error": "profile interval not computed: unstable"}}
+    path.write_text(json.dumps(res))
+    page = write_report(fit, tmp_path / "rep").read_text()
+    assert ("V_theta_a: 95 % profile-likelihood interval 0.0021 .. 0.0093 (open: bound) "
+            "(linearised 0.0031 .. 0.0049)") in page
+    assert "k_r: profile interval not computed: unstable" in page

@@ -35,7 +35,8 @@ from identification.uncertainty import assess_uncertainty  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 
 
-def rescore(driver, truth, est, *, seed, cfg):
+def build_targets(driver, truth, *, seed, cfg):
+    """The study's three records of one driver, regenerated from the seed, with their Box-Jenkins noise models."""
     recs = {n: sf.simulate(truth, sf.trial(n), seed=seed, driver=driver) for n in (1, 2, 3)}
     targets = []
     for n, rec in recs.items():
@@ -43,6 +44,11 @@ def rescore(driver, truth, est, *, seed, cfg):
         bj, name = fit_box_jenkins(rec, cfg)
         targets.append(TrialTarget.from_record(rec, noise_model=_Restored(_bj_summary(rec, bj, name)),
                                                f_c=cfg.cutoff.get(n)))
+    return targets
+
+
+def rescore(driver, truth, est, *, seed, cfg):
+    targets = build_targets(driver, truth, seed=seed, cfg=cfg)
     free = [n for n in sf.IDENTIFIED if n != "W"]
     bounds = sf.default_bounds(**cfg.bounds)
     objective = PredictionError(targets, base=est)
