@@ -339,20 +339,20 @@ def _cmd_demo(args):
         _out("Identify the eleven driver parameters from these records:")
         _out(f"  steerfeel fit {out / 'cohort'} --profile quick --workers 2 --out {out}-fit")
         return EXIT_OK
-    return _demo_fit(out, dict(cohort.params), seed)
+    return _demo_fit(out, dict(cohort.params), seed, profile_name=args.profile)
 
 
-def _demo_fit(out, truth, seed, *, resume=False):
-    """The demo's identification: quick profile on the embedded cohort, true vs identified."""
+def _demo_fit(out, truth, seed, *, resume=False, profile_name="quick"):
+    """The demo's identification: quick profile (or ci) on the embedded cohort, true vs identified."""
     from identification.config import profile
     from identification.runner import fit_cohort
 
     from .parameters import IDENTIFIED, parameter_info
 
-    config = profile("quick").replace(per_trial=False, snr=False)
+    config = profile(profile_name).replace(per_trial=False, snr=False)
     _out("")
-    _out(f"Identifying the {len(truth)} drivers and the averaged driver (quick profile, 2 workers; "
-         f"a few minutes) ...")
+    _out(f"Identifying the {len(truth)} drivers and the averaged driver ({profile_name} profile, 2 workers; "
+         f"{'a few minutes' if profile_name == 'quick' else 'about a minute'}) ...")
 
     def progress(ev):
         if ev.get("stage") == "driver" and ev.get("event") in ("done", "failed"):
@@ -463,11 +463,15 @@ _DEMO_EPILOG = f"""\
 Builds {DEMO_DRIVERS} synthetic drivers in trials 1-3 into ./{DEMO_DIR}/ (or --out),
 plots their time histories (one PNG per trial) and prints the RMS path error,
 handwheel angle and lateral acceleration per trial, with the trial 2 vs
-trial 3 comparison.  An earlier demo directory is replaced.
+trial 3 comparison.  Then identifies every driver and the averaged driver
+(the four-step procedure, quick profile, 2 workers), prints true vs identified
+parameters with standard errors and VAF, and writes the HTML report of that
+fit.  An earlier demo directory is replaced.
 
 Examples:
   steerfeel demo
   steerfeel demo --out /tmp/demo --seed 7
+  steerfeel demo --no-fit          cohort, figures and summary only (seconds)
 """
 
 
@@ -481,7 +485,7 @@ disturbance histories, the averaged driver too.
 
 Profiles (--profile):
   paper   the paper's 100 random starting points, full procedure (default)
-  quick   40 individuals, few generations (the demo)
+  quick   30 individuals, 5 generations (the demo)
   ci      tiny GA and short SQP (tests)
 --config FILE.toml overrides any setting of the profile (keys: see docs/fit.toml).
 
@@ -974,6 +978,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
     p.add_argument("--seed", type=_seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
+    p.add_argument("--profile", choices=("quick", "ci"), default="quick",
+                   help="identification settings: quick (default, a few minutes) or ci (the tests' tiny GA and "
+                        "short SQP: about a minute, rougher estimates)")
     p.set_defaults(func=_cmd_demo)
     return parser
 

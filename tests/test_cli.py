@@ -309,9 +309,11 @@ def test_demo_end_to_end(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_demo_runs_the_identification(tmp_path, capsys):
-    # the main job: cohort -> plots -> quick fit of every driver and the averaged driver
+    # the main job: cohort -> plots -> fit of every driver and the averaged driver -> report.  With the
+    # ci profile (the quick default took 6 min under CI's load, over the 3-minute test budget; the two
+    # profiles run the same code with different GA sizes and SQP iterations)
     out = tmp_path / "demo"
-    code, stdout, err = run(capsys, "demo", "--out", out)
+    code, stdout, err = run(capsys, "demo", "--out", out, "--profile", "ci")
     assert code == 0, err
     for d in ("driver_01", "driver_02", "driver_03", "averaged"):
         assert f"{d}: true vs identified" in stdout
@@ -324,7 +326,7 @@ def test_demo_runs_the_identification(tmp_path, capsys):
     truth = {ln.split(",")[0]: ln.split(",") for ln in (out / "cohort" / "truth.csv").read_text().splitlines()}
     header = truth.pop("driver")
     res = json.loads((out / "fit" / "driver_01" / "result.json").read_text())
-    # the well-determined parameters come back close to the truth even with the quick profile
+    # the well-determined parameters come back close to the truth even with the ci profile
     for name, tol in (("I_arm", 0.15), ("q_e", 0.25), ("tau_vi", 0.25)):
         true = float(truth["driver_01"][header.index(name)])
         assert abs(res["params"][name] - true) < tol * true, (name, res["params"][name], true)
