@@ -693,6 +693,7 @@ def _flags_rows(results, failed):
                 bits.append(f"at bound: {_status_list(sf_['at_bound'])}")
             snr_text = "; ".join(bits)
         messages = [str(flags[k]) for k in ("W_scaling", "uncertainty") if flags.get(k)]
+        messages += [c["message"] for c in flags.get("correlated") or ()]
         messages += [profile_interval_text(n, iv) for n, iv in (res.profile_intervals or {}).items()]
         unstable_html = f"<span class='flag'>{_e('; '.join(unstable))}</span>" if unstable else "–"
         rows.append([f"<b>{_e(d)}</b>", _status_list(flags.get("unseen") or ()),

@@ -230,7 +230,10 @@ class IdentificationResult:
         Cramér-Rao lower bound per parameter.
     flags : dict
         ``unseen`` (parameters the data cannot pin down), ``at_bound``,
-        ``W_scaling`` (the noise-scaling message).
+        ``W_scaling`` (the noise-scaling message), ``W_uncertainty``,
+        ``uncertainty`` (messages), ``correlated`` (pairs of estimates with
+        |correlation| > 0.95, whose linearised intervals are unreliable:
+        ``{"names", "correlation", "message"}`` each).
     correlation : dict
         ``names`` and ``matrix`` of the estimates' correlation.
     vaf : dict
@@ -462,6 +465,31 @@ def _W_uncertainty(stage, targets, params, scaling, unc, config, ckpt):
     return saved
 
 
+CORRELATED = 0.95
+"""float: |correlation| above which a pair of estimates is flagged ``correlated``."""
+
+
+def _correlated_pairs(correlation, *, profiled=()):
+    """Flag entries ``{"names", "correlation", "message"}`` for pairs with |correlation| > :data:`CORRELATED`."""
+    names = list(correlation.get("names") or ())
+    corr = np.asarray(correlation.get("matrix") or [], float)
+    if corr.shape != (len(names), len(names)):
+        return []
+    out = []
+    for i in range(len(names)):
+        for k in range(i + 1, len(names)):
+            c = corr[i, k]
+            if math.isfinite(c) and abs(c) > CORRELATED:
+                pair = [names[i], names[k]]
+                missing = [n for n in pair if n not in profiled]
+                hint = (f"; profile-likelihood intervals not computed for {', '.join(missing)} (config "
+                        f"profile_intervals)" if missing else "; see their profile-likelihood intervals")
+                out.append({"names": pair, "correlation": float(c),
+                            "message": f"{pair[0]} and {pair[1]} correlated ({c:+.3f}): their linearised "
+                                       f"intervals can be far too narrow (docs/validation.md){hint}"})
+    return out
+
+
 def _profile_interval(stage, targets, params, free, name, config, ckpt, engine, progress, driver):
     """Profile-likelihood interval of one parameter of the single set (checkpointed)."""
     saved = ckpt.load(stage)
@@ -594,7 +622,8 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
     crb = dict(unc["crb"])
     crb["W"] = float("nan")
     flags = {"unseen": unc["unseen"], "at_bound": unc["at_bound"], "W_scaling": scaling["message"],
-             "W_uncertainty": w_unc["message"], "uncertainty": unc["message"]}
+             "W_uncertainty": w_unc["message"], "uncertainty": unc["message"],
+             "correlated": _correlated_pairs(unc["correlation"], profiled=config.profile_intervals)}
 
     result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
                                   correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),

@@ -569,6 +569,8 @@ def _cmd_fit(args):
         if res.flags.get("unseen"):
             _out(f"not pinned down by these data (kept at their start values, not identified): "
                  f"{', '.join(res.flags['unseen'])}")
+        for pair in res.flags.get("correlated") or ():
+            _out(pair["message"])
         _out(f"W: {res.flags.get('W_scaling', '')}")
         _out()
     if fit.resumed:

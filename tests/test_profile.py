@@ -241,3 +241,16 @@ def test_identify_reports_the_configured_profile_intervals_and_resumes_them(tmp_
     assert IdentificationResult.load(tmp_path / "out").profile_intervals == res.to_dict()["profile_intervals"]
     again = identify(recs, config=cfg, seed=2, checkpoint=tmp_path / "ckpt", driver="x")
     assert again.profile_intervals == res.profile_intervals
+
+
+def test_strongly_correlated_pairs_are_flagged_with_a_pointer_to_profiles():
+    from identification.procedure import _correlated_pairs
+
+    corr = {"names": ["q_e", "tau_theta_a", "V_theta_a"],
+            "matrix": [[1.0, 0.2, -0.1], [0.2, 1.0, -0.998], [-0.1, -0.998, 1.0]]}
+    [flag] = _correlated_pairs(corr)
+    assert flag["names"] == ["tau_theta_a", "V_theta_a"] and flag["correlation"] == -0.998
+    assert "not computed for tau_theta_a, V_theta_a" in flag["message"]
+    [flag] = _correlated_pairs(corr, profiled=("tau_theta_a", "V_theta_a"))
+    assert "see their profile-likelihood intervals" in flag["message"]
+    assert _correlated_pairs({"names": ["q_e"], "matrix": []}) == []  # uncertainty not computed
