@@ -211,6 +211,7 @@ def profile_interval_text(name, iv) -> str:
             f"{iv['upper']:.4g}{' (open: bound)' if iv['upper_open'] else ''}")
     return (f"{name}: {100 * iv['level']:.0f} % profile-likelihood interval {ends} "
             f"(linearised {iv['linear_lower']:.4g} .. {iv['linear_upper']:.4g})"
+            f"{', disjoint: the hull of several basins' if iv.get('disjoint') else ''}"
             f"{'' if iv['converged'] else ', not converged'}")
 
 

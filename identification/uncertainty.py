@@ -295,6 +295,11 @@ class ProfileInterval:
         Smallest criterion rise met while profiling (negative: the profile
         found a lower point than the polished optimum, so the interval is
         relative to a value that is not the minimum; see ``converged``).
+    disjoint : bool
+        The set where the profiled criterion stays below the threshold is
+        not one interval (several basins along the profile, separated by a
+        barrier above the threshold): ``lower`` and ``upper`` are the ends
+        of its hull as far as the profile found it.
     points : tuple of (float, float)
         ``(value, rise)`` of every profile point evaluated.
     converged : bool
@@ -316,6 +321,7 @@ class ProfileInterval:
     threshold: float
     adjustment: float
     min_rise: float
+    disjoint: bool
     points: tuple
     converged: bool
     n_evaluations: int
@@ -324,7 +330,8 @@ class ProfileInterval:
         """JSON-ready form."""
         d = {k: getattr(self, k) for k in ("name", "level", "estimate", "lower", "upper", "lower_open",
                                            "upper_open", "linear_lower", "linear_upper", "threshold",
-                                           "adjustment", "min_rise", "converged", "n_evaluations")}
+                                           "adjustment", "min_rise", "disjoint", "converged",
+                                           "n_evaluations")}
         d["points"] = [list(p) for p in self.points]
         return d
 
@@ -465,37 +472,50 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
     others[j] = False
     value_of = lambda z: problem.from_search(z)[name]  # noqa: E731
     sd = math.sqrt(cov_z[j, j])
-    points = []  # (value, criterion S)
+    points = []  # (value, criterion S, search vector)
+    record = lambda z, s_: points.append((value_of(z), s_, z))  # noqa: E731
     z_start = z_hat
     for _ in range(max_rebase + 1):
         s_min, z_min = _minimise(resid, z_start, all_free, lo, hi, max_nfev=4 * max_nfev)
-        points.append((value_of(z_min), s_min))
+        record(z_min, s_min)
         located, lowest = True, (s_min, z_min)
         ends, open_ = {}, {}
         for side in (-1, 1):
             end, is_open, ok, low = _profile_side(resid, z_min, s_min, j, side, others, lo, hi, threshold,
                                                   delta0=math.sqrt(k) * sd, rtol=rtol, max_points=max_points,
-                                                  max_nfev=max_nfev, record=lambda z, s: points.append(
-                                                      (value_of(z), s)))
+                                                  max_nfev=max_nfev, record=record)
             located &= ok
             if low[0] < lowest[0]:
                 lowest = low
-            z_end = z_min.copy()
-            z_end[j] = z_min[j] + side * end
-            ends[side], open_[side] = value_of(z_end), is_open
+            ends[side], open_[side] = z_min[j] + side * end, is_open
         if lowest[0] >= s_min - rtol * threshold:
             break
         z_start = lowest[1]  # a lower point on the profile: re-base the interval on it and search again
+    # points of an earlier pass may lie inside the confidence set but beyond a barrier that rises above
+    # the threshold: the set is then not one interval; report its hull, searched out from the outermost one
+    disjoint = False
+    for side in (-1, 1):
+        beyond = [z for _, s_, z in points if s_ - s_min <= threshold and side * (z[j] - ends[side]) > 0]
+        if not beyond:
+            continue
+        disjoint = True
+        z_out = max(beyond, key=lambda z: side * z[j])
+        end, is_open, ok, _ = _profile_side(resid, z_out, s_min, j, side, others, lo, hi, threshold,
+                                            delta0=0.5 * math.sqrt(k) * sd, rtol=rtol, max_points=max_points,
+                                            max_nfev=max_nfev, record=record)
+        located &= ok
+        ends[side], open_[side] = z_out[j] + side * end, is_open
+    at = lambda zj: value_of(np.concatenate([z_min[:j], [zj], z_min[j + 1:]]))  # noqa: E731
     estimate = value_of(z_min)
-    min_rise = min(s for _, s in points) - s_min
+    min_rise = min(s_ for _, s_, _ in points) - s_min
     converged = located and min_rise >= -rtol * threshold
     se = sd * _dx_dz(problem.transforms[j], values[name])
-    return ProfileInterval(name=name, level=level, estimate=estimate, lower=ends[-1], upper=ends[1],
+    return ProfileInterval(name=name, level=level, estimate=estimate, lower=at(ends[-1]), upper=at(ends[1]),
                            lower_open=open_[-1], upper_open=open_[1],
                            linear_lower=values[name] - math.sqrt(k) * se,
                            linear_upper=values[name] + math.sqrt(k) * se,
-                           threshold=threshold, adjustment=adjustment, min_rise=min_rise,
-                           points=tuple(sorted((v, s - s_min) for v, s in points)),
+                           threshold=threshold, adjustment=adjustment, min_rise=min_rise, disjoint=disjoint,
+                           points=tuple(sorted((v, s_ - s_min) for v, s_, _ in points)),
                            converged=converged, n_evaluations=resid.n_evaluations)
 
 

@@ -172,6 +172,31 @@ def test_a_lower_basin_met_on_the_profile_rebases_the_interval():
     assert iv.lower < local["b"] < iv.upper  # both basins inside
 
 
+def test_basins_beyond_a_barrier_above_the_threshold_give_the_hull_flagged_disjoint():
+    # the same double well with less noise: threshold about 4.5e-4, between the barrier seen from the
+    # local minimum (3.5e-4) and from the global one (5.6e-4).  Started at the local minimum, the profile
+    # crosses into the global basin and re-bases there; from there the barrier rises above the threshold,
+    # but the local basin (2.1e-4 above the global minimum) is inside the confidence set: the interval is
+    # the hull of both pieces, flagged disjoint, its lower end the crossing below the local basin
+    rng = np.random.default_rng(3)
+    t = np.arange(1003.0)
+    y = np.concatenate([[0.0, 0.0, 0.0], 0.0108 * rng.standard_normal(1000)])
+    obj = _Regression(t, y, _double_well, 1.0 / t.size)
+    problem = Problem(["a", "b"], [-5.0, -5.0], [5.0, 5.0], objective=obj)
+    local = _fit(obj, problem, {"a": 0.95, "b": 0.95})
+    iv = profile_interval(obj, problem, local, "b", max_lag=0, rtol=1e-3, max_points=40)
+    assert 3.6e-4 < iv.threshold < 5.5e-4, iv.threshold
+    assert iv.converged and iv.disjoint and iv.estimate == pytest.approx(1.3, abs=1e-6)
+
+    def rise(b):
+        return (b - 1.0) ** 2 * (b - 1.3) ** 2 + 0.05 ** 2 * (b - 1.3) ** 2 - iv.threshold
+
+    assert iv.lower == pytest.approx(scipy.optimize.brentq(rise, 0.0, 1.0), abs=2e-3)
+    assert iv.upper == pytest.approx(scipy.optimize.brentq(rise, 1.3, 3.0), abs=2e-3)
+    # the barrier between the pieces is outside the set
+    assert rise(1.15) > 0
+
+
 def test_profile_interval_coverage_on_a_nonlinear_regression():
     # 300 replicates of y = exp(-0.8 t) + noise, 60 samples: coverage of the true b near 0.95
     # (binomial 3-sigma band 0.912-0.988); the linearised interval is printed beside it

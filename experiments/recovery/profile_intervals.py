@@ -17,7 +17,6 @@ drivers are kept in ``RUNS/profile_intervals.json`` and skipped on a rerun.
         --drivers 20 --seed 3 --workers 2
 """
 
-import argparse
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -38,7 +37,7 @@ from identification.uncertainty import profile_interval  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from w_uncertainty import build_targets  # noqa: E402
+from w_uncertainty import build_targets, study_arguments  # noqa: E402
 
 PAIR = ("tau_theta_a", "V_theta_a")
 
@@ -71,11 +70,7 @@ class _Task:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", required=True, help="directory of run.py's per-driver JSON files")
-    ap.add_argument("--drivers", type=int, required=True)
-    ap.add_argument("--seed", type=int, required=True)
-    ap.add_argument("--profile", default="paper")
+    ap = study_arguments(__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args(argv)
     runs = Path(args.runs)

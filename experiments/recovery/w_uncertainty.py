@@ -67,13 +67,18 @@ def rescore(driver, truth, est, *, seed, cfg):
             "corr_tau_theta_a_V_theta_a": float(unc.correlation[i, j])}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def study_arguments(description):
+    """The options of a script that re-scores a finished run.py study."""
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--runs", required=True, help="directory of run.py's per-driver JSON files")
     ap.add_argument("--drivers", type=int, required=True)
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--profile", default="paper")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None):
+    args = study_arguments(__doc__.splitlines()[0]).parse_args(argv)
     cfg = profile(args.profile)
     runs = Path(args.runs)
     pop = draw_population(args.drivers, seed=args.seed)
