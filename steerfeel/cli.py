@@ -352,7 +352,7 @@ def _demo_fit(out, truth, seed, *, resume=False, profile_name="quick"):
     config = profile(profile_name).replace(per_trial=False, snr=False)
     _out("")
     _out(f"Identifying the {len(truth)} drivers and the averaged driver ({profile_name} profile, 2 workers; "
-         f"{'a few minutes' if profile_name == 'quick' else 'about a minute'}) ...")
+         f"{'a few minutes' if profile_name == 'quick' else 'a minute or two'}) ...")
 
     def progress(ev):
         if ev.get("stage") == "driver" and ev.get("event") in ("done", "failed"):
@@ -982,7 +982,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
     p.add_argument("--profile", choices=("quick", "ci"), default="quick",
                    help="identification settings: quick (default, a few minutes) or ci (the tests' tiny GA and "
-                        "short SQP: about a minute, rougher estimates)")
+                        "short SQP: a minute or two, rougher estimates)")
     p.set_defaults(func=_cmd_demo)
     return parser
 
