@@ -292,27 +292,28 @@ def _cmd_demo(args):
 
     out = Path(args.out)
     seed = args.seed
+    n_drivers = args.drivers
     progress = _Progress()
-    n_steps = DEMO_DRIVERS * len(DEMO_TRIALS) + len(DEMO_TRIALS)
+    n_steps = n_drivers * len(DEMO_TRIALS) + len(DEMO_TRIALS)
     figures = []
     try:
         with atomic_directory(out, overwrite=True, marker=_DEMO_MARKER) as tmp:
-            cohort = make_cohort(tmp / "cohort", n_drivers=DEMO_DRIVERS, seed=seed, trials=DEMO_TRIALS,
+            cohort = make_cohort(tmp / "cohort", n_drivers=n_drivers, seed=seed, trials=DEMO_TRIALS,
                                  progress=lambda step, total, text: progress(step, n_steps, text))
             drivers = list(cohort.params)
             for i, n in enumerate(DEMO_TRIALS):
                 progress(len(cohort.files) + i + 1, n_steps, f"figure of trial {n}")
                 records = [read_trial_data(cohort.out_dir / trial_file_name(d, n)) for d in drivers]
                 fig = plot_time_histories(records, window="validation",
-                                          title=f"trial {n}: {DEMO_DRIVERS} synthetic drivers, validation window")
+                                          title=f"trial {n}: {n_drivers} synthetic drivers, validation window")
                 name = f"figure_trial_{n}.png"
                 save_figure(fig, tmp / name)
                 figures.append(name)
             summary = cohort.summary()
-            lines = [f"steerfeel {__version__} demo: {DEMO_DRIVERS} synthetic drivers drawn around the default "
+            lines = [f"steerfeel {__version__} demo: {n_drivers} synthetic drivers drawn around the default "
                      f"driver, trials {', '.join(map(str, DEMO_TRIALS))}, seed {seed}",
                      f"(unstable draws redrawn: {cohort.redraws})", ""]
-            lines += _summary_lines(summary, DEMO_DRIVERS)
+            lines += _summary_lines(summary, n_drivers)
             (tmp / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
             marker = {"steerfeel_version": __version__, "seed": seed, "drivers": drivers,
                       "trials": list(DEMO_TRIALS), "figures": figures, "cohort": "cohort",
@@ -328,7 +329,7 @@ def _cmd_demo(args):
     _out(f"  cohort{os.sep}{'':<13}{len(cohort.files)} records driver_XX_trial_N.csv, true parameters truth.csv "
          f"and driver_XX.toml, manifest.json")
     for name, n in zip(figures, DEMO_TRIALS):
-        _out(f"  {name:<20}trial {n}: time histories of the {DEMO_DRIVERS} drivers, 240-300 s")
+        _out(f"  {name:<20}trial {n}: time histories of the {n_drivers} drivers, 240-300 s")
     _out(f"  {'summary.txt':<20}this summary")
     _out("")
     _out("Next steps:")
@@ -351,7 +352,8 @@ def _demo_fit(out, truth, seed, *, resume=False, profile_name="quick"):
 
     config = profile(profile_name).replace(per_trial=False, snr=False)
     _out("")
-    _out(f"Identifying the {len(truth)} drivers and the averaged driver ({profile_name} profile, 2 workers; "
+    _out(f"Identifying the {len(truth)} driver{'s and the averaged driver' if len(truth) > 1 else ''} "
+         f"({profile_name} profile, 2 workers; "
          f"{'a few minutes' if profile_name == 'quick' else 'a minute or two'}) ...")
 
     def progress(ev):
@@ -979,6 +981,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
     p.add_argument("--seed", type=_seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
+    p.add_argument("--drivers", type=_count_type, default=DEMO_DRIVERS, metavar="N",
+                   help=f"synthetic drivers (default {DEMO_DRIVERS}; the averaged driver needs 2 or more)")
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
     p.add_argument("--profile", choices=("quick", "ci"), default="quick",
                    help="identification settings: quick (default, a few minutes) or ci (the tests' tiny GA and "

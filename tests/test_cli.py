@@ -310,12 +310,14 @@ def test_demo_end_to_end(tmp_path, capsys):
 @pytest.mark.slow
 def test_demo_runs_the_identification(tmp_path, capsys):
     # the main job: cohort -> plots -> fit of every driver and the averaged driver -> report.  With the
-    # ci profile (the quick default took 6 min under CI's load, over the 3-minute test budget; the two
-    # profiles run the same code with different GA sizes and SQP iterations)
+    # ci profile and 2 drivers (the default, quick profile and 3 drivers, took 6 min under CI's load, and
+    # ci with 3 drivers 3 min, over the 3-minute test budget; the profiles run the same code with
+    # different GA sizes and SQP iterations)
     out = tmp_path / "demo"
-    code, stdout, err = run(capsys, "demo", "--out", out, "--profile", "ci")
+    code, stdout, err = run(capsys, "demo", "--out", out, "--profile", "ci", "--drivers", 2)
     assert code == 0, err
-    for d in ("driver_01", "driver_02", "driver_03", "averaged"):
+    assert "driver_03" not in stdout
+    for d in ("driver_01", "driver_02", "averaged"):
         assert f"{d}: true vs identified" in stdout
         res = json.loads((out / "fit" / d / "result.json").read_text())
         assert all(np.isfinite(res["vaf"][str(n)]["vaf_identification"]) for n in (1, 2, 3))
