@@ -462,7 +462,7 @@ Examples:
 """
 
 _DEMO_EPILOG = f"""\
-Builds {DEMO_DRIVERS} synthetic drivers in trials 1-3 into ./{DEMO_DIR}/ (or --out),
+Builds {DEMO_DRIVERS} synthetic drivers (or --drivers N) in trials 1-3 into ./{DEMO_DIR}/ (or --out),
 plots their time histories (one PNG per trial) and prints the RMS path error,
 handwheel angle and lateral acceleration per trial, with the trial 2 vs
 trial 3 comparison.  Then identifies every driver and the averaged driver
