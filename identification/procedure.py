@@ -392,6 +392,14 @@ def _versions():
     return out
 
 
+def _local_problem(targets, params, free, config):
+    """The weighted prediction error over ``targets`` around ``params``, ``free`` searched in the config's
+    bounds: ``(objective, problem)``."""
+    objective = PredictionError(targets, base=params)
+    bounds = sf.default_bounds(**config.bounds)
+    return objective, Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+
+
 def _run_step(stage, free, base, targets, config, seed, engine, initial, n_gen, progress, ckpt, driver):
     saved = ckpt.load(stage)
     if saved is not None:
@@ -399,9 +407,8 @@ def _run_step(stage, free, base, targets, config, seed, engine, initial, n_gen, 
     else:
         if progress:
             progress({"driver": driver, "stage": stage, "event": "start", "free": list(free)})
-        objective = PredictionError(targets, base=base)
-        bounds = sf.default_bounds(**config.bounds)
-        problem = Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+        _, problem = _local_problem(targets, base, free, config)
+        bounds = problem.bounds
         fit = minimize(problem, seed=seed, config=config.optimizer, n_gen=n_gen,
                        initial=[{n: min(max(initial[n], bounds[n][0]), bounds[n][1]) for n in free}],
                        engine=engine)
@@ -427,9 +434,7 @@ def _scale_W(stage, targets, params, config, ckpt):
 def _uncertainty(stage, targets, params, free, config, ckpt, engine):
     saved = ckpt.load(stage)
     if saved is None:
-        objective = PredictionError(targets, base=params)
-        bounds = sf.default_bounds(**config.bounds)
-        problem = Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+        objective, problem = _local_problem(targets, params, free, config)
         values = {n: getattr(params, n) for n in free}
         try:
             unc = assess_uncertainty(objective, problem, values, step=config.sensitivity_step, engine=engine)
@@ -497,9 +502,7 @@ def _profile_interval(stage, targets, params, free, name, config, ckpt, engine, 
     if saved is None:
         if progress:
             progress({"driver": driver, "stage": stage, "event": "start", "free": [name]})
-        objective = PredictionError(targets, base=params)
-        bounds = sf.default_bounds(**config.bounds)
-        problem = Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
+        objective, problem = _local_problem(targets, params, free, config)
         try:
             saved = profile_interval(objective, problem, {n: getattr(params, n) for n in free}, name,
                                      step=config.sensitivity_step, engine=engine).to_dict()
@@ -513,9 +516,7 @@ def _profile_interval(stage, targets, params, free, name, config, ckpt, engine, 
 
 def _crb_unseen(targets, params, candidates, config, engine):
     """Parameters among ``candidates`` whose Cramér-Rao bound on these trials exceeds their magnitude."""
-    objective = PredictionError(targets, base=params)
-    bounds = sf.default_bounds(**config.bounds)
-    problem = Problem.from_params(list(candidates), bounds={n: bounds[n] for n in candidates}, objective=objective)
+    objective, problem = _local_problem(targets, params, candidates, config)
     unc = assess_uncertainty(objective, problem, {n: getattr(params, n) for n in candidates},
                              step=config.sensitivity_step, engine=engine)
     return list(unc.unseen), unc.crb

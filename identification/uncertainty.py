@@ -27,6 +27,7 @@ half its bound width): it must not be reported as identified.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -177,7 +178,7 @@ def fisher_information(objective, sens):
 
 
 def _search_covariances(objective, problem, values, *, step, max_lag, engine):
-    """Sensitivities, the sandwich covariance and (J'J)^-1, both in search coordinates.
+    """Sensitivities, the sandwich covariance, (J'J)^-1 (both in search coordinates) and the residuals.
 
     ``J`` is the Jacobian of the weighted residuals as the objective scales
     them (each trial divided by sqrt(n_window * innovation variance)), so
@@ -193,7 +194,7 @@ def _search_covariances(objective, problem, values, *, step, max_lag, engine):
         jr.append(np.column_stack([tg.weight(J[:, j]) for j in range(J.shape[1])]) * s)
     cov_z = sandwich_covariance(jr, res, max_lag=max_lag)
     JtJ_inv = np.linalg.pinv(sum(J.T @ J for J in jr))
-    return sens, cov_z, JtJ_inv
+    return sens, cov_z, JtJ_inv, res
 
 
 @dataclass(frozen=True)
@@ -240,7 +241,8 @@ def assess_uncertainty(objective, problem, values, *, step=1e-4, max_lag=200, en
     -------
     Uncertainty
     """
-    sens, cov_z, _ = _search_covariances(objective, problem, values, step=step, max_lag=max_lag, engine=engine)
+    sens, cov_z, _, _ = _search_covariances(objective, problem, values, step=step, max_lag=max_lag,
+                                            engine=engine)
     D = np.diag(sens.dx_dz)
     cov = D @ cov_z @ D
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -328,12 +330,7 @@ class ProfileInterval:
 
     def to_dict(self) -> dict:
         """JSON-ready form."""
-        d = {k: getattr(self, k) for k in ("name", "level", "estimate", "lower", "upper", "lower_open",
-                                           "upper_open", "linear_lower", "linear_upper", "threshold",
-                                           "adjustment", "min_rise", "disjoint", "converged",
-                                           "n_evaluations")}
-        d["points"] = [list(p) for p in self.points]
-        return d
+        return {**dataclasses.asdict(self), "points": [list(p) for p in self.points]}
 
     def covers(self, value) -> bool:
         """Whether ``value`` lies in the interval."""
@@ -456,8 +453,8 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level!r}")
     j = list(problem.names).index(name)
-    sens, cov_z, jtj_inv = _search_covariances(objective, problem, values, step=step, max_lag=max_lag,
-                                               engine=engine)
+    sens, cov_z, jtj_inv, res = _search_covariances(objective, problem, values, step=step, max_lag=max_lag,
+                                                    engine=engine)
     k = float(scipy.stats.chi2.ppf(level, 1))
     adjustment = float(cov_z[j, j] / jtj_inv[j, j]) if jtj_inv[j, j] > 0 else float("nan")
     if not (math.isfinite(adjustment) and adjustment > 0):
@@ -465,7 +462,7 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
     threshold = k * adjustment
     lo, hi = (np.asarray(b, float) for b in problem.search_bounds)
     z_hat = np.asarray(problem.to_search(values), float)
-    r0 = np.concatenate(objective.residuals(values))
+    r0 = np.concatenate(res)
     resid = _Residuals(objective, problem, 10.0 * np.abs(r0) + 10.0 * np.sqrt(np.mean(r0 ** 2)))
     all_free = np.ones(len(z_hat), bool)
     others = all_free.copy()

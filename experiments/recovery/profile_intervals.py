@@ -31,8 +31,7 @@ import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification import make_engine, profile  # noqa: E402
-from identification.objective import PredictionError  # noqa: E402
-from identification.problem import Problem  # noqa: E402
+from identification.procedure import _local_problem  # noqa: E402
 from identification.uncertainty import profile_interval  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 
@@ -54,9 +53,7 @@ class _Task:
         t0 = time.perf_counter()
         targets = build_targets(driver, truth, seed=self.seed, cfg=cfg)
         free = [n for n in sf.IDENTIFIED if n != "W"]
-        bounds = sf.default_bounds(**cfg.bounds)
-        objective = PredictionError(targets, base=est)
-        problem = Problem.from_params(free, bounds={n: bounds[n] for n in free}, objective=objective)
+        objective, problem = _local_problem(targets, est, free, cfg)
         values = {n: getattr(est, n) for n in free}
         out = {}
         for name in PAIR:

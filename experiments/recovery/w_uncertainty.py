@@ -29,8 +29,7 @@ import steerfeel as sf  # noqa: E402
 from identification import profile  # noqa: E402
 from identification.noise import propagate_W_uncertainty  # noqa: E402
 from identification.objective import PredictionError, TrialTarget, identification_window  # noqa: E402
-from identification.problem import Problem  # noqa: E402
-from identification.procedure import _bj_summary, _Restored, fit_box_jenkins  # noqa: E402
+from identification.procedure import _bj_summary, _local_problem, _Restored, fit_box_jenkins  # noqa: E402
 from identification.uncertainty import assess_uncertainty  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 
@@ -50,9 +49,8 @@ def build_targets(driver, truth, *, seed, cfg):
 def rescore(driver, truth, est, *, seed, cfg):
     targets = build_targets(driver, truth, seed=seed, cfg=cfg)
     free = [n for n in sf.IDENTIFIED if n != "W"]
+    objective, problem = _local_problem(targets, est, free, cfg)
     bounds = sf.default_bounds(**cfg.bounds)
-    objective = PredictionError(targets, base=est)
-    problem = Problem.from_params(free, bounds={n: bounds[n] for n in free}, objective=objective)
     unc = assess_uncertainty(objective, problem, {n: getattr(est, n) for n in free}, step=cfg.sensitivity_step)
     sd = np.array([unc.se[n] for n in free])
     cov = np.nan_to_num(np.asarray(unc.correlation, float)) * np.outer(sd, sd)
