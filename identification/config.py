@@ -15,14 +15,9 @@ from pathlib import Path
 
 import steerfeel as sf
 
-from .objective import DEFAULT_CUTOFF
 from .optimize import OptimizerConfig
 
 __all__ = ["FitConfig", "PROFILES", "load_config", "profile"]
-
-
-def _cutoff():
-    return dict(DEFAULT_CUTOFF)
 
 
 @dataclass(frozen=True)
@@ -40,8 +35,9 @@ class FitConfig:
         Steps of the single-set procedure to run (paper Table 2: 1-4).
     per_trial : bool
         Also identify a parameter set per trial (paper section 4.2).
-    trials : tuple of int
-        Trials every driver must have.
+    trials : tuple of int or None
+        Trials the fit uses (every driver must have them); None (default):
+        the experiment's ``[fit] trials``.
     bj_orders : tuple of int
         Box-Jenkins ``(nb, nc, nd, nf)`` (MATLAB's ``bj`` counting).
     bj_delay_range : tuple of int
@@ -54,9 +50,11 @@ class FitConfig:
         the low-frequency input model and stalls at VAFs of 15-88 %
         (docs/identification.md).
     cutoff : dict
-        Low-pass cut-off f_c [Hz] per trial.
+        Low-pass cut-off f_c [Hz] per trial, overriding the experiment's
+        (:attr:`steerfeel.Experiment.cutoff`; default none).
     bounds : dict
-        ``name -> (lower, upper)`` overrides of the search bounds.
+        ``name -> (lower, upper)`` overrides of the search bounds (over the
+        experiment's ``[bounds]``, over :func:`steerfeel.default_bounds`).
     averaged : bool
         Also fit the averaged driver (cohorts of two or more drivers).
     averaged_W : {"scaled", "mean"}
@@ -66,8 +64,9 @@ class FitConfig:
     sensitivity_step : float
         Finite-difference step of the uncertainty analysis (search coordinates).
     snr : bool
-        Also re-identify with SNR noise parameters from trials 2 and 3
-        (paper section 5); needs trials 2 and 3.
+        Also re-identify with SNR noise parameters (paper section 5) from the
+        experiment's ``snr_trials`` (trials 2 and 3 in the paper's); skipped
+        with a note where the experiment has none.
     profile_intervals : tuple of str
         Parameters of the single set (not W) that also get a 95 %
         profile-likelihood interval
@@ -82,11 +81,11 @@ class FitConfig:
     later_n_gen: int = 10
     steps: tuple = (1, 2, 3, 4)
     per_trial: bool = True
-    trials: tuple = (1, 2, 3)
+    trials: tuple = None
     bj_orders: tuple = (6, 5, 5, 5)
     bj_delay_range: tuple = (0, 40)
     bj_focus: str = "simulation"
-    cutoff: dict = field(default_factory=_cutoff)
+    cutoff: dict = field(default_factory=dict)
     bounds: dict = field(default_factory=dict)
     averaged: bool = True
     averaged_W: str = "scaled"
@@ -111,7 +110,15 @@ class FitConfig:
                 or steps[0] != 1:
             raise sf.ParameterError(f"steps: expected an increasing subset of 1-4 starting at 1, got {self.steps!r}")
         object.__setattr__(self, "steps", steps)
-        object.__setattr__(self, "trials", tuple(sf.trial(n).number for n in self.trials))
+        if self.trials is not None:
+            trials = self.trials
+            if isinstance(trials, (str, bytes)) or not hasattr(trials, "__iter__"):
+                raise sf.ParameterError(f"trials: expected a list of trial numbers, got {trials!r}")
+            trials = tuple(trials)
+            if not trials or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in trials) \
+                    or len(set(trials)) != len(trials):
+                raise sf.ParameterError(f"trials: expected distinct positive trial numbers, got {list(trials)!r}")
+            object.__setattr__(self, "trials", trials)
         if self.bj_focus not in ("simulation", "prediction"):
             raise sf.ParameterError(f"bj_focus: expected 'simulation' or 'prediction', got {self.bj_focus!r}")
         if self.averaged_W not in ("scaled", "mean"):
@@ -142,7 +149,7 @@ class FitConfig:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["optimizer"] = self.optimizer.to_dict()
         d["steps"] = list(self.steps)
-        d["trials"] = list(self.trials)
+        d["trials"] = None if self.trials is None else list(self.trials)
         d["bj_orders"] = list(self.bj_orders)
         d["bj_delay_range"] = list(self.bj_delay_range)
         d["cutoff"] = {str(k): v for k, v in self.cutoff.items()}

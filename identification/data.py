@@ -1,9 +1,16 @@
 """Loading trial records for a fit, and the averaged driver.
 
-A fit reads either a cohort directory (written by ``steerfeel cohort``, or by
-hand: a ``manifest.json`` listing ``{file, driver, trial}`` entries) or a list
-of trial files whose headers carry their driver id and trial number.  All
-problems are reported before any computation, as one-line
+A fit reads cohort directories (written by ``steerfeel cohort``, or by hand:
+a ``manifest.json`` listing ``{file, driver, trial}`` entries, or a
+``manifest.csv`` with the header ``file,driver,trial`` for a folder of raw
+simulator logs; :func:`steerfeel.read_manifest`) or trial files whose headers
+carry their driver id and trial number.  Every record is checked against the
+experiment (:func:`steerfeel.resolve_experiment`: the explicit one, else the
+one the cohort's manifest or the records carry, else ``niu_cole_2024``) and
+given its header.  The logs of a ``manifest.csv`` are read through the
+experiment's ``[logs]`` table when it has one
+(:meth:`steerfeel.Experiment.read_log`), as steerfeel records otherwise.
+All problems are reported before any computation, as one-line
 :class:`steerfeel.DataError` messages naming the file.
 
 The *averaged driver* of Niu & Cole [1]_ (section 4) is the sample-by-sample
@@ -13,46 +20,52 @@ histories; drivers whose histories differ are refused.
 
 from __future__ import annotations
 
-import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 import steerfeel as sf
 
-__all__ = ["load_records", "average_driver", "check_driver_records", "AVERAGED"]
+__all__ = ["FitData", "load_data", "load_records", "average_driver", "check_driver_records", "AVERAGED"]
 
 AVERAGED = "averaged"
 """Driver id of the averaged driver."""
 
 
-def _manifest_entries(directory: Path):
-    path = directory / "manifest.json"
-    if not path.exists():
-        raise sf.DataError(f"{directory}: no manifest.json (a cohort directory needs one; or pass the trial files)")
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise sf.DataError(f"{path}: not readable JSON ({str(exc).splitlines()[0]})") from None
-    entries = manifest.get("files") if isinstance(manifest, dict) else None
-    if not isinstance(entries, list):
-        raise sf.DataError(f"{path}: no 'files' list of {{file, driver, trial}} entries")
-    out = []
-    for i, ent in enumerate(entries):
-        if not (isinstance(ent, dict) and {"file", "driver", "trial"} <= set(ent)):
-            raise sf.DataError(f"{path}: entry {i + 1} needs 'file', 'driver' and 'trial'")
-        out.append((directory / ent["file"], str(ent["driver"]), int(ent["trial"])))
-    return out
+@dataclass(frozen=True)
+class FitData:
+    """What :func:`load_data` read.
+
+    Attributes
+    ----------
+    experiment : steerfeel.Experiment
+        The experiment every record was checked against.
+    records : dict
+        ``driver -> {trial number -> TrialData}``, each with the
+        experiment's header.
+    logs : dict
+        ``driver -> {trial: file}`` of the records read as raw logs (the
+        others are steerfeel records).
+    """
+
+    experiment: object
+    records: dict
+    logs: dict = field(default_factory=dict)
 
 
-def load_records(paths, *, sampling=None, only=None, trials=None) -> dict:
+def load_data(paths, *, experiment=None, sampling=None, only=None, trials=None) -> FitData:
     """Read every record of a fit, validating all of them first.
 
     Parameters
     ----------
     paths : str, os.PathLike or sequence of them
-        A cohort directory with ``manifest.json``, or trial files (``.csv``
-        or ``.mat``) whose headers give ``driver`` and ``trial``.
+        Cohort directories (``manifest.json`` or ``manifest.csv``), or trial
+        files (``.csv`` or ``.mat``) whose headers give ``driver`` and
+        ``trial``.
+    experiment : steerfeel.Experiment, str or os.PathLike, optional
+        The experiment (``--experiment``); default: the one the manifest or
+        the records carry, else ``niu_cole_2024``.
     sampling : {None, "auto", "mean", "resample"}
         The toolkit's sampling policy (``--sampling``).
     only : sequence of str, optional
@@ -62,44 +75,68 @@ def load_records(paths, *, sampling=None, only=None, trials=None) -> dict:
 
     Returns
     -------
-    dict
-        ``driver -> {trial number -> TrialData}``.
+    FitData
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
     paths = [Path(p) for p in paths]
-    items = []
+    explicit = None if experiment is None else sf.experiment(experiment)
+    items, carried = [], []
     for p in paths:
         if p.is_dir():
-            items += [(f, d, t, True) for f, d, t in _manifest_entries(p)]
+            m = sf.read_manifest(p)
+            items += [(e.path, e.driver, e.trial, m.kind) for e in m.entries]
+            if m.experiment is not None:
+                carried.append((m.path, m.experiment))
         else:
-            items.append((p, None, None, False))
+            items.append((p, None, None, None))
     if not items:
         raise sf.DataError("no trial data given")
+    exp = explicit
+    if exp is None and carried:
+        heads = {str(h.get("hash")) for _, h in carried}
+        if len(heads) > 1:
+            raise sf.DataError(f"{carried[1][0]}: the cohorts carry different experiments; fit them separately or "
+                               f"give one --experiment")
+        exp = sf.experiment_from_header(carried[0][1], source=str(carried[0][0]))
+    reader = exp or sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
     out: dict = {}
-    for path, driver, number, from_manifest in items:
-        rec = sf.read_trial_data(path, sampling=sampling, require_ids=not from_manifest)
-        if from_manifest:
-            for key, value in (("driver", driver), ("trial", number)):
-                stated = rec.metadata.get(key)
-                if stated is not None and str(stated) != str(value):
-                    raise sf.DataError(f"{path}: header says {key} {stated!r}, the manifest {value!r}")
-            rec.metadata["driver"], rec.metadata["trial"] = driver, number
+    logs: dict = {}
+    for path, driver, number, kind in items:
+        raw = kind == "csv" and reader.logs is not None
+        try:
+            rec = sf.read_record(path, driver=driver, trial=number, experiment=reader if raw else None, raw=raw,
+                                 sampling=sampling, require_ids=kind is None)
+        except sf.DataError as exc:
+            if kind == "csv" and not raw and "missing required column" in str(exc):
+                raise sf.DataError(f"{exc}; raw simulator logs are read through an experiment's [logs] table: "
+                                   f"give --experiment FILE.toml") from None
+            raise
+        if raw:
+            logs.setdefault(driver, {})[number] = str(path)
         driver, number = str(rec.metadata["driver"]), int(rec.metadata["trial"])
         if number in out.setdefault(driver, {}):
             raise sf.DataError(f"{path}: driver {driver} trial {number} is given twice")
-        sf.trial(number)  # a known trial number, or a one-line error
-        if "identification" not in (rec.metadata.get("windows") or {}):
-            raise sf.DataError(f"{path}: no identification window in the header")
         out[driver][number] = rec
     if only:
         unknown = sorted(set(only) - set(out))
         if unknown:
             raise sf.DataError(f"--only: no driver {unknown[0]!r} in the data (drivers: {', '.join(sorted(out))})")
         out = {d: out[d] for d in only}
+    exp = sf.resolve_experiment([r for recs in out.values() for r in recs.values()], experiment=exp)
     for driver, recs in out.items():
+        for n, rec in list(recs.items()):
+            rec = exp.prepare(rec)
+            if "identification" not in (rec.metadata.get("windows") or {}):
+                raise sf.DataError(f"{rec.metadata.get('file', driver)}: no identification window in the header")
+            recs[n] = rec
         check_driver_records(driver, recs, trials=trials)
-    return out
+    return FitData(experiment=exp, records=out, logs=logs)
+
+
+def load_records(paths, *, experiment=None, sampling=None, only=None, trials=None) -> dict:
+    """The records of :func:`load_data`: ``driver -> {trial number -> TrialData}``."""
+    return load_data(paths, experiment=experiment, sampling=sampling, only=only, trials=trials).records
 
 
 def check_driver_records(driver, records, *, trials=None):
@@ -131,7 +168,8 @@ def average_driver(records_by_driver: dict, *, rtol=1e-9) -> dict:
     -------
     dict
         ``trial -> TrialData`` of driver ``"averaged"``: ``time``, ``r``,
-        ``T_d`` of the first driver and ``theta_sw`` the mean over drivers.
+        ``T_d`` (``F_y``, ``M_z`` where recorded) of the first driver and
+        ``theta_sw`` the mean over drivers.
     """
     drivers = sorted(records_by_driver)
     if len(drivers) < 2:
@@ -143,12 +181,16 @@ def average_driver(records_by_driver: dict, *, rtol=1e-9) -> dict:
     out = {}
     for n in common:
         first = records_by_driver[drivers[0]][n]
+        inputs = ("r", "T_d") + tuple(sig for sig in ("F_y", "M_z") if sig in first)
         thetas = []
         for d in drivers:
             rec = records_by_driver[d][n]
             if rec.n_samples != first.n_samples or not np.allclose(rec.time, first.time, rtol=0, atol=1e-9):
                 raise sf.DataError(f"{_name(rec)}: time base differs from {_name(first)}: cannot average drivers")
-            for sig in ("r", "T_d"):
+            for sig in inputs:
+                if sig not in rec:
+                    raise sf.DataError(f"{_name(rec)}: no column {sig!r}, which {_name(first)} has: cannot average "
+                                       f"drivers")
                 a, b = np.asarray(rec[sig]), np.asarray(first[sig])
                 scale = max(float(np.sqrt(np.mean(b**2))), 1e-12)
                 if np.max(np.abs(a - b)) > rtol * scale:
@@ -157,6 +199,6 @@ def average_driver(records_by_driver: dict, *, rtol=1e-9) -> dict:
             thetas.append(np.asarray(rec.theta_sw, float))
         meta = {k: v for k, v in first.metadata.items() if k not in ("file", "sampling", "seed", "noise")}
         meta.update(driver=AVERAGED, trial=n, source=f"mean of theta_sw over drivers {', '.join(drivers)}")
-        out[n] = sf.TrialData.from_arrays(first.time, metadata=meta, r=first.r, T_d=first.T_d,
+        out[n] = sf.TrialData.from_arrays(first.time, metadata=meta, **{sig: first[sig] for sig in inputs},
                                           theta_sw=np.mean(thetas, axis=0))
     return out

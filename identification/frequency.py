@@ -570,7 +570,8 @@ def frequency_views(result, *, omega=None, trials=None, method="monte_carlo", le
         torque filter's corner: above it no trial excites the driver, and
         the Box-Jenkins model is not determined by the data there).
     trials : sequence of int, optional
-        Trials (default every trial with a Box-Jenkins model).
+        Trials of the result's experiment (default every trial with a
+        Box-Jenkins model).
     method, level, n_draws, seed, parameter_set, engine
         As :func:`response_band`.
 
@@ -583,9 +584,10 @@ def frequency_views(result, *, omega=None, trials=None, method="monte_carlo", le
         to :func:`steerfeel.frequency_plots.plot_frequency_responses`.
     """
     trials = sorted(result.box_jenkins) if trials is None else list(trials)
+    exp = result.experiment_()
     out = {}
     for n in trials:
-        t = _as_trial(n)
+        t = n if isinstance(n, sf.Trial) else exp.trial(n)
         w = (frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
              if omega is None else omega)
         bj = box_jenkins_response(result, t, omega=w)

@@ -152,6 +152,12 @@ def load_fit_records(results_dir, *, drivers=None) -> tuple:
     except (OSError, ValueError, AttributeError, AssertionError) as exc:
         return {}, [f"{fit_json}: unreadable ({_one_line(exc) if not isinstance(exc, AssertionError) else 'no files'})"]
     records, notes = {}, []
+    try:
+        exp = sf.experiment_from_header(manifest.get("experiment"), source=str(fit_json)) \
+            or sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
+    except sf.SteerfeelError as exc:
+        return {}, [f"{fit_json}: experiment unreadable ({_one_line(exc)})"]
+    logs = manifest.get("logs") or {}
     for driver in sorted(files, key=_driver_key):
         recs, problem = {}, None
         for n, name in sorted(((int(k), v) for k, v in (files[driver] or {}).items())):
@@ -162,13 +168,12 @@ def load_fit_records(results_dir, *, drivers=None) -> tuple:
             if path is None:
                 problem = f"trial {n}: file {name} not found"
                 break
+            raw = str(n) in (logs.get(driver) or {})
             try:
-                rec = sf.read_trial_data(path)
+                recs[n] = sf.read_record(path, driver=str(driver), trial=n, experiment=exp, raw=raw)
             except sf.SteerfeelError as exc:
                 problem = f"trial {n}: {_one_line(exc)}"
                 break
-            rec.metadata["driver"], rec.metadata["trial"] = str(driver), n
-            recs[n] = rec
         if problem is None and recs:
             records[str(driver)] = recs
         else:
@@ -429,8 +434,8 @@ FREQUENCY_LEVEL = 0.95
 """float: coverage of the frequency-response bands."""
 
 
-def _excited_key(n: int) -> str:
-    inputs = [d.input for d in sf.trial(n).disturbances if d.input in ("r", "T_d")]
+def _excited_key(trial) -> str:
+    inputs = trial.excited_inputs
     return f"theta_sw/{inputs[0] if len(inputs) == 1 else 'r'}"
 
 
@@ -454,7 +459,7 @@ def _margins_rows(results):
     for d, res in results.items():
         for n in _fitted_trials(res):
             try:
-                m = path_loop_margins(res.params, sf.trial(n))
+                m = path_loop_margins(res.params, res.experiment_().trial(n))
             except (sf.SteerfeelError, ArithmeticError, ValueError) as exc:
                 rows.append([_e(d), str(n), f"<span class='flag'>{_e(_one_line(exc))}</span>", "", "", "", ""])
                 continue
@@ -488,9 +493,9 @@ def _frequency_section(results, figures, workers=1):
     def closed_loop():
         bands, bjs = [], []
         for n in trials:
-            t = sf.trial(n)
+            t = res.experiment_().trial(n)
             w = frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
-            key = _excited_key(n)
+            key = _excited_key(t)
             if n in res.box_jenkins:
                 bj = box_jenkins_response(res, t, omega=w)
                 bjs.append(bj)
@@ -504,7 +509,7 @@ def _frequency_section(results, figures, workers=1):
 
     def driver_alone():
         n = 3 if 3 in trials else trials[-1]
-        t = sf.trial(n)
+        t = res.experiment_().trial(n)
         w = frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
         band = response_band(res, t, omega=w, kind="driver", keys=DEFAULT_KEYS["driver"], n_draws=FREQUENCY_DRAWS,
                              level=FREQUENCY_LEVEL, seed=seed, engine=engine)

@@ -7,7 +7,8 @@ For each trial the residual is
 where ``H_n = C/D`` is the noise model of the Box-Jenkins fit of the same
 driver and trial (``prewhiten`` applies ``D/C``) and the second-order
 low-pass is discretised by the bilinear transform prewarped at ``f_c``
-(5 Hz in trial 1, 3 Hz in the target-path trials).  Both filters run from
+(the experiment's cut-off of the trial, :attr:`steerfeel.Experiment.cutoff`:
+in the paper's experiment 5 Hz in trial 1, 3 Hz in the target-path trials).  Both filters run from
 the start of the record; the identification window is cut afterwards.  The
 cost is the sum over trials of ``mean(eps_w**2)`` over the window divided by
 that trial's Box-Jenkins innovation variance, so every trial counts in units
@@ -32,11 +33,8 @@ import scipy.signal
 
 import steerfeel as sf
 
-__all__ = ["DEFAULT_CUTOFF", "lowpass_coefficients", "TrialTarget", "PredictionError", "trial_for_record",
-           "identification_window"]
-
-DEFAULT_CUTOFF = {1: 5.0, 2: 3.0, 3: 3.0, 4: 3.0, 5: 3.0}
-"""dict of int to float: low-pass cut-off f_c [Hz] per trial ([1]_ section 4.2)."""
+__all__ = ["lowpass_coefficients", "TrialTarget", "PredictionError", "trial_for_record", "identification_window",
+           "record_inputs"]
 
 PENALTY = 1.0e6
 """Cost of a parameter set whose closed loop is unstable (finite, far above any fit)."""
@@ -86,13 +84,30 @@ def identification_window(record, name="identification"):
     return k0, k1
 
 
-def trial_for_record(record):
-    """The :class:`steerfeel.Trial` of a record: its number, with the record's dt and length."""
-    number = record.metadata.get("trial")
-    if number is None:
-        raise sf.DataError(f"{record.metadata.get('file', '<record>')}: the record has no trial number")
-    base = sf.trial(int(number))
-    return base.replace(dt=float(record.dt), duration=float(record.n_samples * record.dt))
+def trial_for_record(record, *, experiment=None):
+    """The :class:`steerfeel.Trial` of a record in an experiment.
+
+    The experiment's trial of the record's number, with the record's dt and
+    length and any ``std = "record"`` estimated from it
+    (:meth:`steerfeel.Experiment.trial_for_record`).  ``experiment``
+    defaults to the one the record carries (else ``niu_cole_2024``); a
+    record that disagrees with it raises :class:`steerfeel.DataError`.
+    """
+    exp = sf.resolve_experiment([record], experiment=experiment)
+    return exp.trial_for_record(record)
+
+
+def record_inputs(record, trial) -> dict:
+    """The measured plant inputs of a record for the closed loop: ``r`` [m], ``T_d`` [N m], and ``F_y`` [N],
+    ``M_z`` [N m] where the trial excites them (or the record has them)."""
+    out = {"r": np.asarray(record.r, float), "T_d": np.asarray(record.T_d, float)}
+    for name in ("F_y", "M_z"):
+        if name in trial.excited_inputs and name not in record:
+            raise sf.DataError(f"{record.metadata.get('file', '<record>')}: trial {trial.number} excites {name} but "
+                               f"the record has no {name!r} column")
+        if name in record:
+            out[name] = np.asarray(record[name], float)
+    return out
 
 
 @dataclass(frozen=True)
@@ -116,6 +131,9 @@ class TrialTarget:
         no noise model).
     f_c : float
         Low-pass cut-off [Hz].
+    F_y, M_z : ndarray or None
+        Measured lateral-force [N] and yaw-moment [N m] disturbances, for
+        trials that excite them (None: zero).
     """
 
     trial: object
@@ -126,17 +144,36 @@ class TrialTarget:
     noise_model: object = None
     innovation_variance: float = 1.0
     f_c: float = 3.0
+    F_y: np.ndarray = None
+    M_z: np.ndarray = None
 
     @classmethod
-    def from_record(cls, record, *, noise_model=None, innovation_variance=None, f_c=None, window="identification"):
-        """Build from a :class:`steerfeel.io.TrialData` record."""
-        trial = trial_for_record(record)
+    def from_record(cls, record, *, noise_model=None, innovation_variance=None, f_c=None, window="identification",
+                    experiment=None):
+        """Build from a :class:`steerfeel.io.TrialData` record.
+
+        The trial and the default cut-off come from ``experiment`` (default:
+        the record's own, else ``niu_cole_2024``).
+        """
+        exp = sf.resolve_experiment([record], experiment=experiment)
+        trial = exp.trial_for_record(record)
         if innovation_variance is None:
             innovation_variance = getattr(noise_model, "noise_variance", 1.0) if noise_model is not None else 1.0
-        return cls(trial=trial, r=np.asarray(record.r, float), T_d=np.asarray(record.T_d, float),
+        inputs = record_inputs(record, trial)
+        return cls(trial=trial, r=inputs["r"], T_d=inputs["T_d"],
                    theta_sw=np.asarray(record.theta_sw, float), window=identification_window(record, window),
                    noise_model=noise_model, innovation_variance=float(innovation_variance),
-                   f_c=DEFAULT_CUTOFF.get(trial.number, 3.0) if f_c is None else float(f_c))
+                   f_c=exp.cutoff[trial.number] if f_c is None else float(f_c), F_y=inputs.get("F_y"),
+                   M_z=inputs.get("M_z"))
+
+    def inputs(self) -> dict:
+        """The measured plant inputs as a dict for :meth:`steerfeel.DriverModel.response`."""
+        out = {"r": self.r, "T_d": self.T_d}
+        if self.F_y is not None:
+            out["F_y"] = self.F_y
+        if self.M_z is not None:
+            out["M_z"] = self.M_z
+        return out
 
     def weight(self, x):
         """Apply the weighting filters to a full-length signal and cut the window."""
@@ -186,7 +223,7 @@ class PredictionError:
             model = sf.DriverModel(params, tg.trial)
             if not model.is_stable:
                 return None
-            out.append(model.predict(tg.r, tg.T_d)["theta_sw"])
+            out.append(model.response(tg.inputs(), outputs=("theta_sw",))["theta_sw"])
         return out
 
     def residuals(self, values):

@@ -52,12 +52,12 @@ from . import metrics
 from .boxjenkins import box_jenkins
 from .config import FitConfig
 from .noise import propagate_W_uncertainty, scale_process_noise
-from .objective import PredictionError, TrialTarget, identification_window, trial_for_record
+from .objective import PredictionError, TrialTarget, identification_window, record_inputs, trial_for_record
 from .optimize import FitResult, minimize
 from .problem import Problem
 from .uncertainty import assess_uncertainty, profile_interval
 
-__all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_input", "fit_box_jenkins",
+__all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_inputs", "effective_config", "fit_box_jenkins",
            "validation_table"]
 
 NEUROMUSCULAR = ("c_a", "I_arm", "k_r")
@@ -72,14 +72,9 @@ STEP_FREE = {
 PER_TRIAL_FIXED = ("I_arm", "t_s", "W")
 
 
-def excited_input(record) -> str:
-    """The input a trial excites (``T_d`` or ``r``): the one with non-zero variance."""
-    t = trial_for_record(record)
-    names = [d.input for d in t.disturbances if d.input in ("r", "T_d")]
-    if len(names) == 1:
-        return names[0]
-    var = {n: float(np.var(record[n])) for n in ("r", "T_d")}
-    return max(var, key=var.get)
+def excited_inputs(record) -> tuple:
+    """The inputs a record's trial excites (``("T_d",)``, ``("r",)``...), from its experiment."""
+    return trial_for_record(record).excited_inputs
 
 
 def _seed_for(seed, *key):
@@ -103,9 +98,11 @@ def _fingerprint(records, config, seed):
     h = hashlib.sha256()
     for n in sorted(records):
         rec = records[n]
-        for sig in ("r", "T_d", "theta_sw"):
-            h.update(np.ascontiguousarray(rec[sig], dtype=float).tobytes())
+        for sig in ("r", "T_d", "F_y", "M_z", "theta_sw"):
+            if sig in rec:
+                h.update(np.ascontiguousarray(rec[sig], dtype=float).tobytes())
         h.update(repr((n, rec.dt)).encode())
+        h.update(str((rec.metadata.get("experiment") or {}).get("hash")).encode())
     h.update(json.dumps(config.to_dict(), sort_keys=True, default=str).encode())
     h.update(str(seed).encode())
     return h.hexdigest()
@@ -136,20 +133,30 @@ class _Checkpoint:
 
 
 def fit_box_jenkins(record, config: FitConfig):
-    """Box-Jenkins fit of one trial on its identification window, excited input only."""
+    """Box-Jenkins fit of one trial on its identification window, its excited inputs only.
+
+    Returns the fit and the input name (a list of names when the trial
+    excites several: a multi-input fit).
+    """
     k0, k1 = identification_window(record)
-    name = excited_input(record)
+    names = excited_inputs(record)
     nb, nc, nd, nf = config.bj_orders
     y = np.asarray(record.theta_sw, float)
-    u = np.asarray(record[name], float)
+    u = _bj_input(record, names)
     res = box_jenkins(y[k0:k1], u[k0:k1], nb=nb, nc=nc, nd=nd, nf=nf, delays=None,
                       delay_range=config.bj_delay_range, focus=config.bj_focus)
-    return res, name
+    return res, names[0] if len(names) == 1 else list(names)
+
+
+def _bj_input(record, name):
+    names = [name] if isinstance(name, str) else list(name)
+    cols = [np.asarray(record[n], float) for n in names]
+    return cols[0] if len(cols) == 1 else np.column_stack(cols)
 
 
 def _bj_summary(record, bj, name):
     y = np.asarray(record.theta_sw, float)
-    u = np.asarray(record[name], float)
+    u = _bj_input(record, name)
     sim = bj.simulate(u)
     out = {"input": name, "delays": list(bj.delays), "noise_variance": float(bj.noise_variance),
            "B": [list(map(float, b)) for b in bj.B], "F": [list(map(float, f)) for f in bj.F],
@@ -188,8 +195,9 @@ def validation_table(params, records, bj_summaries=None) -> dict:
     out = {}
     for n, rec in sorted(records.items()):
         row = {}
-        model = sf.DriverModel(params, trial_for_record(rec))
-        sim = model.predict(rec.r, rec.T_d)["theta_sw"] if model.is_stable else None
+        trial = trial_for_record(rec)
+        model = sf.DriverModel(params, trial)
+        sim = model.response(record_inputs(rec, trial), outputs=("theta_sw",))["theta_sw"] if model.is_stable else None
         for win in ("identification", "validation"):
             if win not in (rec.metadata.get("windows") or {}):
                 continue
@@ -255,6 +263,13 @@ class IdentificationResult:
         ``name -> ProfileInterval.to_dict()`` for the parameters of
         ``config.profile_intervals`` (95 % profile-likelihood intervals of
         the single set; ``{"error": ...}`` where not computable).
+    experiment : dict
+        The experiment of the fit: ``name``, ``hash``, ``toml`` (its whole
+        definition, :meth:`steerfeel.Experiment.to_toml`) and
+        ``record_stds`` (``trial -> {input: std}`` estimated for the
+        disturbances declared ``std = "record"``); :meth:`experiment_`
+        rebuilds it.  ``config`` holds the effective settings (trials,
+        cut-offs, search bounds).
     """
 
     driver: str
@@ -272,11 +287,13 @@ class IdentificationResult:
     versions: dict = field(default_factory=dict)
     snr: dict = field(default_factory=dict)
     profile_intervals: dict = field(default_factory=dict)
+    experiment: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (``params`` as a dict of every field)."""
         out = {k: getattr(self, k) for k in ("driver", "se", "crb", "flags", "correlation", "vaf", "box_jenkins",
-                                              "steps", "config", "seed", "versions", "snr", "profile_intervals")}
+                                              "steps", "config", "seed", "versions", "snr", "profile_intervals",
+                                              "experiment")}
         out["params"] = self.params.as_dict()
         out["per_trial"] = {str(n): {**v, "params": v["params"].as_dict()} for n, v in self.per_trial.items()}
         out["vaf"] = {str(k): v for k, v in self.vaf.items()}
@@ -292,7 +309,13 @@ class IdentificationResult:
                    box_jenkins={int(k): v for k, v in d["box_jenkins"].items()}, steps=d["steps"],
                    per_trial=per_trial, config=d.get("config", {}), seed=d.get("seed", 0),
                    versions=d.get("versions", {}), snr=d.get("snr", {}),
-                   profile_intervals=d.get("profile_intervals", {}))
+                   profile_intervals=d.get("profile_intervals", {}), experiment=d.get("experiment", {}))
+
+    def experiment_(self):
+        """The :class:`steerfeel.Experiment` of the fit (``niu_cole_2024`` for results that predate experiments)."""
+        if not self.experiment:
+            return sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
+        return sf.experiment_from_header(self.experiment, source=f"result of {self.driver}")
 
     def save(self, directory) -> None:
         """Write ``result.json`` and ``params.csv`` (name, value, se, crb, unit, status) atomically."""
@@ -522,17 +545,57 @@ def _crb_unseen(targets, params, candidates, config, engine):
     return list(unc.unseen), unc.crb
 
 
-def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=None, progress=None,
-             checkpoint=None, W_after_step1=None, driver=None) -> IdentificationResult:
+def effective_config(config: FitConfig, experiment) -> FitConfig:
+    """The settings a fit in an experiment runs with: every default the experiment sets filled in.
+
+    ``trials`` (the config's, else the experiment's fit trials, each
+    declared), ``cutoff`` (the config's over the experiment's, for every
+    declared trial) and ``bounds`` (every identified parameter: the
+    config's over the experiment's over :func:`steerfeel.default_bounds`).
+
+    Raises
+    ------
+    steerfeel.ParameterError
+        A configured trial or cut-off the experiment does not declare, or a
+        cut-off not below the Nyquist frequency.
+    """
+    trials = experiment.fit_trials if config.trials is None else config.trials
+    for n in trials:
+        if n not in experiment.trials:
+            raise sf.ParameterError(f"config trials: trial {n} is not a trial of experiment {experiment.name!r} "
+                                    f"(trials: {', '.join(map(str, sorted(experiment.trials)))})")
+    cutoff = dict(experiment.cutoff)
+    for n, f in config.cutoff.items():
+        if n not in experiment.trials:
+            raise sf.ParameterError(f"config cutoff: trial {n} is not a trial of experiment {experiment.name!r}")
+        if not 0.0 < f < 0.5 / experiment.dt:
+            raise sf.ParameterError(f"config cutoff {n} = {f:g} Hz: must lie in (0, Nyquist = "
+                                    f"{0.5 / experiment.dt:g} Hz)")
+        cutoff[n] = f
+    bounds = experiment.search_bounds(**config.bounds)
+    return config.replace(trials=tuple(trials), cutoff=cutoff, bounds=bounds)
+
+
+def identify(records, *, experiment=None, config: FitConfig | None = None, seed: int = 0, engine=None,
+             progress=None, checkpoint=None, W_after_step1=None, driver=None) -> IdentificationResult:
     """Identify one driver's parameters from their trial records.
 
     Parameters
     ----------
     records : dict or sequence of steerfeel.TrialData
         One driver's records (``trial -> TrialData`` or a list whose headers
-        give the trial numbers); at least the trials of ``config.trials``.
+        give the trial numbers); at least the trials the fit uses.
+    experiment : steerfeel.Experiment, str or os.PathLike, optional
+        The experiment: the fixed parameters of the apparatus, the trial
+        definitions, the fit trials, cut-offs and bounds.  Default: the one
+        the records carry when they all agree, ``niu_cole_2024`` for records
+        that carry none (:func:`steerfeel.resolve_experiment`); an explicit
+        experiment that disagrees with a record raises one
+        :class:`steerfeel.DataError` naming the file and the field.
     config : FitConfig, optional
-        Settings (default: the ``paper`` profile).
+        Settings (default: the ``paper`` profile); its ``trials``,
+        ``cutoff`` and ``bounds`` override the experiment's
+        (:func:`effective_config`).
     seed : int
         Seed of every random draw of the fit (each stage gets its own
         stream from it).
@@ -557,15 +620,23 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
 
     config = PROFILES["paper"] if config is None else config
     if not isinstance(records, dict):
+        records = list(records)
+        for r in records:
+            if r.metadata.get("trial") is None:
+                raise sf.DataError(f"{r.metadata.get('file', '<record>')}: the record has no trial number")
         records = {int(r.metadata["trial"]): r for r in records}
+    exp = sf.resolve_experiment(records.values(), experiment=experiment)
+    config = effective_config(config, exp)
     missing = sorted(set(config.trials) - set(records))
     if missing:
         raise sf.DataError(f"driver {driver}: trial {missing[0]} missing (needed: {list(config.trials)})")
-    records = {n: records[n] for n in config.trials}
+    records = {n: exp.prepare(records[n]) for n in config.trials}
     driver = driver or str(next(iter(records.values())).metadata.get("driver"))
     for rec in records.values():
         identification_window(rec)
     ckpt = _Checkpoint(checkpoint, _fingerprint(records, config, seed))
+    record_stds = {n: exp.record_stds(rec) for n, rec in records.items()}
+    exp_info = {**exp.header(), "record_stds": {str(n): v for n, v in record_stds.items() if v}}
 
     # 0. Box-Jenkins per trial: noise models and the VAF upper bound
     bj_summ, noise_models = {}, {}
@@ -579,12 +650,12 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
             ckpt.save(f"bj_trial{n}", saved)
         bj_summ[n] = saved
         noise_models[n] = _Restored(saved)
-    targets = {n: TrialTarget.from_record(rec, noise_model=noise_models[n], f_c=config.cutoff.get(n))
+    targets = {n: TrialTarget.from_record(rec, noise_model=noise_models[n], f_c=config.cutoff[n], experiment=exp)
                for n, rec in records.items()}
     all_targets = [targets[n] for n in config.trials]
 
     steps = []
-    base = sf.DriverParams()
+    base = exp.params()
     # 1. all eleven
     p, summ = _run_step("step1", STEP_FREE[1], base, all_targets, config, _seed_for(seed, 1), engine,
                         base.identified(), None, progress, ckpt, driver)
@@ -630,7 +701,7 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
     result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
                                   correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),
                                   box_jenkins=bj_summ, steps=steps, config=config.to_dict(), seed=int(seed),
-                                  versions=_versions(), profile_intervals=profiles)
+                                  versions=_versions(), profile_intervals=profiles, experiment=exp_info)
 
     # 6. per-trial sets
     if config.per_trial:
@@ -638,18 +709,23 @@ def identify(records, *, config: FitConfig | None = None, seed: int = 0, engine=
             result.per_trial[n] = _per_trial(n, targets[n], records[n], final, config, seed, engine, progress,
                                              ckpt, driver, bj_summ)
 
-    # 8. SNR re-identification from trials 2 and 3 (paper section 5)
-    if config.snr and {2, 3} <= set(records):
+    # 8. SNR re-identification from the experiment's SNR trials (paper section 5: trials 2 and 3)
+    snr_trials = tuple(n for n in exp.snr_trials if n in records)
+    if config.snr and not snr_trials:
+        result.flags["snr"] = (f"SNR re-identification skipped: experiment {exp.name!r} declares no SNR trials among "
+                               f"the fitted ones ([fit] snr_trials; by default the trials exciting only r, when "
+                               f"there are at least two)")
+    elif config.snr:
         from .snr import identify_snr
 
-        unseen = sorted({x for n in (2, 3) if n in result.per_trial for x in result.per_trial[n]["flags"]["unseen"]}
+        unseen = sorted({x for n in snr_trials if n in result.per_trial for x in result.per_trial[n]["flags"]["unseen"]}
                         or {"k_r", "tau_theta_a", "V_theta_a"})
         unseen = [x for x in unseen if x not in ("W",)]
         if progress:
             progress({"driver": driver, "stage": "snr", "event": "start", "free": []})
         try:
-            snr = identify_snr({n: records[n] for n in (2, 3)}, final, trials=(2, 3), unseen=unseen,
-                               targets={n: targets[n] for n in (2, 3)}, bj_summaries=bj_summ, config=config,
+            snr = identify_snr({n: records[n] for n in snr_trials}, final, trials=snr_trials, unseen=unseen,
+                               targets={n: targets[n] for n in snr_trials}, bj_summaries=bj_summ, config=config,
                                seed=_seed_for(seed, 30), engine=engine, checkpoint=checkpoint)
             result.snr = snr.to_dict()
         except (sf.SteerfeelError, ArithmeticError) as exc:

@@ -34,7 +34,7 @@ import steerfeel as sf
 from steerfeel.plotting import (AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf,
                                 save_figure)
 
-from .objective import identification_window, trial_for_record
+from .objective import identification_window, record_inputs, trial_for_record
 
 __all__ = ["FIGURES_DIR", "MAX_TIME_HISTORY_DRIVERS", "write_fit_figures", "time_history_drivers",
            "parameter_rows", "result_frame", "latex_table", "round_to_se"]
@@ -228,11 +228,12 @@ def _trials_of(result, driver_records) -> list:
 def _time_history(driver, result, record):
     """(figure) measured vs simulated theta_sw of one record with the result's single set."""
     params = sf.DriverParams(**result["params"])
-    model = sf.DriverModel(params, trial_for_record(record))
+    trial = trial_for_record(record)
+    model = sf.DriverModel(params, trial)
     if not model.is_stable:
         raise sf.UnstableClosedLoop(f"driver {driver}: closed loop of the identified set is unstable in trial "
                                     f"{record.metadata.get('trial')}")
-    sim = np.asarray(model.predict(record.r, record.T_d)["theta_sw"], float)
+    sim = np.asarray(model.response(record_inputs(record, trial), outputs=("theta_sw",))["theta_sw"], float)
     windows = record.metadata.get("windows") or {}
     name = "validation" if "validation" in windows else None
     if name is None:

@@ -1,9 +1,9 @@
 """Fitting a cohort: every driver, the averaged driver, checkpoints and resume.
 
 :func:`fit_cohort` validates all the data first (missing trials, records
-shorter than the windows, NaN, drivers whose disturbance histories differ
-when the averaged driver is requested), then fits each driver with
-:func:`identification.procedure.identify` and writes
+shorter than the windows, NaN, records that disagree with the experiment),
+then fits each driver with :func:`identification.procedure.identify` in the
+cohort's experiment and writes
 
 * ``OUT/<driver>/result.json`` and ``params.csv`` (atomically, once the
   driver is finished; never overwritten by a failed run),
@@ -11,7 +11,7 @@ when the averaged driver is requested), then fits each driver with
 * ``OUT/<driver>/error.txt`` when a driver fails (the others go on),
 * ``OUT/averaged/`` for the averaged driver,
 * ``OUT/summary.csv``, ``OUT/summary.json`` and ``OUT/fit.json`` (settings,
-  seed, data, versions),
+  seed, the experiment, data, versions, notes),
 * ``OUT/figures/`` (:func:`identification.report.write_fit_figures`: VAF,
   parameter sets, time histories), written last; a figure that fails is
   listed in ``OUT/figures/error.txt`` and as ``failed["figures"]`` of the
@@ -19,7 +19,9 @@ when the averaged driver is requested), then fits each driver with
 
 With ``resume=True`` finished drivers are kept and unfinished ones continue
 from their last checkpoint; the final numbers are identical to an
-uninterrupted run.  Drivers are spread over the engine's workers (one task
+uninterrupted run.  When the drivers' disturbance histories differ, each is
+fitted and the averaged driver is skipped with a note (``CohortFit.notes``,
+``fit.json``).  Drivers are spread over the engine's workers (one task
 per driver, each fitted serially inside its worker), or, for a single
 driver, the objective evaluations are.
 """
@@ -37,9 +39,9 @@ import numpy as np
 import steerfeel as sf
 
 from .config import FitConfig
-from .data import AVERAGED, average_driver, load_records
+from .data import AVERAGED, average_driver, check_driver_records, load_data
 from .engine import SerialEngine, make_engine
-from .procedure import IdentificationResult, _atomic_json, _versions, identify
+from .procedure import IdentificationResult, _atomic_json, _versions, effective_config, identify
 
 __all__ = ["CohortFit", "fit_cohort", "summary_rows"]
 
@@ -58,38 +60,53 @@ class CohortFit:
         not be made, see ``OUT/figures/error.txt``; the results are complete).
     resumed : tuple of str
         Drivers whose finished result was kept from an earlier run.
+    experiment : steerfeel.Experiment
+        The experiment of the fit.
+    notes : tuple of str
+        What was left out and why (e.g. the averaged driver when the
+        drivers' disturbance histories differ).
+    config : FitConfig
+        The effective settings (:func:`identification.procedure.effective_config`).
     """
 
     out_dir: Path
     results: dict
     failed: dict
     resumed: tuple
+    experiment: object = None
+    notes: tuple = ()
+    config: object = None
 
 
-def _fit_manifest(records, config, seed, drivers):
+def _fit_manifest(data, config, seed, drivers, notes):
     return {"seed": int(seed), "config": config.to_dict(), "drivers": list(drivers),
+            "experiment": {"name": data.experiment.name, "hash": data.experiment.hash,
+                           "toml": data.experiment.to_toml()},
             "files": {d: {str(n): str(r.metadata.get("file", "")) for n, r in sorted(recs.items())}
-                      for d, recs in records.items()},
-            "versions": _versions()}
+                      for d, recs in data.records.items()},
+            "logs": {d: {str(n): f for n, f in sorted(v.items())} for d, v in data.logs.items()},
+            "notes": list(notes), "versions": _versions()}
 
 
 class _DriverTask:
     """Picklable task: fit one driver, write its result; returns (driver, result dict or error)."""
 
-    def __init__(self, out_dir, config, seed):
+    def __init__(self, out_dir, config, seed, experiment):
         self.out_dir = str(out_dir)
         self.config = config
         self.seed = seed
+        self.experiment = experiment
 
     def __call__(self, item):
         driver, records, W_fixed = item
-        return _fit_one(driver, records, Path(self.out_dir), self.config, self.seed, None, None, W_fixed)
+        return _fit_one(driver, records, Path(self.out_dir), self.config, self.seed, None, None, W_fixed,
+                        experiment=self.experiment)
 
 
-def _fit_one(driver, records, out_dir, config, seed, engine, progress, W_fixed=None):
+def _fit_one(driver, records, out_dir, config, seed, engine, progress, W_fixed=None, *, experiment=None):
     ddir = out_dir / driver
     try:
-        res = identify(records, config=config, seed=seed, engine=engine, progress=progress,
+        res = identify(records, experiment=experiment, config=config, seed=seed, engine=engine, progress=progress,
                        checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed)
     except KeyboardInterrupt:
         raise
@@ -140,17 +157,21 @@ def _write_summary(out_dir, results, failed):
         tmp.replace(out_dir / "summary.csv")
 
 
-def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int = 1, scheduler=None,
-               resume: bool = False, only=None, sampling=None, progress=None) -> CohortFit:
+def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int = 0, workers: int = 1,
+               scheduler=None, resume: bool = False, only=None, sampling=None, progress=None) -> CohortFit:
     """Fit every driver of a cohort (and the averaged driver).
 
     Parameters
     ----------
     data : path or sequence of paths
-        A cohort directory (with ``manifest.json``) or trial files.
+        A cohort directory (``manifest.json``, or ``manifest.csv`` of raw
+        logs) or trial files.
     out_dir : path
         Results directory.
     config : FitConfig
+    experiment : steerfeel.Experiment, str or os.PathLike, optional
+        The experiment (default: the one the cohort or its records carry,
+        else ``niu_cole_2024``); see :func:`identification.data.load_data`.
     seed : int
     workers : int
         Local worker processes (1: serial).
@@ -170,14 +191,21 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
     CohortFit
     """
     out_dir = Path(out_dir)
-    records = load_records(data, sampling=sampling, only=only, trials=config.trials)
+    loaded = load_data(data, experiment=experiment, sampling=sampling, only=only)
+    exp, records = loaded.experiment, loaded.records
+    config = effective_config(config, exp)
+    for d, recs in records.items():
+        check_driver_records(d, recs, trials=config.trials)
     drivers = sorted(records)
-    averaged = None
+    if AVERAGED in records:
+        raise sf.DataError(f"a driver is called '{AVERAGED}', the averaged driver's reserved id")
+    averaged, notes = None, []
     if config.averaged and len(drivers) >= 2:
-        averaged = average_driver(records)
-        if AVERAGED in records:
-            raise sf.DataError(f"a driver is called '{AVERAGED}', the averaged driver's reserved id")
-    manifest = _fit_manifest(records, config, seed, drivers + ([AVERAGED] if averaged else []))
+        try:
+            averaged = average_driver({d: {n: records[d][n] for n in config.trials} for d in drivers})
+        except sf.DataError as exc:
+            notes.append(f"averaged driver skipped: {' '.join(str(exc).split())}; every driver is fitted on its own")
+    manifest = _fit_manifest(loaded, config, seed, drivers + ([AVERAGED] if averaged else []), notes)
     fit_json = out_dir / "fit.json"
     if out_dir.exists() and any(out_dir.iterdir()):
         if not resume:
@@ -189,6 +217,9 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
         for key in ("seed", "config", "drivers"):
             if old.get(key) != json.loads(json.dumps(manifest[key])):
                 raise sf.SteerfeelError(f"{out_dir}: --resume with a different {key} than the interrupted run")
+        if (old.get("experiment") or {}).get("hash") != exp.hash:
+            raise sf.SteerfeelError(f"{out_dir}: --resume with a different experiment than the interrupted run "
+                                    f"({exp.name!r} {exp.short_hash})")
     out_dir.mkdir(parents=True, exist_ok=True)
     _atomic_json(fit_json, manifest)
 
@@ -212,7 +243,7 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
         parallel_averaged = not averaged_done and config.averaged_W == "scaled"
         n_tasks = len(todo) + parallel_averaged
         if n_tasks > 1 and engine.n_workers > 1:
-            task = _DriverTask(out_dir, config, seed)
+            task = _DriverTask(out_dir, config, seed, exp)
             items = [(d, records[d], None) for d in todo]
             if parallel_averaged:
                 items.append((AVERAGED, averaged, None))
@@ -222,7 +253,7 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
         else:
             for d in todo:
                 inner = engine if engine.n_workers > 1 else SerialEngine()
-                d_, res, msg = _fit_one(d, records[d], out_dir, config, seed, inner, progress)
+                d_, res, msg = _fit_one(d, records[d], out_dir, config, seed, inner, progress, experiment=exp)
                 _collect(d_, res, msg, results, failed, progress)
         if not averaged_done:
             W_fixed = None
@@ -233,11 +264,13 @@ def fit_cohort(data, out_dir, *, config: FitConfig, seed: int = 0, workers: int 
                     failed[AVERAGED] = "no individual driver's scaled W to average"
                 W_fixed = float(np.mean(Ws)) if Ws else None
             if AVERAGED not in failed:
-                d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed)
+                d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed,
+                                        experiment=exp)
                 _collect(d_, res, msg, results, failed, progress)
     _write_summary(out_dir, results, failed)
     _write_figures(out_dir, results, {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed)
-    return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed))
+    return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed), experiment=exp,
+                     notes=tuple(notes), config=config)
 
 
 def _write_figures(out_dir, results, records, failed):

@@ -122,7 +122,7 @@ import scipy.linalg
 
 import steerfeel as sf
 
-from .objective import identification_window, trial_for_record
+from .objective import identification_window, record_inputs, trial_for_record
 
 __all__ = ["MEASUREMENT_NOISE_FRACTION", "NOISE_INPUTS", "SmoothedRecord", "smooth_record",
            "estimate_activation_torque", "rms_activation_torque", "OriginLine", "fit_origin_line",
@@ -243,13 +243,7 @@ def _check_finite(record, names):
 
 
 def _measured_inputs(record, trial):
-    inputs = {"r": np.asarray(record.r, float), "T_d": np.asarray(record.T_d, float)}
-    for name in ("F_y", "M_z"):
-        if trial.std(name) > 0:
-            if name not in record:
-                raise sf.DataError(f"{record.metadata.get('file', '<record>')}: trial {trial.number} excites "
-                                   f"{name} but the record has no {name!r} column")
-            inputs[name] = np.asarray(record[name], float)
+    inputs = record_inputs(record, trial)
     _check_finite(record, [*inputs, "theta_sw"])
     return inputs
 
@@ -832,7 +826,7 @@ def measurement_noise_vs_signal(entries, *, window="identification", method="smo
                     sums[c] += float(np.dot(x, x)) + cov.var(c) * x.size
             count += sl.stop - sl.start
         trial_number = int(number)
-        out.append(TrialNoise(trial=trial_number, target_std=float(sf.trial(trial_number).std("r")),
+        out.append(TrialNoise(trial=trial_number, target_std=float(trial_for_record(recs[0]).std("r")),
                               stds={s: float(getattr(params, s)) for s in _CHANNEL_STD.values()},
                               rms={c: math.sqrt(sums[c] / count) for c in channels}))
     lines = {c: fit_origin_line([t.rms[c] for t in out], [t.stds[_CHANNEL_STD[c]] for t in out]) for c in channels}

@@ -18,7 +18,12 @@ from .plant import discrete_plant, internal_model, plant
 from .signals import SIGNALS, SIGNAL_UNITS
 from .riccati import RiccatiError, solve_dare
 from .simulation import simulate
-from .trials import TRIALS, Disturbance, Trial, trial
+from .trials import DISTURBANCE_INPUTS, RECORD_STD, TRIALS, Disturbance, Trial, trial
+from .design import (DEFAULT_EXPERIMENT, EXPERIMENTS, Experiment, ExperimentError, check_params_apparatus,
+                         experiment, experiment_from_header, read_record, record_experiment,
+                         resolve_experiment)
+from .logs import LogFormat
+from .manifest import Manifest, ManifestEntry, read_manifest
 from .cohort import atomic_directory
 
 __version__ = "0.1.0"
@@ -31,4 +36,6 @@ __all__ = [
     "TrialData", "read_trial_data", "write_trial_data", "simulate", "RiccatiError", "solve_dare",
     "FrequencyBand", "FrequencyResponse", "LoopMargins", "closed_loop_response", "driver_response", "loop_transfer",
     "open_visual_loop", "path_loop_margins", "atomic_directory",
+    "DISTURBANCE_INPUTS", "RECORD_STD", "DEFAULT_EXPERIMENT", "EXPERIMENTS", "Experiment", "ExperimentError",
+    "LogFormat", "Manifest", "ManifestEntry", "read_manifest", "check_params_apparatus", "experiment", "experiment_from_header", "read_record", "record_experiment", "resolve_experiment",
 ]

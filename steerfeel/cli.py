@@ -1,7 +1,7 @@
 """The ``steerfeel`` command line: a thin layer over the Python API.
 
 Commands: ``simulate``, ``cohort``, ``plot``, ``params``, ``fit``, ``table``, ``report``,
-``sensitivity``, ``sweep``, ``lanechange``, ``demo`` (run
+``sensitivity``, ``sweep``, ``lanechange``, ``experiment``, ``demo`` (run
 ``steerfeel COMMAND --help`` for options and examples).  Results go to
 stdout, progress and diagnostics to stderr.  Every user error (a
 :class:`~steerfeel.errors.SteerfeelError`, or misuse of the options) is
@@ -113,27 +113,46 @@ _seed_type = _int_type(0, "non-negative")
 _count_type = _int_type(1, "positive")
 
 
-def _get_trial(n):
-    from .trials import trial
+def _experiment_from_args(args):
+    """The experiment of ``--experiment`` (default ``niu_cole_2024``)."""
+    from .design import DEFAULT_EXPERIMENT, experiment
 
+    name = getattr(args, "experiment", None) or DEFAULT_EXPERIMENT
     try:
-        return trial(n)
+        return experiment(name)
+    except ParameterError as exc:
+        text = str(exc)
+        raise ParameterError(text if text.startswith("--experiment") else f"--experiment: {text}") from None
+
+
+def _get_trial(n, exp):
+    try:
+        return exp.trial(n)
     except ParameterError as exc:
         raise ParameterError(f"--trial: {exc}") from None
 
 
-def _params_from_args(args):
-    """DriverParams from --params / --set and --set-param."""
-    from .parameters import PARAMETER_SETS, DriverParams, load_params
+def _params_from_args(args, exp):
+    """DriverParams in the experiment's apparatus from --params / --set and --set-param.
 
+    The identified values come from the file, the named set or the
+    defaults; the fixed ones are the experiment's, and a file or
+    --set-param that states a different fixed value is refused.
+    """
+    from .design import check_params_apparatus
+    from .parameters import PARAMETER_SETS, load_params
+
+    source = "parameters"
     if getattr(args, "params", None):
-        params = load_params(args.params)
+        params = load_params(args.params, base=exp.params())
+        source = str(args.params)
     elif getattr(args, "set", None):
         if args.set not in PARAMETER_SETS:
             raise ParameterError(f"--set: unknown parameter set {args.set!r} (known: {', '.join(PARAMETER_SETS)})")
-        params = PARAMETER_SETS[args.set]
+        params = exp.params(**PARAMETER_SETS[args.set].identified())
     else:
-        params = DriverParams()
+        params = exp.params()
+    check_params_apparatus(params, exp, source=source)
     changes = {}
     for item in getattr(args, "set_param", None) or ():
         name, sep, value = item.partition("=")
@@ -150,6 +169,7 @@ def _params_from_args(args):
             params = params.replace(**changes)
         except ParameterError as exc:
             raise ParameterError(f"--set-param: {exc}") from None
+        check_params_apparatus(params, exp, source="--set-param")
     return params
 
 
@@ -197,26 +217,25 @@ def _cmd_simulate(args):
     from .simulation import simulate
 
     _check_extension(args.out, (".csv", ".mat"))
-    t = _get_trial(args.trial)
-    params = _params_from_args(args)
-    data = simulate(params, t, seed=args.seed, noise=not args.no_noise, driver=args.driver)
+    exp = _experiment_from_args(args)
+    t = _get_trial(args.trial, exp)
+    params = _params_from_args(args, exp)
+    data = simulate(params, t, seed=args.seed, noise=not args.no_noise, driver=args.driver, experiment=exp)
     write_trial_data(data, args.out)
     rms, start = _rms_after_discard(data, ("e", "theta_sw", "a_y"))
-    _out(f"wrote {args.out}: trial {t.number}, driver {args.driver}, seed {args.seed}, "
+    _out(f"wrote {args.out}: experiment {exp.name}, trial {t.number}, driver {args.driver}, seed {args.seed}, "
          f"{'noise-free' if args.no_noise else 'with driver noise'}, {data.n_samples} samples at dt = {t.dt:g} s")
     _out(f"RMS from {start:g} s: e {rms['e']:.4g} m, theta_sw {rms['theta_sw']:.4g} rad, "
          f"a_y {rms['a_y']:.4g} m/s^2")
     return EXIT_OK
 
 
-def _summary_lines(summary, n_drivers):
-    from .trials import trial
-
-    lines = [f"RMS after the first 60 s (identification + validation windows), mean of {n_drivers} driver(s):",
+def _summary_lines(summary, n_drivers, exp):
+    lines = [f"RMS after the discard window (identification + validation windows), mean of {n_drivers} driver(s):",
              f"  {'trial':<6}{'e [m]':>9}{'theta_sw [rad]':>16}{'a_y [m/s^2]':>13}   description"]
     for n, v in summary.items():
-        lines.append(f"  {n:<6}{v['e']:>9.3f}{v['theta_sw']:>16.3f}{v['a_y']:>13.3f}   {trial(n).name}")
-    if 2 in summary and 3 in summary:
+        lines.append(f"  {n:<6}{v['e']:>9.3f}{v['theta_sw']:>16.3f}{v['a_y']:>13.3f}   {exp.trial(n).name}")
+    if 2 in summary and 3 in summary and exp.name == "niu_cole_2024":
         s2, s3 = summary[2], summary[3]
         lines.append("")
         lines.append("Trial 3 (trail d = 0.03 m: steering torque feedback) vs trial 2 (no trail):")
@@ -231,28 +250,41 @@ def _summary_lines(summary, n_drivers):
 def _cmd_cohort(args):
     from .cohort import make_cohort
 
+    exp = _experiment_from_args(args)
     progress = _Progress()
     try:
         result = make_cohort(args.out, n_drivers=args.drivers, seed=args.seed, trials=args.trials,
-                             noise=not args.no_noise, overwrite=args.overwrite, progress=progress)
+                             noise=not args.no_noise, overwrite=args.overwrite, progress=progress, experiment=exp)
     finally:
         progress.done()
-    _out(f"wrote cohort {result.out_dir}: {len(result.params)} drivers x {len(args.trials)} trial(s) = "
-         f"{len(result.files)} records, seed {args.seed}")
+    n_trials = len(result.files) // max(len(result.params), 1)
+    _out(f"wrote cohort {result.out_dir}: experiment {exp.name}, {len(result.params)} drivers x {n_trials} "
+         f"trial(s) = {len(result.files)} records, seed {args.seed}")
     _out(f"  true parameters: {result.truth} and driver_XX.toml; index: {result.manifest}")
     _out(f"  unstable draws redrawn: {result.redraws}")
     for reason in result.redraw_reasons:
         _out(f"    {reason}")
     _out("")
-    for line in _summary_lines(result.summary(), len(result.params)):
+    for line in _summary_lines(result.summary(), len(result.params), exp):
         _out(line)
     return EXIT_OK
 
 
-def _read_records(paths, sampling):
-    from .io import read_trial_data
+def _read_records(paths, sampling, experiment=None):
+    """Records of the files; with ``experiment``, checked against it and given its header (windows included);
+    without, a record that states no windows gets those of its own experiment's trial."""
+    from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, read_record, record_experiment
 
-    return [read_trial_data(p, sampling=sampling) for p in paths]
+    out = []
+    for p in paths:
+        rec = read_record(p, sampling=sampling, experiment=experiment)
+        if experiment is None and not rec.metadata.get("windows"):
+            own = record_experiment(rec) or EXPERIMENTS[DEFAULT_EXPERIMENT]
+            n = rec.metadata.get("trial")
+            if n in own.trials:
+                rec.metadata["windows"] = {w: list(v) for w, v in own.trial(n).windows.items()}
+        out.append(rec)
+    return out
 
 
 def _cmd_plot(args):
@@ -260,7 +292,8 @@ def _cmd_plot(args):
 
     _check_extension(args.out, tuple(FIGURE_FORMATS))
     window = _parse_window(args.window)
-    records = _read_records(args.files, args.sampling)
+    exp = _experiment_from_args(args) if args.experiment else None
+    records = _read_records(args.files, args.sampling, exp)
     fig = plot_time_histories(records, signals=args.signals, window=window)
     save_figure(fig, args.out)
     names = resolve_signals(records, args.signals)
@@ -271,7 +304,7 @@ def _cmd_plot(args):
 def _cmd_params(args):
     from .parameters import save_params
 
-    params = _params_from_args(args)
+    params = _params_from_args(args, _experiment_from_args(args))
     if args.out:
         _check_extension(args.out, (".toml",))
         try:
@@ -287,9 +320,11 @@ def _cmd_params(args):
 
 def _cmd_demo(args):
     from .cohort import atomic_directory, make_cohort, trial_file_name
+    from .design import DEFAULT_EXPERIMENT, EXPERIMENTS
     from .io import read_trial_data
     from .plotting import plot_time_histories, save_figure
 
+    cohort_experiment = EXPERIMENTS[DEFAULT_EXPERIMENT]
     out = Path(args.out)
     seed = args.seed
     n_drivers = args.drivers
@@ -313,7 +348,7 @@ def _cmd_demo(args):
             lines = [f"steerfeel {__version__} demo: {n_drivers} synthetic drivers drawn around the default "
                      f"driver, trials {', '.join(map(str, DEMO_TRIALS))}, seed {seed}",
                      f"(unstable draws redrawn: {cohort.redraws})", ""]
-            lines += _summary_lines(summary, n_drivers)
+            lines += _summary_lines(summary, n_drivers, cohort_experiment)
             (tmp / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
             marker = {"steerfeel_version": __version__, "seed": seed, "drivers": drivers,
                       "trials": list(DEMO_TRIALS), "figures": figures, "cohort": "cohort",
@@ -413,19 +448,28 @@ Examples:
   steerfeel sensitivity --method sobol --params c_a,k_r,q_e --trial 3 --n 256 --out sens
   steerfeel sweep k_r --range 0:15:16 --trial 1 --out sweep_kr
 
+Your own study (docs/experiment.md, "Fit your own study"):
+  steerfeel experiment show > mystudy.toml             edit: car, speed, steering, trials, [logs]
+  steerfeel experiment check mystudy.toml --data logs  dry run: every log read, problems listed
+  steerfeel fit logs --experiment mystudy.toml --out fit
+
 Errors are reported as one line on stderr with exit status 2.
 """
 
 _SIMULATE_EPILOG = """\
 The disturbance histories depend on --seed only (every driver sees the same
 ones, as in the experiment); the driver's noise on --seed, the trial and
---driver.  Noise standard deviations are per sample at dt = 0.01 s.
+--driver.  Noise standard deviations are per sample at the experiment's dt
+(0.01 s in niu_cole_2024).  The record's header carries the experiment, so
+'steerfeel fit' uses it without being told; a parameter file's fixed
+parameters must be the experiment's apparatus (or be left out).
 
 Examples:
   steerfeel simulate --trial 3 --seed 1 --out trial3.csv
   steerfeel simulate --trial 1 --set cocontracted --seed 1 --driver D07 --out d07_t1.mat
   steerfeel simulate --trial 2 --set-param k_r=10 --set-param q_e=300 --seed 5 --no-noise --out t2.csv
   steerfeel simulate --trial 3 --params mydriver.toml --seed 1 --out t3.csv
+  steerfeel simulate --experiment mystudy.toml --trial 1 --seed 1 --out mine_t1.csv
 """
 
 _COHORT_EPILOG = """\
@@ -440,6 +484,7 @@ Examples:
   steerfeel cohort --drivers 13 --seed 1 --out cohort
   steerfeel cohort --drivers 5 --seed 7 --trials 2 3 --out small
   steerfeel cohort --drivers 13 --seed 1 --out cohort --overwrite
+  steerfeel cohort --experiment mystudy.toml --drivers 6 --seed 1 --out mine
 """
 
 _PLOT_EPILOG = """\
@@ -502,6 +547,7 @@ Examples:
   steerfeel fit cohort13 --only driver_01,driver_02 --profile quick --workers 2 --out fit_quick
   steerfeel fit d01_t1.csv d01_t2.csv d01_t3.csv --profile ci --out fit_d01
   steerfeel fit cohort13 --scheduler tcp://10.0.0.5:8786 --out fit13
+  steerfeel fit mylogs --experiment mystudy.toml --out fit_mine     (mylogs/manifest.csv: file,driver,trial)
 """
 
 
@@ -553,13 +599,15 @@ def _cmd_fit(args):
             print(f"{ev['driver']}: finished", file=sys.stderr, flush=True)
 
     try:
-        fit = fit_cohort(args.data, args.out, config=config, seed=args.seed, workers=args.workers,
-                         scheduler=args.scheduler, resume=args.resume, only=only, sampling=args.sampling,
-                         progress=progress)
+        fit = fit_cohort(args.data, args.out, config=config, experiment=args.experiment, seed=args.seed,
+                         workers=args.workers, scheduler=args.scheduler, resume=args.resume, only=only,
+                         sampling=args.sampling, progress=progress)
     except KeyboardInterrupt:
         print(f"steerfeel: interrupted; finished stages are kept in {args.out}: continue with --resume",
               file=sys.stderr)
         return 130
+    exp = fit.experiment
+    _out(f"experiment {exp.name} ({exp.short_hash}): trials {', '.join(map(str, fit.config.trials))}")
     for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):
         res = fit.results[driver]
         _out(f"== {driver} ==")
@@ -573,8 +621,15 @@ def _cmd_fit(args):
                  f"{', '.join(res.flags['unseen'])}")
         for pair in res.flags.get("correlated") or ():
             _out(pair["message"])
+        if res.flags.get("snr"):
+            _out(res.flags["snr"])
+        for n, stds in sorted((res.experiment.get("record_stds") or {}).items()):
+            _out(f"trial {n}: disturbance std estimated from the record (std = 'record'): "
+                 + ", ".join(f"{k} {v:.4g}" for k, v in stds.items()))
         _out(f"W: {res.flags.get('W_scaling', '')}")
         _out()
+    for note in fit.notes:
+        _out(f"note: {note}")
     if fit.resumed:
         _out(f"kept from the interrupted run: {', '.join(fit.resumed)}")
     for driver, msg in sorted(fit.failed.items()):
@@ -618,7 +673,10 @@ examples:
 The log needs columns time [s], lane [m] (desired lateral position), wind [rad]
 (disturbance at the plant input), error [m] (lane minus vehicle position) and
 theta_sw [rad]. The sample period is the mean time step (the jitter is
-reported). The plant is the papers' K_S = 73, d_S = 40 double integrator. The
+reported). The plant is the papers' K_S = 73, d_S = 40 double integrator.
+There is no --experiment here: an experiment describes the neuromuscular
+model's apparatus and trials (car, steering system, disturbance filters), and
+the lane-change models drive a different, fixed plant with no such parameters. The
 model is fitted on the record after the first lane changes, and its ME is
 cross-validated on two folds (closed loop; open loop too for --method direct).
 """
@@ -795,6 +853,128 @@ def _cmd_table(args):
     return EXIT_OK
 
 
+_EXPERIMENT_EPILOG = """\
+An experiment is the study as data: the apparatus (car, speed, steering system,
+muscle constants), the trials (trail, dt, duration, windows, disturbance filters
+and stds), the fit's trials and cut-offs, optional search bounds, and how raw
+simulator logs are read.  Every key is documented in docs/experiment.md, with
+the walk-through "Fit your own study".  Commands take it with --experiment
+NAME|FILE.toml (default niu_cole_2024, the paper's).
+
+Examples:
+  steerfeel experiment show > mystudy.toml          the paper's experiment: the template to edit
+  steerfeel experiment check mystudy.toml           what it implies, and every problem
+  steerfeel experiment check mystudy.toml --data logs/   the dry run before a fit: read every log
+  steerfeel experiment show | steerfeel experiment check -
+"""
+
+
+def _cmd_experiment_help(args):
+    args.experiment_parser.print_help(sys.stderr)
+    return EXIT_USAGE
+
+
+def _cmd_experiment_show(args):
+    from .design import DEFAULT_EXPERIMENT, experiment
+
+    try:
+        exp = experiment(args.name or DEFAULT_EXPERIMENT)
+    except ParameterError as exc:
+        raise ParameterError(f"experiment show: {exc}") from None
+    sys.stdout.write(exp.to_toml())
+    return EXIT_OK
+
+
+def _load_experiment_file(name):
+    """(experiment or None, problems) of FILE or '-' (stdin)."""
+    from .design import Experiment, ExperimentError
+
+    try:
+        if name == "-":
+            exp = Experiment.from_text(sys.stdin.read(), source="<stdin>")
+        else:
+            exp = Experiment.from_toml(Path(name))
+    except ExperimentError as exc:
+        return None, exc.problems
+    return exp, []
+
+
+def _experiment_report(exp) -> list:
+    imp = exp.implications()
+    lines = [f"experiment {exp.name} ({exp.short_hash}): {len(exp.trials)} trial(s) at dt = {exp.dt:g} s; fit "
+             f"trials {', '.join(map(str, exp.fit_trials))}; SNR trials "
+             f"{', '.join(map(str, exp.snr_trials)) or 'none (the SNR stage is skipped)'}",
+             f"  car: U = {exp.apparatus['U']:g} m/s, steady-state yaw-rate gain {imp['yaw_rate_gain']:.4g} 1/s per "
+             f"road-wheel angle ({imp['yaw_rate_gain_handwheel']:.4g} 1/s per handwheel angle, G = "
+             f"{exp.apparatus['G']:g}), understeer gradient {imp['understeer_gradient']:.4g} rad/(m/s^2)"
+             + (f", characteristic speed {imp['characteristic_speed']:.4g} m/s" if "characteristic_speed" in imp
+                else f", critical speed {imp['critical_speed']:.4g} m/s" if "critical_speed" in imp else "")]
+    modes = ", ".join(f"{f:.3g} Hz (damping ratio {z:.2f})" for f, z in imp["steering_modes"])
+    lines.append(f"  passive steering system (hands off, vehicle held straight): modes at {modes}")
+    for n, t in imp["trials"].items():
+        dists = []
+        for d in t["disturbances"]:
+            lo, hi = d["band"]
+            rms = "estimated from each record" if d["design_rms"] is None else f"design RMS {d['design_rms']:.4g}"
+            dists.append(f"{d['input']} ({rms}, -3 dB band {lo:.3g}-{hi:.3g} Hz)")
+        role = ", ".join(r for r, on in (("fit", t["fit"]), ("SNR", t["snr"])) if on) or "not fitted"
+        stab = (f"default driver stable (spectral radius {t['spectral_radius']:.6f})" if t["stable"] else
+                f"WARNING: default driver unstable: {t['reason']}")
+        lines.append(f"  trial {n} [{role}; f_c {t['cutoff']:g} Hz]: {'; '.join(dists)}; {stab}"
+                     + (f" ({t['note']})" if t.get("note") else ""))
+    if exp.logs is not None:
+        ch = ", ".join(f"{k} <- {c.column!r} [{c.unit}]" + (" x -1" if c.sign < 0 else "")
+                       + (f" x {c.scale:g}" if c.scale != 1 else "") for k, c in exp.logs.channels.items())
+        lines.append(f"  raw logs: {ch}; offsets removed: {', '.join(exp.logs.offsets) or 'none'}")
+    return lines
+
+
+def _cmd_experiment_check(args):
+    exp, problems = _load_experiment_file(args.file)
+    if exp is None:
+        for p in problems:
+            print(f"steerfeel: error: {' '.join(p.split())}", file=sys.stderr)
+        return EXIT_USAGE
+    for line in _experiment_report(exp):
+        _out(line)
+    if not args.data:
+        _out("usable: yes")
+        return EXIT_OK
+    from .design import check_data
+
+    rows = check_data(exp, args.data, sampling=args.sampling)
+    bad = [r for r in rows if r["problem"]]
+    _out(f"data {args.data}: {len(rows) - len(bad)} of {len(rows)} file(s) usable")
+    for r in rows:
+        if r["problem"]:
+            continue
+        bits = []
+        log = r["log"]
+        if log:
+            up, down = log["ratio"]
+            how = "kept" if (up, down) == (1, 1) else f"decimated by {down}" if up == 1 else f"resampled {up}/{down}"
+            bits.append(f"log every {log['log_dt']:.6g} s (jitter {100 * log['jitter']:.2g} %"
+                        + (", resampled" if log["action"] == "resample" else "") + f"), {how}")
+            if log["offsets"]:
+                bits.append("offsets removed " + ", ".join(f"{k} {v:.4g}" for k, v in log["offsets"].items()))
+            if log["absent"]:
+                bits.append(f"absent (zero): {', '.join(log['absent'])}")
+        rms = []
+        for name, v in r["rms"].items():
+            design = r["design_rms"].get(name)
+            rms.append(f"{name} {v:.4g}" + (f" (design {design:.4g}, x{v / design:.2f})" if design else ""))
+        bits.append("RMS over the identification window: " + ", ".join(rms))
+        if r["record_stds"]:
+            bits.append("std = 'record' -> " + ", ".join(f"{k} {v:.4g}" for k, v in r["record_stds"].items()))
+        _out(f"  {r['driver']} trial {r['trial']} ({Path(r['file']).name}): " + "; ".join(bits))
+    for r in bad:
+        print(f"steerfeel: error: {r['problem']}", file=sys.stderr)
+    if bad:
+        return EXIT_USAGE
+    _out("usable: yes")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``steerfeel`` command."""
     from .parameters import PARAMETER_SETS
@@ -811,6 +991,10 @@ def build_parser() -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help_, description=help_[0].upper() + help_[1:] + ".",
                               epilog=epilog, formatter_class=_Formatter, allow_abbrev=False)
 
+    def experiment_option(p, what="the apparatus and trials"):
+        p.add_argument("--experiment", metavar="NAME|FILE.toml",
+                       help=f"the experiment: {what} (default niu_cole_2024; docs/experiment.md)")
+
     def param_options(p):
         g = p.add_mutually_exclusive_group()
         g.add_argument("--params", metavar="FILE.toml", help="parameter file (TOML, as written by 'params --out')")
@@ -819,7 +1003,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="change one parameter (SI units; repeatable)")
 
     p = add("simulate", "simulate one driver in one trial and write the record", _SIMULATE_EPILOG)
-    p.add_argument("--trial", type=int, required=True, metavar="N", help="trial 1, 2, 3 (4, 5: trial-3 variants)")
+    p.add_argument("--trial", type=int, required=True, metavar="N",
+                   help="trial of the experiment (niu_cole_2024: 1, 2, 3; 4, 5 are trial-3 variants)")
+    experiment_option(p)
     param_options(p)
     p.add_argument("--seed", type=_seed_type, required=True, metavar="S", help="random seed (disturbances and noise)")
     p.add_argument("--driver", default="default", metavar="ID", help="driver id for the header and noise seed")
@@ -831,7 +1017,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drivers", type=_count_type, default=13, metavar="N", help="number of drivers (default 13)")
     p.add_argument("--seed", type=_seed_type, required=True, metavar="S", help="random seed")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist or be empty)")
-    p.add_argument("--trials", type=int, nargs="+", default=[1, 2, 3], metavar="N", help="trials (default 1 2 3)")
+    p.add_argument("--trials", type=int, nargs="+", default=None, metavar="N",
+                   help="trials (default the experiment's fit trials: 1 2 3 in niu_cole_2024)")
+    experiment_option(p)
     p.add_argument("--no-noise", action="store_true", help="noise-free responses")
     p.add_argument("--overwrite", action="store_true", help="replace an existing cohort directory")
     p.set_defaults(func=_cmd_cohort)
@@ -844,9 +1032,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--window", metavar="W", help="identification, validation or START:END in s (default: all)")
     p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
                    help="force the time base: mean time step or resampling (default: by jitter)")
+    experiment_option(p, "the records are checked against it and take its windows where they state none "
+                         "(default: each record's own)")
     p.set_defaults(func=_cmd_plot)
 
     p = add("params", "show or write a parameter set", _PARAMS_EPILOG)
+    experiment_option(p, "its apparatus gives the fixed parameters")
     param_options(p)
     p.add_argument("--out", metavar="FILE.toml", help="write the parameters as TOML instead of printing")
     p.set_defaults(func=_cmd_params)
@@ -856,6 +1047,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="RESULTS", help="results directory")
     p.add_argument("--profile", default="paper", metavar="NAME", help="paper (default), quick or ci")
     p.add_argument("--config", metavar="FILE.toml", help="settings overriding the profile")
+    p.add_argument("--experiment", metavar="NAME|FILE.toml",
+                   help="the experiment (default: the one the cohort or its records carry, else niu_cole_2024; "
+                        "needed to read raw logs listed in a manifest.csv)")
     p.add_argument("--only", metavar="DRIVER,...", help="fit only these drivers")
     p.add_argument("--steps", metavar="1,2,3,4", help="steps of the single-set procedure (default all)")
     p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
@@ -935,7 +1129,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--range", metavar="LO:HI[:N]", help="N evenly spaced values from LO to HI (default N = 11)")
     g.add_argument("--values", metavar="V1,V2,...", help="explicit values (SI units)")
     p.add_argument("--log", action="store_true", help="with --range: geometric spacing (LO > 0)")
-    p.add_argument("--trial", type=int, nargs="+", default=[1, 2, 3], metavar="N", help="trials (default 1 2 3)")
+    p.add_argument("--trial", type=int, nargs="+", default=None, metavar="N",
+                   help="trials (default the experiment's fit trials: 1 2 3 in niu_cole_2024)")
+    experiment_option(p)
     param_options(p)
     p.add_argument("--method", choices=("simulation", "stationary"), default="simulation",
                    help="simulation: seeded records, RMS after the first 60 s (default); stationary: exact "
@@ -954,6 +1150,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI[:log]",
                    help="range of one parameter [SI] (default its bounds; repeatable)")
     p.add_argument("--trial", type=int, nargs="+", default=[3], metavar="N", help="trials (default 3)")
+    experiment_option(p, "the apparatus and trials; --data records are checked against it")
     p.add_argument("--outputs", nargs="+", metavar="Q",
                    help="rms_e rms_theta_sw rms_T_a margin cost driver_mag (default the first four, "
                         "and cost with --data)")
@@ -977,6 +1174,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue an interrupted analysis in DIR")
     p.set_defaults(func=_cmd_sensitivity)
+
+    p = add("experiment", "show an experiment as TOML, or check one (and its data)", _EXPERIMENT_EPILOG)
+    esub = p.add_subparsers(dest="experiment_command", metavar="SUBCOMMAND", parser_class=_Parser)
+    q = esub.add_parser("show", help="print an experiment as TOML (the paper's by default: the template to edit)",
+                        description="Print an experiment as TOML: a named one (default niu_cole_2024) or a "
+                                    "file, normalised, every apparatus field with its unit.",
+                        epilog=_EXPERIMENT_EPILOG, formatter_class=_Formatter, allow_abbrev=False)
+    q.add_argument("name", nargs="?", metavar="NAME|FILE.toml", help="experiment (default niu_cole_2024)")
+    q.set_defaults(func=_cmd_experiment_show)
+    q = esub.add_parser("check", help="validate an experiment file, print what it implies; --data: read every log",
+                        description="Validate an experiment file and print what it implies: the car's "
+                                    "steady-state yaw-rate gain and understeer gradient, the passive steering "
+                                    "system's modes, each disturbance's design RMS and bandwidth, and whether "
+                                    "the default driver is stable in each trial.  Exit 0 when usable, 2 with "
+                                    "one line per problem otherwise.",
+                        epilog=_EXPERIMENT_EPILOG, formatter_class=_Formatter, allow_abbrev=False)
+    q.add_argument("file", metavar="FILE.toml", help="experiment file, or - for standard input")
+    q.add_argument("--data", metavar="DIR",
+                   help="a cohort directory (manifest.csv of raw logs, or manifest.json): read every file through "
+                        "the experiment and report its sampling, offsets, RMS against the design RMS, and problems")
+    q.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
+                   help="force the time base of the logs (default: by jitter)")
+    q.set_defaults(func=_cmd_experiment_check)
+    p.set_defaults(func=_cmd_experiment_help, experiment_parser=p)
 
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
@@ -1051,8 +1272,14 @@ def _cmd_sweep(args):
 
     sweep_parameter_info(args.param)  # unknown PARAM: one line, before any work
     values = _sweep_values(args)
-    trials = [_get_trial(n).number for n in args.trial]
-    params = _params_from_args(args)
+    exp = _experiment_from_args(args)
+    trials = [_get_trial(n, exp) for n in (args.trial or exp.fit_trials)]
+    for t in trials:
+        try:
+            t.check_numeric_stds()
+        except ParameterError as exc:
+            raise ParameterError(f"--trial: {exc}") from None
+    params = _params_from_args(args, exp)
     out = Path(args.out if args.out is not None else f"sweep_{args.param}")
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out}: exists and is not a directory")
@@ -1131,23 +1358,31 @@ def _parse_ranges(items):
     return ranges, scales
 
 
-def _sensitivity_targets(paths, prewhiten):
+def _sensitivity_targets(paths, prewhiten, exp):
     from identification.objective import TrialTarget
 
+    from .design import resolve_experiment
     from .io import read_trial_data
 
-    targets = []
+    records = []
     for path in paths or ():
         rec = read_trial_data(path)
         if rec.metadata.get("trial") is None:
             raise ParameterError(f"--data {path}: the record has no trial number in its header")
+        records.append(rec)
+    if not records:
+        return []
+    exp = resolve_experiment(records, experiment=exp)
+    targets = []
+    for rec in records:
+        rec = exp.prepare(rec)
         noise_model = None
         if prewhiten:
             from identification.config import profile
             from identification.procedure import fit_box_jenkins
 
             noise_model, _ = fit_box_jenkins(rec, profile("quick"))
-        targets.append(TrialTarget.from_record(rec, noise_model=noise_model))
+        targets.append(TrialTarget.from_record(rec, noise_model=noise_model, experiment=exp))
     return targets
 
 
@@ -1173,9 +1408,15 @@ def _cmd_sensitivity(args):
             parameter_info(n)
         except ParameterError as exc:
             raise ParameterError(f"--range: {exc}") from None
-    base = _params_from_args(argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param))
-    trials = [_get_trial(n) for n in args.trial]
-    targets = _sensitivity_targets(args.data, args.prewhiten)
+    exp = _experiment_from_args(args)
+    base = _params_from_args(argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param), exp)
+    trials = [_get_trial(n, exp) for n in args.trial]
+    for t in trials:
+        try:
+            t.check_numeric_stds()
+        except ParameterError as exc:
+            raise ParameterError(f"--trial: {exc}") from None
+    targets = _sensitivity_targets(args.data, args.prewhiten, exp if args.experiment else None)
     if args.method == "identifiability" and not targets:
         raise ParameterError("--method identifiability needs a data set (--data FILE ...)")
     outputs = tuple(args.outputs) if args.outputs else sens.DEFAULT_OUTPUTS + (("cost",) if targets else ())

@@ -18,7 +18,7 @@ Population model (``spread``, one number per identified parameter):
 * normal for the time shift ``t_s`` (it may be negative) with standard
   deviation 0.15 s;
 * every value is then clipped into the search bounds
-  (:func:`steerfeel.default_bounds`), so a fit can in principle recover it;
+  (:meth:`steerfeel.Experiment.search_bounds`), so a fit can in principle recover it;
 * the fixed parameters (vehicle, steering system, activation, tendon,
   reflex delay) are those of the base set for every driver.
 
@@ -45,11 +45,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .design import DEFAULT_EXPERIMENT, check_params_apparatus
+from .design import experiment as get_experiment
 from .driver import DriverModel
 from .errors import ParameterError, SteerfeelError
-from .parameters import IDENTIFIED, DriverParams, default_bounds, parameter_info, save_params
+from .parameters import IDENTIFIED, DriverParams, parameter_info, save_params
 from .simulation import simulate
-from .trials import trial as get_trial
 
 __all__ = [
     "DEFAULT_SPREAD",
@@ -162,7 +163,7 @@ def _check_seed(seed):
     return int(seed)
 
 
-def _check_trials(trials):
+def _check_trials(trials, exp):
     try:
         numbers = list(trials)
     except TypeError:
@@ -172,7 +173,8 @@ def _check_trials(trials):
     out = []
     for n in numbers:
         try:
-            t = get_trial(n)
+            t = exp.trial(n)
+            t.check_numeric_stds()
         except ParameterError as exc:
             raise ParameterError(f"--trials: {exc}") from None
         if t.number in out:
@@ -214,19 +216,28 @@ def _draw_one(rng, base, spread, bounds):
 
 
 def _instability(params, trials):
-    """'' if the closed loop is stable in every trial, else a one-line reason."""
-    for n in trials:
+    """'' if the closed loop is stable in every trial (Trial objects), else a one-line reason."""
+    for t in trials:
         try:
-            model = DriverModel(params, get_trial(n))
+            model = DriverModel(params, t)
         except SteerfeelError as exc:
-            return f"trial {n}: {exc}"
+            return f"trial {t.number}: {exc}"
         if not model.is_stable:
-            return f"trial {n}: {model.reason}"
+            return f"trial {t.number}: {model.reason}"
     return ""
 
 
+def _experiment_and_base(experiment, base):
+    exp = get_experiment(DEFAULT_EXPERIMENT if experiment is None else experiment)
+    if base is None:
+        return exp, exp.params()
+    check_params_apparatus(base, exp, source="base")
+    return exp, base
+
+
 def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = None, spread: dict | None = None,
-                    trials=(1, 2, 3), bounds: dict | None = None, max_redraws: int = 200) -> Population:
+                    trials=None, bounds: dict | None = None, max_redraws: int = 200,
+                    experiment=None) -> Population:
     """Draw a population of drivers, each with a stable closed loop in every trial.
 
     Parameters
@@ -239,19 +250,23 @@ def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = No
         :func:`steerfeel.simulation.simulate`), so the same seed gives the
         same population.
     base : DriverParams, optional
-        Centre of the population and source of the fixed parameters
-        (default ``DriverParams()``).
+        Centre of the population (default ``experiment.params()``: the
+        default driver in the experiment's apparatus); its fixed fields must
+        be the experiment's apparatus.
     spread : dict, optional
         Overrides of :data:`DEFAULT_SPREAD` (coefficient of variation [-],
         or standard deviation [s] for ``t_s``); 0 keeps a parameter at its
         base value.
-    trials : sequence of int
-        Trials in which every driver must have a stable closed loop.
+    trials : sequence of int, optional
+        Trials of the experiment in which every driver must have a stable
+        closed loop (default the experiment's fit trials).
     bounds : dict, optional
-        ``name -> (lower, upper)`` clipping bounds (default
-        :func:`steerfeel.default_bounds`).
+        ``name -> (lower, upper)`` clipping bounds over the experiment's
+        search bounds (:meth:`steerfeel.Experiment.search_bounds`).
     max_redraws : int
         Largest number of rejected draws in total before giving up.
+    experiment : Experiment, str or os.PathLike, optional
+        The experiment (default ``niu_cole_2024``).
 
     Returns
     -------
@@ -268,10 +283,11 @@ def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = No
     """
     n_drivers = _check_count(n_drivers)
     seed = _check_seed(seed)
-    trials = _check_trials(trials)
+    exp, base = _experiment_and_base(experiment, base)
+    trials = _check_trials(exp.fit_trials if trials is None else trials, exp)
+    trial_objs = [exp.trial(n) for n in trials]
     spread = _resolve_spread(spread)
-    base = DriverParams() if base is None else base
-    bounds = default_bounds() if bounds is None else default_bounds(**bounds)
+    bounds = exp.search_bounds(**(bounds or {}))
     rng = np.random.default_rng(np.random.SeedSequence([seed, _SEED_STREAM]))
     drivers, params, reasons = [], [], []
     for i in range(1, n_drivers + 1):
@@ -280,7 +296,7 @@ def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = No
         while True:
             attempt += 1
             candidate = _draw_one(rng, base, spread, bounds)
-            why = _instability(candidate, trials)
+            why = _instability(candidate, trial_objs)
             if not why:
                 break
             reasons.append(f"{did} draw {attempt}: {why}")
@@ -458,9 +474,9 @@ def _fmt(value: float) -> str:
     return repr(float(value))
 
 
-def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3), noise: bool = True,
+def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noise: bool = True,
                 base: DriverParams | None = None, spread: dict | None = None, overwrite: bool = False,
-                progress=None) -> Cohort:
+                progress=None, experiment=None) -> Cohort:
     """Simulate a synthetic cohort and write it to a directory.
 
     Writes, into ``out_dir``:
@@ -473,8 +489,9 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3)
     * ``truth.csv``: one row per driver, ``driver`` and the eleven identified
       parameters [SI] (written with ``repr``, so equal to the TOML values);
     * ``manifest.json``: seed, drivers, trials, population spread, redraw
-      count and reasons, steerfeel version, and one ``{file, driver, trial}``
-      entry per record.
+      count and reasons, steerfeel version, the experiment (name, hash and
+      TOML text: a fit of the cohort uses it) and one ``{file, driver,
+      trial}`` entry per record.
 
     Everything is built in a temporary sibling directory that is renamed
     into place at the end, so ``out_dir`` never holds a partial cohort.
@@ -487,8 +504,9 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3)
         Number of drivers [-].
     seed : int
         Seed of the population, the disturbances and the driver noises.
-    trials : sequence of int
-        Trials to simulate (1, 2, 3; 4, 5 are the trial-3 variants).
+    trials : sequence of int, optional
+        Trials of the experiment to simulate (default its fit trials: 1, 2,
+        3 in ``niu_cole_2024``, whose 4, 5 are the trial-3 variants).
     noise : bool
         Add the drivers' process and measurement noise.
     base, spread
@@ -499,6 +517,9 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3)
     progress : callable, optional
         Called as ``progress(step, total, text)`` before each simulation,
         ``step`` counting from 1, e.g. ``(3, 9, "driver_01 trial 3")``.
+    experiment : Experiment, str or os.PathLike, optional
+        The experiment (default ``niu_cole_2024``): apparatus, trials, and
+        the bounds the drawn values are clipped into.
 
     Returns
     -------
@@ -515,9 +536,9 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3)
 
     out_dir = Path(out_dir)
     _check_target(out_dir, overwrite, _MANIFEST)  # fail before any work
-    base = DriverParams() if base is None else base
-    pop = draw_population(n_drivers, seed=seed, base=base, spread=spread, trials=trials)
-    trial_objs = [get_trial(n) for n in pop.trials]
+    exp, base = _experiment_and_base(experiment, base)
+    pop = draw_population(n_drivers, seed=seed, base=base, spread=spread, trials=trials, experiment=exp)
+    trial_objs = [exp.trial(n) for n in pop.trials]
     total = len(pop.drivers) * len(trial_objs)
     entries, rms = [], {}
     with atomic_directory(out_dir, overwrite=overwrite, marker=_MANIFEST) as tmp:
@@ -528,7 +549,7 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3)
                 step += 1
                 if progress is not None:
                     progress(step, total, f"{did} trial {t.number}")
-                data = simulate(params, t, seed=pop.seed, noise=noise, driver=did)
+                data = simulate(params, t, seed=pop.seed, noise=noise, driver=did, experiment=exp)
                 name = trial_file_name(did, t.number)
                 data.to_csv(tmp / name)
                 mask = _analysed(data)
@@ -554,8 +575,9 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=(1, 2, 3)
                 "distribution": dict(DISTRIBUTION),
                 "spread": dict(pop.spread),
                 "spread_meaning": "coefficient of variation [-] for lognormal (median = base), std [s] for normal; "
-                                  "values clipped into steerfeel.default_bounds()",
+                                  "values clipped into the experiment's search bounds",
             },
+            "experiment": exp.header(),
             "redraws": pop.redraws,
             "redraw_reasons": list(pop.redraw_reasons),
             "files": entries,

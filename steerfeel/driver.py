@@ -414,7 +414,7 @@ class DriverModel:
         Y = lifted_response(self._A, self._B[:, used], self._C[rows], self._D[np.ix_(rows, used)], U)
         return {nm: Y[:, i] for i, nm in enumerate(names)}
 
-    def predict(self, r, T_d, *, outputs=("theta_sw",)):
+    def predict(self, r, T_d, *, F_y=None, M_z=None, outputs=("theta_sw",)):
         """Noise-free response to the target path and torque disturbance.
 
         Parameters
@@ -423,6 +423,9 @@ class DriverModel:
             Target path lateral position [m], one value per sample.
         T_d : ndarray
             Column torque disturbance [N m].
+        F_y, M_z : ndarray, optional
+            Lateral-force [N] and yaw-moment [N m] disturbances, for trials
+            that excite them (default zero).
         outputs : sequence of str
             Outputs to return (default ``theta_sw`` only; ``None`` for all).
 
@@ -431,7 +434,9 @@ class DriverModel:
         dict of str to ndarray
             From zero initial state at the start of the record.
         """
-        return self.response({"r": r, "T_d": T_d}, outputs=outputs)
+        inputs = {"r": r, "T_d": T_d}
+        inputs.update({k: v for k, v in (("F_y", F_y), ("M_z", M_z)) if v is not None})
+        return self.response(inputs, outputs=outputs)
 
     def noise_covariance(self, *, outputs=None) -> OutputCovariance:
         """Steady-state output covariance due to all driver noises.

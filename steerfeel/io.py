@@ -62,6 +62,7 @@ __all__ = [
     "resample_uniform",
     "read_trial_data",
     "write_trial_data",
+    "atomic_write_text",
     "JITTER_MEAN_LIMIT",
     "JITTER_RESAMPLE_LIMIT",
     "DT_CONSISTENCY_RTOL",
@@ -470,6 +471,18 @@ def _atomic_open(path, binary):
         if isinstance(exc, OSError):
             raise DataError(f"{src}: cannot write file ({_os_reason(exc)})") from exc
         raise
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write UTF-8 text to ``path`` atomically (a temporary file beside it, then :func:`os.replace`).
+
+    Raises
+    ------
+    DataError
+        The file cannot be written (nothing is left behind).
+    """
+    with _atomic_open(path, binary=False) as fh:
+        fh.write(text)
 
 
 # ----------------------------------------------------------------------------

@@ -13,7 +13,10 @@ import zlib
 import numpy as np
 
 from .driver import DriverModel
+from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
+from .design import experiment as get_experiment
 from .io import TrialData
+from .parameters import FIXED
 from .signals import SIGNAL_UNITS
 
 __all__ = ["simulate", "driver_noise", "noise_seed_sequence"]
@@ -42,15 +45,16 @@ def driver_noise(params, n_samples: int, rng: np.random.Generator) -> dict:
 
 
 def simulate(params, trial, *, seed: int, noise: bool = True, driver: str = "default",
-             model: DriverModel | None = None) -> TrialData:
+             model: DriverModel | None = None, experiment=None) -> TrialData:
     """Simulate one driver in one trial.
 
     Parameters
     ----------
     params : DriverParams
         Driver parameters.
-    trial : Trial
-        The trial (sample period, duration, disturbances).
+    trial : Trial or int
+        The trial (sample period, duration, disturbances), or a trial number
+        of ``experiment`` (default ``niu_cole_2024``).
     seed : int
         User seed.  The disturbance histories depend on ``seed`` only (the
         same for every driver, as in the experiment); the driver noises on
@@ -62,19 +66,37 @@ def simulate(params, trial, *, seed: int, noise: bool = True, driver: str = "def
         Driver id, written to the record and used to seed its noise.
     model : DriverModel, optional
         An already built closed loop for ``params`` and ``trial``.
+    experiment : Experiment, str or os.PathLike, optional
+        The experiment the record is simulated in: ``params``' fixed fields
+        must be its apparatus and ``trial`` one of its trials (a shorter
+        duration allowed); the record's header then carries it
+        (:meth:`steerfeel.Experiment.header`), so a fit uses it without
+        being told.
 
     Returns
     -------
     TrialData
-        ``time`` [s], ``r`` [m], ``T_d`` [N m] and the outputs of
-        :data:`RECORDED`, with metadata (trial, driver, dt, seed, noise,
-        units, windows, duration).
+        ``time`` [s], ``r`` [m], ``T_d`` [N m] (``F_y`` [N], ``M_z`` [N m]
+        where excited) and the outputs of :data:`RECORDED`, with metadata
+        (trial, driver, dt, seed, noise, units, windows, duration, trail
+        ``d``, ``apparatus``: the fixed parameters [SI], ``disturbances``:
+        input, filter and std of each, and ``experiment`` when given).
 
     Raises
     ------
+    ParameterError
+        A trial with ``std = "record"`` (fitting only), or parameters or a
+        trial that disagree with ``experiment``.
     UnstableClosedLoop
         If the driver's closed loop is unstable in this trial.
     """
+    exp = None if experiment is None else get_experiment(experiment)
+    if isinstance(trial, (int, np.integer)) and not isinstance(trial, bool):
+        trial = (exp or EXPERIMENTS[DEFAULT_EXPERIMENT]).trial(int(trial))
+    trial.check_numeric_stds()
+    if exp is not None:
+        check_params_apparatus(params, exp, source="params")
+        exp.check_trial(trial)
     model = DriverModel(params, trial) if model is None else model
     n = trial.n_samples
     dist = trial.disturbance_signals(seed, n_samples=n)
@@ -100,5 +122,10 @@ def simulate(params, trial, *, seed: int, noise: bool = True, driver: str = "def
         "d": trial.d,
         "units": {name: SIGNAL_UNITS[name] for name in ("time", *signals)},
         "source": "steerfeel.simulate",
+        "apparatus": {n: getattr(params, n) for n in FIXED},
+        "disturbances": [{"input": d.input, "num": list(d.num), "den": list(d.den), "std": d.std}
+                         for d in trial.disturbances],
     }
+    if exp is not None:
+        metadata["experiment"] = exp.header()
     return TrialData.from_arrays(trial.time(), metadata=metadata, **signals)

@@ -61,6 +61,7 @@ from .errors import ParameterError, UnstableClosedLoop
 from .parameters import FIXED, IDENTIFIED, DriverParams, parameter_info
 from .signals import SIGNAL_UNITS
 from .simulation import RECORDED, simulate
+from .design import experiment as get_experiment
 from .trials import Trial, trial as get_trial
 
 __all__ = ["METRICS", "METHODS", "SWEEP_PARAMETERS", "TRIAL_PARAMETERS", "SweepPoint", "SweepResult",
@@ -406,12 +407,14 @@ def _check_values(values, param):
     return tuple(out)
 
 
-def _check_trials(trials):
+def _check_trials(trials, exp=None):
     if isinstance(trials, (int, Trial)):
         trials = (trials,)
     objs = []
     for t in trials:
-        objs.append(t if isinstance(t, Trial) else get_trial(t))
+        objs.append(t if isinstance(t, Trial) else get_trial(t) if exp is None else exp.trial(t))
+    for t in objs:
+        t.check_numeric_stds()
     if not objs:
         raise ParameterError("trials: expected at least one trial")
     numbers_ = [t.number for t in objs]
@@ -422,7 +425,7 @@ def _check_trials(trials):
 
 def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 2, 3),
           method: str = "simulation", seed: int = 0, n_seeds: int = 1, outputs=METRICS,
-          map=None) -> SweepResult:
+          map=None, experiment=None) -> SweepResult:
     """RMS metrics against one parameter, per trial.
 
     Parameters
@@ -435,9 +438,10 @@ def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 
         Values of ``param`` [its unit, SI], in the order to report them.
     params : DriverParams, optional
         The parameter set the values are substituted into (default
-        ``DriverParams()``).
+        ``DriverParams()``, or ``experiment.params()``).
     trials : sequence of int or Trial
-        Trials (default 1, 2, 3; 4, 5 are the trial-3 variants).
+        Trials (default 1, 2, 3; 4, 5 are the trial-3 variants); numbers
+        are trials of ``experiment`` when given.
     method : {"simulation", "stationary"}
         The RMS definition (module docstring); default ``"simulation"``,
         the one used by ``steerfeel cohort`` and docs/model.md.
@@ -453,6 +457,9 @@ def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 
         ``map`` method of an :mod:`identification.engine` engine for
         parallel evaluation (``fn`` is a picklable module-level function).
         Default: the builtin serial ``map``.
+    experiment : Experiment, str or os.PathLike, optional
+        The experiment whose trials and apparatus are meant (default the
+        paper's, ``niu_cole_2024``).
 
     Returns
     -------
@@ -468,7 +475,8 @@ def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 
     """
     info = sweep_parameter_info(param)
     vals = _check_values(values, param)
-    trial_objs = _check_trials(trials)
+    exp = None if experiment is None else get_experiment(experiment)
+    trial_objs = _check_trials(trials, exp)
     if method not in METHODS:
         raise ParameterError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     outputs = _check_outputs(outputs)
@@ -476,7 +484,7 @@ def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 
         if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < lo:
             raise ParameterError(f"{name}: expected an integer >= {lo}, got {v!r}")
     seeds = tuple(range(int(seed), int(seed) + int(n_seeds))) if method == "simulation" else ()
-    base = DriverParams() if params is None else params
+    base = (DriverParams() if exp is None else exp.params()) if params is None else params
     if not isinstance(base, DriverParams):
         raise ParameterError(f"params: expected a DriverParams, got {type(base).__name__}")
     items = []

@@ -36,6 +36,8 @@ from .lifted import lifted_response
 from .plant import zoh
 
 __all__ = [
+    "DISTURBANCE_INPUTS",
+    "RECORD_STD",
     "Disturbance",
     "Trial",
     "trial",
@@ -61,6 +63,14 @@ W_R_DEFAULT = 17.0
 """Per-sample std of the white noise behind r in trials 2 and 3 [m] (calibrated, docs/model.md)."""
 
 _NOISE_NAME = {"T_d": "w_T", "r": "w_r", "F_y": "w_F", "M_z": "w_M"}
+
+DISTURBANCE_INPUTS = ("r", "T_d", "F_y", "M_z")
+"""tuple of str: the plant inputs a trial's disturbances can drive (target path [m], column torque [N m],
+lateral force [N], yaw moment [N m])."""
+
+RECORD_STD = "record"
+"""str: the ``std`` of a :class:`Disturbance` to be estimated from the recorded disturbance when fitting
+(:meth:`steerfeel.Experiment.trial_for_record`); such a trial cannot be simulated."""
 
 
 def torque_filter(omega_T=OMEGA_T):
@@ -127,22 +137,130 @@ class Disturbance:
     ----------
     input : str
         Plant input it drives: ``"T_d"``, ``"r"``, ``"F_y"`` or ``"M_z"``.
-    std : float
-        Per-sample std of the white noise before the unit-gain filter, in the
-        unit of the input ([N m] for T_d, [m] for r).
+    std : float or str
+        Per-sample std of the white noise before the filter, in the unit of
+        the input ([N m] for T_d and M_z, [m] for r, [N] for F_y), > 0; or
+        :data:`RECORD_STD` (``"record"``): estimated from the recorded
+        disturbance when fitting.
     num, den : tuple of float
-        Continuous filter coefficients.
+        Continuous filter coefficients, highest power of s first; strictly
+        proper (leading zeros of ``num`` are dropped) and stable (every root
+        of ``den`` in the open left half plane).
+
+    Raises
+    ------
+    ParameterError
+        Unknown input, a std that is not a positive number or ``"record"``,
+        or a filter that is not strictly proper or not stable.
     """
 
     input: str
-    std: float
+    std: object
     num: tuple
     den: tuple
+
+    def __post_init__(self):
+        if self.input not in DISTURBANCE_INPUTS:
+            raise ParameterError(f"disturbance input {self.input!r} is not one of {', '.join(DISTURBANCE_INPUTS)}")
+        std = self.std
+        if std != RECORD_STD:
+            if isinstance(std, bool) or not isinstance(std, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(std) or std <= 0:
+                raise ParameterError(f"disturbance {self.input}: std must be a positive number or "
+                                     f"{RECORD_STD!r}, got {std!r}")
+            object.__setattr__(self, "std", float(std))
+        num = _coefficients(self.num, f"disturbance {self.input}: num")
+        den = _coefficients(self.den, f"disturbance {self.input}: den")
+        while len(num) > 1 and num[0] == 0.0:
+            num = num[1:]
+        if den[0] == 0.0:
+            raise ParameterError(f"disturbance {self.input}: the leading coefficient of den must not be 0")
+        if not any(num):
+            raise ParameterError(f"disturbance {self.input}: num is zero")
+        if len(num) >= len(den):
+            raise ParameterError(f"disturbance {self.input}: the filter is not strictly proper (num of degree "
+                                 f"{len(num) - 1}, den of degree {len(den) - 1})")
+        poles = np.roots(den)
+        if poles.size and not np.all(poles.real < 0.0):
+            worst = poles[np.argmax(poles.real)]
+            raise ParameterError(f"disturbance {self.input}: the filter is not stable (pole at "
+                                 f"{complex(worst):.6g} rad/s; every root of den needs a negative real part)")
+        object.__setattr__(self, "num", num)
+        object.__setattr__(self, "den", den)
 
     @property
     def noise_name(self) -> str:
         """Name of the unit white noise in the internal model (``w_T``, ``w_r``...)."""
         return _NOISE_NAME[self.input]
+
+    @property
+    def from_record(self) -> bool:
+        """True if the std is estimated from the recorded disturbance (``std = "record"``)."""
+        return self.std == RECORD_STD
+
+    def unit_rms(self, dt: float) -> float:
+        """Stationary RMS of the ZOH-discretised filter's output for unit white noise per sample [-].
+
+        The design RMS of the disturbance is ``std * unit_rms(dt)`` [unit of the input].
+        """
+        A, B, C = discrete_filter(self.num, self.den, float(dt))
+        P = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+        return float(np.sqrt((C @ P @ C.T)[0, 0]))
+
+    def bandwidth(self) -> tuple:
+        """The -3 dB band of the continuous filter ``(f_low, f_high)`` [Hz].
+
+        Where ``|H(j 2 pi f)|`` is at least its peak over ``sqrt(2)``;
+        ``f_low = 0`` for a low-pass filter.
+        """
+        return _half_power_band(self.num, self.den)
+
+
+def _coefficients(values, what):
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what}: expected a list of numbers, got {values!r}") from None
+    if not out:
+        raise ParameterError(f"{what}: expected at least one coefficient")
+    if not all(math.isfinite(v) for v in out):
+        raise ParameterError(f"{what}: coefficients must be finite, got {list(out)!r}")
+    return out
+
+
+def _half_power_band(num, den):
+    """``(f_low, f_high)`` [Hz] where the gain of num/den is within 3 dB of its peak."""
+    import scipy.optimize
+
+    roots = np.abs(np.concatenate([np.roots(den), np.roots(num) if len(num) > 1 else []]))
+    roots = roots[roots > 0]
+    lo = 1e-4 * (roots.min() if roots.size else 1.0)
+    hi = 1e4 * (roots.max() if roots.size else 1.0)
+    w = np.geomspace(lo, hi, 4000)
+
+    def gain(x):
+        s = 1j * np.asarray(x, float)
+        return np.abs(np.polyval(num, s) / np.polyval(den, s))
+
+    g = gain(w)
+    k = int(np.argmax(g))
+    if k == 0:  # the gain falls from 0 Hz: the peak is the DC gain (a low-pass)
+        peak = abs(num[-1] / den[-1]) if den[-1] != 0 else g[0]
+    else:  # refine the peak between the grid's neighbours
+        res = scipy.optimize.minimize_scalar(lambda x: -float(gain(math.exp(x))), method="bounded",
+                                             bounds=(math.log(w[k - 1]), math.log(w[min(k + 1, w.size - 1)])),
+                                             options={"xatol": 1e-12})
+        peak = max(g[k], -res.fun)
+    half = peak / math.sqrt(2.0)
+
+    def crossing(i0, i1):
+        return scipy.optimize.brentq(lambda x: float(gain(x)) - half, w[i0], w[i1], xtol=1e-12 * w[i1])
+
+    below = np.flatnonzero(g[:k] < half)
+    f_low = 0.0 if not below.size else crossing(below[-1], below[-1] + 1) / (2 * math.pi)
+    above = np.flatnonzero(g[k:] < half)
+    f_high = math.inf if not above.size else crossing(k + above[0] - 1, k + above[0]) / (2 * math.pi)
+    return float(f_low), float(f_high)
 
 
 def _windows():
@@ -205,11 +323,47 @@ class Trial:
         return np.arange(self.n_samples) * self.dt
 
     def std(self, input_name: str) -> float:
-        """Per-sample white-noise std of one input (0 if not excited)."""
+        """Per-sample white-noise std of one input (0 if not excited).
+
+        Raises
+        ------
+        ParameterError
+            The std is ``"record"`` (see :meth:`check_numeric_stds`).
+        """
         for dist in self.disturbances:
             if dist.input == input_name:
+                self.check_numeric_stds()
                 return dist.std
         return 0.0
+
+    @property
+    def excited_inputs(self) -> tuple:
+        """The inputs the trial's disturbances drive, in declaration order (``("T_d",)``...)."""
+        return tuple(d.input for d in self.disturbances)
+
+    def check_numeric_stds(self) -> None:
+        """Refuse a trial whose disturbance stds are to be estimated from records (``std = "record"``).
+
+        Raises
+        ------
+        ParameterError
+            One line naming the trial and input: such a trial serves fitting
+            only (simulation, cohorts, sweeps and sensitivity need numbers).
+        """
+        for dist in self.disturbances:
+            if dist.from_record:
+                raise ParameterError(f"trial {self.number}: disturbance {dist.input} has std = {RECORD_STD!r}, which "
+                                     f"serves fitting only (estimated from a recorded disturbance); declare a number "
+                                     f"to simulate")
+
+    def with_stds(self, stds: dict) -> "Trial":
+        """Copy with some disturbances' per-sample stds replaced (``{input: std}``, SI units)."""
+        unknown = sorted(set(stds) - set(self.excited_inputs))
+        if unknown:
+            raise ParameterError(f"trial {self.number}: does not excite {unknown[0]!r}")
+        dists = tuple(dataclasses.replace(d, std=float(stds[d.input])) if d.input in stds else d
+                      for d in self.disturbances)
+        return dataclasses.replace(self, disturbances=dists)
 
     def replace(self, **changes) -> "Trial":
         """Copy with some fields changed (``dt``, ``duration``, ``d`` ...)."""
@@ -223,6 +377,7 @@ class Trial:
         list of dict
             ``input``, ``name`` (``w_T``...), ``std``, and ``A``, ``B``, ``C``.
         """
+        self.check_numeric_stds()
         out = []
         for dist in self.disturbances:
             A, B, C = discrete_filter(tuple(dist.num), tuple(dist.den), self.dt)
@@ -237,11 +392,8 @@ class Trial:
         dict of str to float
             Input name -> RMS, [N m] for T_d, [m] for r.
         """
-        out = {}
-        for f in self.discrete_filters():
-            P = scipy.linalg.solve_discrete_lyapunov(f["A"], f["B"] @ f["B"].T)
-            out[f["input"]] = float(f["std"] * np.sqrt(f["C"] @ P @ f["C"].T)[0, 0])
-        return out
+        self.check_numeric_stds()
+        return {d.input: float(d.std * d.unit_rms(self.dt)) for d in self.disturbances}
 
     def disturbance_signals(self, seed: int, *, n_samples: int | None = None) -> dict:
         """Realise the disturbances.

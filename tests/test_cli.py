@@ -161,8 +161,8 @@ def _cases(tmp, good, no_theta):
     (busy / "x.txt").write_text("x")
     out_csv, out_png = tmp / "out.csv", tmp / "out.png"
     return [
-        ("unknown trial", ["simulate", "--trial", "9", "--seed", "1", "--out", out_csv], "--trial: unknown trial 9",
-         out_csv),
+        ("unknown trial", ["simulate", "--trial", "9", "--seed", "1", "--out", out_csv],
+         "--trial: experiment 'niu_cole_2024' has no trial 9", out_csv),
         ("missing params file", ["simulate", "--trial", "1", "--params", tmp / "missing.toml", "--seed", "1",
                                  "--out", out_csv], "missing.toml: file not found", out_csv),
         ("unknown --set-param name", ["simulate", "--trial", "1", "--set-param", "k_rr=3", "--seed", "1",
@@ -194,7 +194,7 @@ def _cases(tmp, good, no_theta):
                                                "--out", busy], "busy: directory exists and is not empty",
          busy / "manifest.json"),
         ("cohort unknown trial", ["cohort", "--drivers", "1", "--seed", "1", "--trials", "1", "6",
-                                  "--out", tmp / "c"], "--trials: unknown trial 6", tmp / "c"),
+                                  "--out", tmp / "c"], "--trials: experiment 'niu_cole_2024' has no trial 6", tmp / "c"),
         ("cohort zero drivers", ["cohort", "--drivers", "0", "--seed", "1", "--out", tmp / "c"],
          "argument --drivers", tmp / "c"),
         ("demo into a foreign directory", ["demo", "--out", busy], "busy: not a steerfeel output directory",
@@ -293,7 +293,7 @@ def test_demo_end_to_end(tmp_path, capsys):
         assert fig.stat().st_size > 20_000
     manifest = json.loads((out / "cohort" / "manifest.json").read_text())
     assert len(manifest["files"]) == 9 and manifest["seed"] == 3
-    assert "RMS after the first 60 s" in stdout
+    assert "RMS after the discard window" in stdout
     assert "Trial 3 (trail d = 0.03 m" in stdout and "0.401 -> 0.370 m" in stdout
     assert "steerfeel fit" in stdout and "true vs identified" not in stdout
     assert str(out) in stdout

@@ -97,7 +97,7 @@ def test_gives_up_after_max_redraws():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(n_drivers=0), "--drivers"),
-    (dict(trials=(1, 9)), "--trials: unknown trial 9"),
+    (dict(trials=(1, 9)), "--trials: experiment .niu_cole_2024. has no trial 9"),
     (dict(trials=(2, 2)), "--trials: trial 2 is given twice"),
     (dict(trials=()), "--trials: no trial"),
     (dict(spread={"m": 0.1}), "'m' is not an identified parameter"),

@@ -73,15 +73,21 @@ def test_averaged_driver_is_the_mean_of_identical_histories(cohort):
         assert av[n].metadata["driver"] == "averaged"
 
 
-def test_averaging_refuses_different_histories(tmp_path):
+def test_different_histories_skip_only_the_averaged_driver(tmp_path):
+    """Drivers whose disturbance histories differ are fitted on their own; the averaged driver is skipped
+    with a note (issue 11), not the whole cohort failed."""
     def shift(driver, n, rec):
         if driver == "driver_02" and n == 2:
             rec.signals["r"] = rec.signals["r"] * 1.01
 
     make_short_cohort(tmp_path, perturb=shift)
     with pytest.raises(sf.DataError, match="disturbance 'r' differs"):
-        fit_cohort(tmp_path, tmp_path / "out", config=CI, seed=0)
-    assert not (tmp_path / "out").exists()  # failed before any computation or output
+        average_driver(load_records(tmp_path))
+    fast = CI.replace(steps=(1,), trials=(1, 2), snr=False)
+    fit = fit_cohort(tmp_path, tmp_path / "out", config=fast, seed=0)
+    assert set(fit.results) == {"driver_01", "driver_02"} and not fit.failed
+    assert len(fit.notes) == 1 and "averaged driver skipped" in fit.notes[0] and "'r' differs" in fit.notes[0]
+    assert json.loads((tmp_path / "out" / "fit.json").read_text())["notes"] == list(fit.notes)
 
 
 def test_fit_writes_results_that_feed_back_into_the_model(serial_fit):

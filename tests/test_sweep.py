@@ -290,7 +290,7 @@ def test_cli_sweep_range_with_set_param(tmp_path, capsys):
     (["sweep", "k_r", "--range", "0:1:1"], "N >= 2"),
     (["sweep", "k_r", "--range", "0:1", "--log"], "LO > 0"),
     (["sweep", "k_r", "--values", "1,x"], "--values: expected numbers"),
-    (["sweep", "k_r", "--values", "1", "--trial", "9"], "--trial: unknown trial 9"),
+    (["sweep", "k_r", "--values", "1", "--trial", "9"], "--trial: experiment 'niu_cole_2024' has no trial 9"),
     (["sweep", "k_r"], "one of the arguments --range --values is required"),
     (["sweep", "U", "--values", "0"], "U = 0"),
     (["sweep", "k_r", "--values", "1", "--set-param", "bogus=1"], "--set-param: unknown parameter 'bogus'"),
