@@ -720,7 +720,17 @@ def _meta(root: Path, manifest: dict, results) -> str:
     def listed(values):
         return ", ".join(map(str, values or [])) or unknown
 
+    head = manifest.get("experiment") or next((r.experiment for r in results.values() if r.experiment), None)
+    try:
+        exp = sf.experiment_from_header(head, source="fit.json") or sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
+        app = exp.apparatus
+        exp_html = (f"{_e(exp.name)} (<code>{_e(exp.short_hash)}</code>): U = {app['U']:g} m/s, m = {app['m']:g} kg, "
+                    f"G = {app['G']:g}, trials {_e(', '.join(map(str, sorted(exp.trials))))} at dt = {exp.dt:g} s"
+                    f"<details><summary>definition (TOML)</summary><pre>{_e(exp.to_toml())}</pre></details>")
+    except sf.SteerfeelError as exc:
+        exp_html = f"<span class='flag'>{_e(_one_line(exc))}</span>"
     items = [("Results directory", f"<code>{_e(root.absolute())}</code>"),
+             ("Experiment", exp_html),
              ("Drivers", _e(", ".join(results)) + f" ({len(results)} with results)"),
              ("Trials", _e(listed(config.get("trials")))),
              ("Seed of the fit", _e(manifest.get("seed", next((r.seed for r in results.values()), unknown)))),

@@ -54,7 +54,7 @@ from .procedure import IdentificationResult
 from .report import _LATEX_NAMES, _write_text, parameter_rows, round_to_se
 
 __all__ = ["FORMATS", "KINDS", "SETS", "LITERATURE_COLUMNS", "SNR_PARAMETERS", "load_results", "load_literature",
-           "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables"]
+           "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables", "experiment_line"]
 
 FORMATS = ("latex", "markdown", "csv")
 """tuple of str: the table formats (``--format``)."""
@@ -134,6 +134,25 @@ def load_results(results_dir) -> dict:
     if not found:
         raise sf.DataError(f"{root}: no results (no <driver>/result.json; run 'steerfeel fit' first)")
     return {d: found[d] for d in sorted(found, key=_driver_key)}
+
+
+def experiment_line(results, *, fmt: str) -> str:
+    """One line naming the experiment(s) of the results (name and hash), for the top of a table.
+
+    LaTeX ``% experiment: ...`` (a comment), Markdown ``Experiment: ...`` (a
+    paragraph); CSV gets nothing, so that every CSV reader parses it (the
+    experiment is in each ``result.json``).  Results that predate
+    experiments count as ``niu_cole_2024``.
+    """
+    _check_fmt(fmt)
+    results = _normalise(results)
+    seen = {}
+    for res in results.values():
+        e = res.experiment or {"name": sf.DEFAULT_EXPERIMENT, "hash": sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT].hash}
+        seen.setdefault((e.get("name"), str(e.get("hash"))[:12]), []).append(res.driver)
+    text = "; ".join(f"{name} ({digest})" + (f" for {', '.join(ds)}" if len(seen) > 1 else "")
+                     for (name, digest), ds in seen.items())
+    return {"latex": f"% experiment: {text}\n", "markdown": f"Experiment: {text}\n\n", "csv": ""}[fmt]
 
 
 def _normalise(results) -> dict:

@@ -824,7 +824,7 @@ def _cmd_table(args):
               "drivers": lambda: tables.driver_table(results, fmt=args.format, sets=args.sets),
               "vaf": lambda: tables.vaf_table(results, fmt=args.format),
               "snr": lambda: tables.snr_table(results, fmt=args.format)}
-    parts = []
+    parts = [tables.experiment_line(results, fmt=args.format)]
     for kind in kinds:
         text = makers[kind]()
         if len(kinds) > 1:

@@ -419,7 +419,11 @@ def test_cli_table_prints_and_writes(fit_dir, tmp_path, capsys):
     target = tmp_path / "t3.tex"
     code, out, err = _run(["table", fit_dir, "--kind", "parameters", "--format", "latex", "--out", target], capsys)
     assert code == 0 and out.strip() == f"wrote {target}"
-    assert target.read_text(encoding="utf-8") == tables.parameter_table(tables.load_results(fit_dir), fmt="latex")
+    results = tables.load_results(fit_dir)
+    assert target.read_text(encoding="utf-8") == (tables.experiment_line(results, fmt="latex")
+                                                   + tables.parameter_table(results, fmt="latex"))
+    assert tables.experiment_line(results, fmt="latex") == (
+        f"% experiment: niu_cole_2024 ({sf.EXPERIMENTS['niu_cole_2024'].short_hash})\n")
 
 
 def test_cli_table_errors_are_one_line_exit_2(fit_dir, tmp_path, capsys):
