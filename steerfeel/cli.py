@@ -824,14 +824,14 @@ def _cmd_table(args):
               "drivers": lambda: tables.driver_table(results, fmt=args.format, sets=args.sets),
               "vaf": lambda: tables.vaf_table(results, fmt=args.format),
               "snr": lambda: tables.snr_table(results, fmt=args.format)}
-    parts = [tables.experiment_line(results, fmt=args.format)]
+    parts = []
     for kind in kinds:
         text = makers[kind]()
         if len(kinds) > 1:
             heading = _TABLE_HEADINGS[kind]
             text = {"latex": f"% {heading}\n", "markdown": f"## {heading}\n\n", "csv": f"# {kind}\n"}[args.format] + text
         parts.append(text)
-    text = "\n".join(parts)
+    text = tables.experiment_line(results, fmt=args.format) + "\n".join(parts)
     if not args.out:
         sys.stdout.write(text)
         return EXIT_OK

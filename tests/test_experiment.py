@@ -344,3 +344,38 @@ def test_parameter_files_must_match_the_apparatus(tmp_path, capsys):
     assert sf.load_params(tmp_path / "w.toml").U == 20.0
     assert main(argv + ["--set-param", "U=30"]) == 2
     assert "--set-param: fixed parameter U = 30 m/s differs" in capsys.readouterr().err
+
+
+def test_commands_take_the_experiment(tmp_path, capsys):
+    """cohort writes the experiment into its manifest and records; fit's loader picks it up unasked; plot takes
+    the experiment's windows for a record that states none; sweep runs in its apparatus."""
+    from identification.data import load_data
+
+    e = sf.Experiment.from_toml(FULL.replace('std = "record"', "std = 12.0").replace("200.0", "60.0")
+                                .replace("150.0", "50.0"))  # 60 s trials
+    path = tmp_path / "e.toml"
+    e.to_toml(path)
+    cohort = tmp_path / "c"
+    assert main(["cohort", "--experiment", str(path), "--drivers", "2", "--seed", "3", "--trials", "1", "2",
+                 "--out", str(cohort)]) == 0
+    assert "experiment every key" in capsys.readouterr().out
+    data = load_data(cohort)
+    assert data.experiment == e and set(data.records) == {"driver_01", "driver_02"}
+    assert all(sf.record_experiment(r) == e for recs in data.records.values() for r in recs.values())
+    rec = sf.read_trial_data(cohort / "driver_01_trial_2.csv")
+    bare = sf.TrialData.from_arrays(rec.time, metadata={"trial": 2, "driver": "x"}, r=rec.r, T_d=rec.T_d,
+                                    theta_sw=rec.theta_sw)
+    bare.to_csv(tmp_path / "bare.csv")
+    fig = tmp_path / "f.png"
+    assert main(["plot", str(tmp_path / "bare.csv"), "--window", "identification", "--out", str(fig)]) == 2
+    # without --experiment the record takes niu_cole_2024's windows (its trial 2: 60-240 s)
+    assert "window 'identification' [60, 240) s is outside the record" in capsys.readouterr().err
+    assert main(["plot", str(tmp_path / "bare.csv"), "--experiment", str(path), "--window", "identification",
+                 "--out", str(fig)]) == 0 and fig.is_file()
+    capsys.readouterr()
+    out = tmp_path / "sw"
+    assert main(["sweep", "U", "--values", "15,25", "--experiment", str(path), "--trial", "2", "--method",
+                 "stationary", "--out", str(out)]) == 0
+    assert (out / "sweep.csv").is_file()
+    with pytest.raises(sf.DataError, match="dt = 0.02 s, but experiment 'niu_cole_2024' analyses"):
+        load_data(cohort, experiment="niu_cole_2024")
