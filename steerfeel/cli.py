@@ -132,27 +132,42 @@ def _get_trial(n, exp):
         raise ParameterError(f"--trial: {exc}") from None
 
 
-def _params_from_args(args, exp):
-    """DriverParams in the experiment's apparatus from --params / --set and --set-param.
+def _numeric_trials(numbers, exp):
+    """Trials of the experiment for a forward study: their stds must be numbers, not "record"."""
+    trials = [_get_trial(n, exp) for n in numbers]
+    for t in trials:
+        try:
+            t.check_numeric_stds()
+        except ParameterError as exc:
+            raise ParameterError(f"--trial: {exc}") from None
+    return trials
 
-    The identified values come from the file, the named set or the
-    defaults; the fixed ones are the experiment's, and a file or
-    --set-param that states a different fixed value is refused.
+
+def _params_from_args(args, exp=None):
+    """DriverParams from --params / --set and --set-param.
+
+    With an explicit experiment (``exp``): the identified values come from the
+    file, the named set or the defaults, the fixed ones are the
+    experiment's, and a file or --set-param that states a different fixed
+    value is refused.  Without one: the parameters as given (a file's fixed
+    values kept), as before experiments existed.
     """
     from .design import check_params_apparatus
-    from .parameters import PARAMETER_SETS, load_params
+    from .parameters import PARAMETER_SETS, DriverParams, load_params
 
+    base = DriverParams() if exp is None else exp.params()
     source = "parameters"
     if getattr(args, "params", None):
-        params = load_params(args.params, base=exp.params())
+        params = load_params(args.params, base=base)
         source = str(args.params)
     elif getattr(args, "set", None):
         if args.set not in PARAMETER_SETS:
             raise ParameterError(f"--set: unknown parameter set {args.set!r} (known: {', '.join(PARAMETER_SETS)})")
-        params = exp.params(**PARAMETER_SETS[args.set].identified())
+        params = base.replace(**PARAMETER_SETS[args.set].identified())
     else:
-        params = exp.params()
-    check_params_apparatus(params, exp, source=source)
+        params = base
+    if exp is not None:
+        check_params_apparatus(params, exp, source=source)
     changes = {}
     for item in getattr(args, "set_param", None) or ():
         name, sep, value = item.partition("=")
@@ -169,8 +184,14 @@ def _params_from_args(args, exp):
             params = params.replace(**changes)
         except ParameterError as exc:
             raise ParameterError(f"--set-param: {exc}") from None
-        check_params_apparatus(params, exp, source="--set-param")
+        if exp is not None:
+            check_params_apparatus(params, exp, source="--set-param")
     return params
+
+
+def _explicit_experiment(args):
+    """The experiment of --experiment when it is given, else None."""
+    return _experiment_from_args(args) if getattr(args, "experiment", None) else None
 
 
 def _parse_window(text):
@@ -216,15 +237,29 @@ def _cmd_simulate(args):
     from .io import write_trial_data
     from .simulation import simulate
 
+    from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
+
     _check_extension(args.out, (".csv", ".mat"))
-    exp = _experiment_from_args(args)
+    explicit = _explicit_experiment(args)
+    exp = explicit or EXPERIMENTS[DEFAULT_EXPERIMENT]
     t = _get_trial(args.trial, exp)
-    params = _params_from_args(args, exp)
+    params = _params_from_args(args, explicit)
+    note = ""
+    if explicit is None:
+        try:
+            check_params_apparatus(params, exp)
+        except ParameterError:  # another car without an experiment: the record states its apparatus
+            exp = None
+            note = (f"note: the parameters' apparatus is not that of {DEFAULT_EXPERIMENT}; the record states it "
+                    f"in its header, and fitting it needs an experiment with this apparatus (docs/experiment.md)")
     data = simulate(params, t, seed=args.seed, noise=not args.no_noise, driver=args.driver, experiment=exp)
     write_trial_data(data, args.out)
     rms, start = _rms_after_discard(data, ("e", "theta_sw", "a_y"))
-    _out(f"wrote {args.out}: experiment {exp.name}, trial {t.number}, driver {args.driver}, seed {args.seed}, "
+    where = f"experiment {exp.name}, " if exp is not None else ""
+    _out(f"wrote {args.out}: {where}trial {t.number}, driver {args.driver}, seed {args.seed}, "
          f"{'noise-free' if args.no_noise else 'with driver noise'}, {data.n_samples} samples at dt = {t.dt:g} s")
+    if note:
+        _out(note)
     _out(f"RMS from {start:g} s: e {rms['e']:.4g} m, theta_sw {rms['theta_sw']:.4g} rad, "
          f"a_y {rms['a_y']:.4g} m/s^2")
     return EXIT_OK
@@ -304,7 +339,7 @@ def _cmd_plot(args):
 def _cmd_params(args):
     from .parameters import save_params
 
-    params = _params_from_args(args, _experiment_from_args(args))
+    params = _params_from_args(args, _explicit_experiment(args))
     if args.out:
         _check_extension(args.out, (".toml",))
         try:
@@ -1273,13 +1308,8 @@ def _cmd_sweep(args):
     sweep_parameter_info(args.param)  # unknown PARAM: one line, before any work
     values = _sweep_values(args)
     exp = _experiment_from_args(args)
-    trials = [_get_trial(n, exp) for n in (args.trial or exp.fit_trials)]
-    for t in trials:
-        try:
-            t.check_numeric_stds()
-        except ParameterError as exc:
-            raise ParameterError(f"--trial: {exc}") from None
-    params = _params_from_args(args, exp)
+    trials = _numeric_trials(args.trial or exp.fit_trials, exp)
+    params = _params_from_args(args, _explicit_experiment(args))
     out = Path(args.out if args.out is not None else f"sweep_{args.param}")
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out}: exists and is not a directory")
@@ -1358,21 +1388,9 @@ def _parse_ranges(items):
     return ranges, scales
 
 
-def _sensitivity_targets(paths, prewhiten, exp):
+def _sensitivity_targets(records, prewhiten, exp):
     from identification.objective import TrialTarget
 
-    from .design import resolve_experiment
-    from .io import read_trial_data
-
-    records = []
-    for path in paths or ():
-        rec = read_trial_data(path)
-        if rec.metadata.get("trial") is None:
-            raise ParameterError(f"--data {path}: the record has no trial number in its header")
-        records.append(rec)
-    if not records:
-        return []
-    exp = resolve_experiment(records, experiment=exp)
     targets = []
     for rec in records:
         rec = exp.prepare(rec)
@@ -1408,15 +1426,20 @@ def _cmd_sensitivity(args):
             parameter_info(n)
         except ParameterError as exc:
             raise ParameterError(f"--range: {exc}") from None
-    exp = _experiment_from_args(args)
-    base = _params_from_args(argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param), exp)
-    trials = [_get_trial(n, exp) for n in args.trial]
-    for t in trials:
-        try:
-            t.check_numeric_stds()
-        except ParameterError as exc:
-            raise ParameterError(f"--trial: {exc}") from None
-    targets = _sensitivity_targets(args.data, args.prewhiten, exp if args.experiment else None)
+    from .design import resolve_experiment
+    from .io import read_trial_data
+
+    records = [read_trial_data(p) for p in args.data or ()]
+    for path, rec in zip(args.data or (), records):
+        if rec.metadata.get("trial") is None:
+            raise ParameterError(f"--data {path}: the record has no trial number in its header")
+    explicit = _explicit_experiment(args)
+    # the experiment: --experiment, else the one the --data records carry, else niu_cole_2024
+    exp = resolve_experiment(records, experiment=explicit) if records else _experiment_from_args(args)
+    base = _params_from_args(argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param),
+                             explicit or (exp if records else None))
+    trials = _numeric_trials(args.trial, exp)
+    targets = _sensitivity_targets(records, args.prewhiten, exp)
     if args.method == "identifiability" and not targets:
         raise ParameterError("--method identifiability needs a data set (--data FILE ...)")
     outputs = tuple(args.outputs) if args.outputs else sens.DEFAULT_OUTPUTS + (("cost",) if targets else ())

@@ -33,7 +33,6 @@ References
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import hashlib
 import json

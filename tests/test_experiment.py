@@ -344,6 +344,20 @@ def test_parameter_files_must_match_the_apparatus(tmp_path, capsys):
     assert sf.load_params(tmp_path / "w.toml").U == 20.0
     assert main(argv + ["--set-param", "U=30"]) == 2
     assert "--set-param: fixed parameter U = 30 m/s differs" in capsys.readouterr().err
+    # without --experiment a parameter file's car is simulated as before, and the record says so: a fit of it in
+    # the default experiment is refused instead of using the paper's car
+    sf.save_params(sf.DriverParams(U=20.0), tmp_path / "mycar.toml")
+    mine = tmp_path / "mine.csv"
+    assert main(["simulate", "--trial", "3", "--params", str(tmp_path / "mycar.toml"), "--seed", "1",
+                 "--out", str(mine)]) == 0
+    assert "note: the parameters' apparatus is not that of niu_cole_2024" in capsys.readouterr().out
+    rec = sf.read_trial_data(mine)
+    assert rec.metadata["apparatus"]["U"] == 20.0 and "experiment" not in rec.metadata
+    with pytest.raises(sf.DataError, match="header apparatus U = 20 m/s, but experiment 'niu_cole_2024'"):
+        sf.resolve_experiment([rec])
+    plain = tmp_path / "plain.csv"
+    assert main(["simulate", "--trial", "3", "--seed", "1", "--out", str(plain)]) == 0
+    assert sf.read_trial_data(plain).metadata["experiment"]["name"] == "niu_cole_2024"
 
 
 def test_commands_take_the_experiment(tmp_path, capsys):
