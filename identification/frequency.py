@@ -584,7 +584,7 @@ def frequency_views(result, *, omega=None, trials=None, method="monte_carlo", le
         to :func:`steerfeel.frequency_plots.plot_frequency_responses`.
     """
     trials = sorted(result.box_jenkins) if trials is None else list(trials)
-    exp = result.experiment_()
+    exp = result.rebuild_experiment()
     out = {}
     for n in trials:
         t = n if isinstance(n, sf.Trial) else exp.trial(n)

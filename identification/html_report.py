@@ -459,7 +459,7 @@ def _margins_rows(results):
     for d, res in results.items():
         for n in _fitted_trials(res):
             try:
-                m = path_loop_margins(res.params, res.experiment_().trial(n))
+                m = path_loop_margins(res.params, res.rebuild_experiment().trial(n))
             except (sf.SteerfeelError, ArithmeticError, ValueError) as exc:
                 rows.append([_e(d), str(n), f"<span class='flag'>{_e(_one_line(exc))}</span>", "", "", "", ""])
                 continue
@@ -493,7 +493,7 @@ def _frequency_section(results, figures, workers=1):
     def closed_loop():
         bands, bjs = [], []
         for n in trials:
-            t = res.experiment_().trial(n)
+            t = res.rebuild_experiment().trial(n)
             w = frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
             key = _excited_key(t)
             if n in res.box_jenkins:
@@ -509,7 +509,7 @@ def _frequency_section(results, figures, workers=1):
 
     def driver_alone():
         n = 3 if 3 in trials else trials[-1]
-        t = res.experiment_().trial(n)
+        t = res.rebuild_experiment().trial(n)
         w = frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
         band = response_band(res, t, omega=w, kind="driver", keys=DEFAULT_KEYS["driver"], n_draws=FREQUENCY_DRAWS,
                              level=FREQUENCY_LEVEL, seed=seed, engine=engine)
@@ -697,7 +697,7 @@ def _flags_rows(results, failed):
             if sf_.get("at_bound"):
                 bits.append(f"at bound: {_status_list(sf_['at_bound'])}")
             snr_text = "; ".join(bits)
-        messages = [str(flags[k]) for k in ("W_scaling", "uncertainty") if flags.get(k)]
+        messages = [str(flags[k]) for k in ("W_scaling", "uncertainty", "snr") if flags.get(k)]
         messages += [c["message"] for c in flags.get("correlated") or ()]
         messages += [profile_interval_text(n, iv) for n, iv in (res.profile_intervals or {}).items()]
         unstable_html = f"<span class='flag'>{_e('; '.join(unstable))}</span>" if unstable else "–"

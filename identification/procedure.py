@@ -57,8 +57,8 @@ from .optimize import FitResult, minimize
 from .problem import Problem
 from .uncertainty import assess_uncertainty, profile_interval
 
-__all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_inputs", "effective_config", "fit_box_jenkins",
-           "validation_table"]
+__all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_inputs", "effective_config",
+           "fit_box_jenkins", "validation_table"]
 
 NEUROMUSCULAR = ("c_a", "I_arm", "k_r")
 STEP_FREE = {
@@ -267,7 +267,7 @@ class IdentificationResult:
         The experiment of the fit: ``name``, ``hash``, ``toml`` (its whole
         definition, :meth:`steerfeel.Experiment.to_toml`) and
         ``record_stds`` (``trial -> {input: std}`` estimated for the
-        disturbances declared ``std = "record"``); :meth:`experiment_`
+        disturbances declared ``std = "record"``); :meth:`rebuild_experiment`
         rebuilds it.  ``config`` holds the effective settings (trials,
         cut-offs, search bounds).
     """
@@ -311,7 +311,7 @@ class IdentificationResult:
                    versions=d.get("versions", {}), snr=d.get("snr", {}),
                    profile_intervals=d.get("profile_intervals", {}), experiment=d.get("experiment", {}))
 
-    def experiment_(self):
+    def rebuild_experiment(self):
         """The :class:`steerfeel.Experiment` of the fit (``niu_cole_2024`` for results that predate experiments)."""
         if not self.experiment:
             return sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]

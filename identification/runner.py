@@ -197,10 +197,10 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
     for d, recs in records.items():
         check_driver_records(d, recs, trials=config.trials)
     drivers = sorted(records)
-    if AVERAGED in records:
-        raise sf.DataError(f"a driver is called '{AVERAGED}', the averaged driver's reserved id")
     averaged, notes = None, []
     if config.averaged and len(drivers) >= 2:
+        if AVERAGED in records:
+            raise sf.DataError(f"a driver is called '{AVERAGED}', the averaged driver's reserved id")
         try:
             averaged = average_driver({d: {n: records[d][n] for n in config.trials} for d in drivers})
         except sf.DataError as exc:
