@@ -499,6 +499,11 @@ class Experiment:
         meta["d"] = t.d
         meta["apparatus"] = dict(self.apparatus)
         if not meta.get("windows"):
+            end = max(span[1] for span in t.windows.values())
+            if record.duration < end - 0.5 * t.dt:
+                src = meta.get("file") or "<record>"
+                raise DataError(f"{src}: record too short for the windows of trial {t.number} of experiment "
+                                f"{self.name!r}: {end:g} s needed, found {record.duration:g} s")
             meta["windows"] = {w: list(span) for w, span in t.windows.items()}
         return type(record)(record.time, dict(record.signals), meta)
 

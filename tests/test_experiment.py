@@ -393,3 +393,15 @@ def test_commands_take_the_experiment(tmp_path, capsys):
     assert (out / "sweep.csv").is_file()
     with pytest.raises(sf.DataError, match="dt = 0.02 s, but experiment 'niu_cole_2024' analyses"):
         load_data(cohort, experiment="niu_cole_2024")
+
+
+def test_a_record_without_windows_takes_the_experiments_and_must_cover_them():
+    rec = sf.simulate(sf.DriverParams(), sf.trial(2, duration=30.0), seed=1)
+    bare = sf.TrialData.from_arrays(rec.time, metadata={"trial": 2, "file": "short.csv"}, r=rec.r, T_d=rec.T_d,
+                                    theta_sw=rec.theta_sw)
+    with pytest.raises(sf.DataError, match="short.csv: record too short for the windows of trial 2 of experiment "
+                                           "'niu_cole_2024': 300 s needed, found 30 s"):
+        PAPER.prepare(bare)
+    full = sf.simulate(sf.DriverParams(), 2, seed=1)
+    bare = sf.TrialData.from_arrays(full.time, metadata={"trial": 2}, r=full.r, T_d=full.T_d, theta_sw=full.theta_sw)
+    assert PAPER.prepare(bare).metadata["windows"]["identification"] == [60.0, 240.0]
