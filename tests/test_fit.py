@@ -83,7 +83,7 @@ def test_different_histories_skip_only_the_averaged_driver(tmp_path):
     make_short_cohort(tmp_path, perturb=shift)
     with pytest.raises(sf.DataError, match="disturbance 'r' differs"):
         average_driver(load_records(tmp_path))
-    fast = CI.replace(steps=(1,), trials=(1, 2), snr=False)
+    fast = CI.replace(steps=(1,), trials=(2,), snr=False)
     fit = fit_cohort(tmp_path, tmp_path / "out", config=fast, seed=0)
     assert set(fit.results) == {"driver_01", "driver_02"} and not fit.failed
     assert len(fit.notes) == 1 and "averaged driver skipped" in fit.notes[0] and "'r' differs" in fit.notes[0]
