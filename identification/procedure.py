@@ -39,14 +39,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 import steerfeel as sf
+from steerfeel.io import atomic_write_json, atomic_write_text
 
 from . import metrics
 from .boxjenkins import box_jenkins
@@ -82,16 +81,9 @@ def _seed_for(seed, *key):
 
 
 def _atomic_json(path: Path, data, *, allow_nan: bool = True):
+    """:func:`steerfeel.io.atomic_write_json`, creating the directory first (checkpoints, results)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1, sort_keys=True, allow_nan=allow_nan)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_json(path, data, allow_nan=allow_nan)
 
 
 def _fingerprint(records, config, seed):
@@ -328,10 +320,7 @@ class IdentificationResult:
             unit = sf.parameter_info(name)["unit"]
             lines.append(f"{name},{getattr(self.params, name)!r},{self.se.get(name, float('nan'))!r},"
                          f"{self.crb.get(name, float('nan'))!r},{unit},{status}")
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix="params.csv.", suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write("\n".join(lines) + "\n")
-        os.replace(tmp, directory / "params.csv")
+        atomic_write_text(directory / "params.csv", "\n".join(lines) + "\n")
 
     @classmethod
     def load(cls, directory) -> "IdentificationResult":

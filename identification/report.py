@@ -22,15 +22,14 @@ References
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 import traceback
 from pathlib import Path
 
 import numpy as np
 
 import steerfeel as sf
+from steerfeel.io import atomic_write_text
 from steerfeel.plotting import (AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf,
                                 save_figure)
 
@@ -246,17 +245,7 @@ def _time_history(driver, result, record):
     return plot_fit_time_history(record.time[k0:k1], record.theta_sw[k0:k1], sim[k0:k1], title=title)
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Write UTF-8 text atomically (temporary file in the same directory, then rename)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+_write_text = atomic_write_text  # the tables, the lane-change study and the figures' error file
 
 
 def write_fit_figures(fit_dir, results, records=None) -> list:

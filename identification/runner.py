@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
+from steerfeel.io import atomic_write_text
 
 from .config import FitConfig
 from .data import AVERAGED, average_driver, check_driver_records, load_data
@@ -152,9 +153,7 @@ def _write_summary(out_dir, results, failed):
         for r in rows:
             lines.append(",".join("" if r.get(c) is None else (repr(r[c]) if isinstance(r.get(c), float) else
                                                                 str(r[c])) for c in cols))
-        tmp = out_dir / "summary.csv.tmp"
-        tmp.write_text("\n".join(lines) + "\n")
-        tmp.replace(out_dir / "summary.csv")
+        atomic_write_text(out_dir / "summary.csv", "\n".join(lines) + "\n")
 
 
 def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int = 0, workers: int = 1,

@@ -113,8 +113,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import uuid
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -122,6 +120,7 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
+from steerfeel.io import atomic_open, atomic_write_json
 
 from .engine import SerialEngine
 from .objective import PredictionError, TrialTarget
@@ -616,21 +615,12 @@ def _jsonable(x):
 
 
 def _atomic_bytes(path: Path, write):
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:10]}.tmp")
-    try:
-        with open(tmp, "xb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise sf.SteerfeelError(f"{path}: cannot write ({exc.strerror or type(exc).__name__})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_open(path, binary=True) as fh:
+        write(fh)
 
 
 def _atomic_json(path: Path, obj):
-    text = json.dumps(_jsonable(obj), indent=1, sort_keys=True, allow_nan=False) + "\n"
-    _atomic_bytes(path, lambda fh: fh.write(text.encode()))
+    atomic_write_json(path, _jsonable(obj), allow_nan=False)
 
 
 def _salib_version():

@@ -54,7 +54,8 @@ from .procedure import IdentificationResult
 from .report import _LATEX_NAMES, _write_text, parameter_rows, round_to_se
 
 __all__ = ["FORMATS", "KINDS", "SETS", "LITERATURE_COLUMNS", "SNR_PARAMETERS", "load_results", "load_literature",
-           "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables", "experiment_line"]
+           "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables", "experiment_line",
+           "input_files"]
 
 FORMATS = ("latex", "markdown", "csv")
 """tuple of str: the table formats (``--format``)."""
@@ -95,6 +96,29 @@ def _load_one(path: Path) -> IdentificationResult:
     except (OSError, ValueError, KeyError, TypeError, AttributeError, sf.SteerfeelError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise sf.DataError(f"{path}: unreadable result ({type(exc).__name__}: {reason})") from None
+
+
+def input_files(results_dir, literature=None) -> list:
+    """The files a table of a fit reads or the fit made: an output must not replace any of them.
+
+    ``fit.json``, ``summary.csv``, ``summary.json``, every ``<driver>/result.json`` and
+    ``params.csv``, the trial files ``fit.json`` lists, and the literature file.
+    """
+    root = Path(results_dir)
+    out = [root / name for name in ("fit.json", "summary.csv", "summary.json", "result.json", "params.csv")]
+    if root.is_dir():
+        for sub in root.iterdir():
+            if sub.is_dir():
+                out += [sub / "result.json", sub / "params.csv"]
+    try:
+        files = json.loads((root / "fit.json").read_text()).get("files") or {}
+        out += [root / f for trials in files.values() for f in (trials or {}).values() if isinstance(f, str) and f]
+        out += [Path(f) for trials in files.values() for f in (trials or {}).values() if isinstance(f, str) and f]
+    except (OSError, ValueError, AttributeError):
+        pass
+    if literature is not None:
+        out.append(Path(literature))
+    return out
 
 
 def load_results(results_dir) -> dict:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import ParameterError, SteerfeelError
+from .io import check_output_file
 
 __all__ = ["main", "build_parser"]
 
@@ -240,6 +241,7 @@ def _cmd_simulate(args):
     from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
 
     _check_extension(args.out, (".csv", ".mat"))
+    check_output_file(args.out, overwrite=args.overwrite, inputs=[args.params] if args.params else ())
     explicit = _explicit_experiment(args)
     exp = explicit or EXPERIMENTS[DEFAULT_EXPERIMENT]
     t = _get_trial(args.trial, exp)
@@ -326,6 +328,7 @@ def _cmd_plot(args):
     from .plotting import FIGURE_FORMATS, plot_time_histories, resolve_signals, save_figure
 
     _check_extension(args.out, tuple(FIGURE_FORMATS))
+    check_output_file(args.out, overwrite=args.overwrite, inputs=args.files)
     window = _parse_window(args.window)
     exp = _experiment_from_args(args) if args.experiment else None
     records = _read_records(args.files, args.sampling, exp)
@@ -339,9 +342,11 @@ def _cmd_plot(args):
 def _cmd_params(args):
     from .parameters import save_params
 
-    params = _params_from_args(args, _explicit_experiment(args))
     if args.out:
         _check_extension(args.out, (".toml",))
+        check_output_file(args.out, overwrite=args.overwrite, inputs=[args.params] if args.params else ())
+    params = _params_from_args(args, _explicit_experiment(args))
+    if args.out:
         try:
             save_params(params, args.out, name=args.set or (args.params and str(args.params)) or None)
         except OSError as exc:
@@ -870,20 +875,10 @@ def _cmd_table(args):
     if not args.out:
         sys.stdout.write(text)
         return EXIT_OK
-    import tempfile
+    from .io import atomic_write_text
 
-    path = Path(args.out)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        reason = exc.strerror or type(exc).__name__
-        raise SteerfeelError(f"--out {args.out}: cannot write file ({reason})") from None
+    check_output_file(args.out, overwrite=args.overwrite, inputs=tables.input_files(args.results, args.literature))
+    atomic_write_text(args.out, text)
     _out(f"wrote {args.out}")
     return EXIT_OK
 
@@ -1046,6 +1041,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--driver", default="default", metavar="ID", help="driver id for the header and noise seed")
     p.add_argument("--no-noise", action="store_true", help="noise-free (deterministic) response")
     p.add_argument("--out", required=True, metavar="FILE", help="output file, .csv or .mat")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_cmd_simulate)
 
     p = add("cohort", "simulate a synthetic cohort of drivers in the trials", _COHORT_EPILOG)
@@ -1069,12 +1065,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="force the time base: mean time step or resampling (default: by jitter)")
     experiment_option(p, "the records are checked against it and take its windows where they state none "
                          "(default: each record's own)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_cmd_plot)
 
     p = add("params", "show or write a parameter set", _PARAMS_EPILOG)
     experiment_option(p, "its apparatus gives the fixed parameters")
     param_options(p)
     p.add_argument("--out", metavar="FILE.toml", help="write the parameters as TOML instead of printing")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_cmd_params)
 
     p = add("fit", "identify driver parameters from trial records", _FIT_EPILOG)
@@ -1106,6 +1104,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the SNR re-identification (section 5, the paper's Table 3)")
     p.add_argument("--literature", metavar="FILE", help="literature file (CSV) instead of the shipped one")
     p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out file (never one the fit made or read)")
     p.set_defaults(func=_cmd_table)
 
     p = add("report", "the report of a fit: one self-contained HTML page with every table and figure",
@@ -1486,10 +1486,9 @@ def _cmd_sensitivity(args):
             result = sens.identifiability(targets, base, names=names, bounds=ranges or None, engine=engine)
             table = result.table_markdown()
             result.write_json(out / "sensitivity.json")
-            text = table + "\n"
-            tmp = out / "identifiability.md.tmp"
-            tmp.write_text(text)
-            tmp.replace(out / "identifiability.md")
+            from .io import atomic_write_text
+
+            atomic_write_text(out / "identifiability.md", table + "\n")
             save_figure(splots.plot_identifiability(result), out / "identifiability.png")
             written = ["sensitivity.json", "identifiability.md", "identifiability.png"]
             _out(table)

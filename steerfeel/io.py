@@ -62,7 +62,13 @@ __all__ = [
     "resample_uniform",
     "read_trial_data",
     "write_trial_data",
+    "atomic_open",
     "atomic_write_text",
+    "atomic_write_json",
+    "check_output_file",
+    "loads_json",
+    "TMP_PATTERN",
+    "JSON_MAX_DEPTH",
     "JITTER_MEAN_LIMIT",
     "JITTER_RESAMPLE_LIMIT",
     "DT_CONSISTENCY_RTOL",
@@ -438,9 +444,32 @@ def _os_reason(exc):
     return exc.strerror or type(exc).__name__
 
 
+TMP_PATTERN = re.compile(r"^\..+\.[0-9a-f]{12}\.tmp$")
+"""re.Pattern: names of the temporary files of :func:`atomic_open` (``.NAME.<12 hex>.tmp``), for the
+clean-up of a killed run's leftovers."""
+
+
 @contextmanager
-def _atomic_open(path, binary):
-    """Open a temporary file next to ``path``; move it into place on success."""
+def atomic_open(path, *, binary: bool = False):
+    """Open a temporary file beside ``path``; move it into place when the block ends without an error.
+
+    The one atomic-write helper of the toolkit: the temporary file is
+    ``.NAME.<12 hex>.tmp`` in the target's directory (:data:`TMP_PATTERN`),
+    created with mode ``0o666`` less the umask (every file steerfeel writes
+    has the same mode), flushed and fsynced, then renamed over ``path`` with
+    :func:`os.replace`.  On an error it is removed and ``path`` is left as it
+    was.
+
+    Yields
+    ------
+    file
+        Text (UTF-8, ``\n`` newlines) or binary file object.
+
+    Raises
+    ------
+    DataError
+        The file cannot be written (one line naming it).
+    """
     src = _src(path)
     directory = os.path.dirname(os.path.abspath(src))
     tmp = os.path.join(directory, f".{os.path.basename(src)}.{uuid.uuid4().hex[:12]}.tmp")
@@ -473,16 +502,114 @@ def _atomic_open(path, binary):
         raise
 
 
+_atomic_open = atomic_open  # the name the readers and writers of this module use
+
+
 def atomic_write_text(path, text: str) -> None:
-    """Write UTF-8 text to ``path`` atomically (a temporary file beside it, then :func:`os.replace`).
+    """Write UTF-8 text to ``path`` atomically (:func:`atomic_open`).
 
     Raises
     ------
     DataError
         The file cannot be written (nothing is left behind).
     """
-    with _atomic_open(path, binary=False) as fh:
+    with atomic_open(path) as fh:
         fh.write(text)
+
+
+def atomic_write_json(path, data, *, allow_nan: bool = True, indent: int = 1) -> None:
+    """Write JSON atomically (:func:`atomic_open`): numpy scalars and arrays as numbers and lists, keys sorted.
+
+    ``allow_nan=False`` refuses NaN and infinity (strict JSON); with the
+    default they are written as ``NaN`` / ``Infinity``, which Python reads
+    back.
+
+    Raises
+    ------
+    DataError
+        The file cannot be written, or the data is not JSON-serialisable.
+    """
+    try:
+        text = json.dumps(data, indent=indent, sort_keys=True, allow_nan=allow_nan, default=_json_default)
+    except (TypeError, ValueError) as exc:
+        raise DataError(f"{_src(path)}: cannot be written as JSON ({_short(exc)})") from None
+    atomic_write_text(path, text + "\n")
+
+
+def check_output_file(path, *, overwrite: bool = False, inputs=(), option: str = "--out") -> None:
+    """Refuse a single output file that would replace an input of the command, or any file without overwrite.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file.
+    overwrite : bool
+        Allow replacing an existing file (never an input).
+    inputs : iterable of path
+        The files the command reads.
+    option : str
+        The option that names ``path``, for the message.
+
+    Raises
+    ------
+    ParameterError
+        One line naming the option and the file.
+    """
+    src = _src(path)
+    if os.path.isdir(src):
+        raise ParameterError(f"{option} {src}: is a directory, not a file")
+    parent = os.path.dirname(os.path.abspath(src))
+    if not os.path.isdir(parent):
+        raise ParameterError(f"{option} {src}: directory {os.path.dirname(src) or parent!r} does not exist")
+    exists = os.path.lexists(src)
+    target = os.path.realpath(src)
+    for inp in inputs:
+        inp = _src(inp)
+        if os.path.realpath(inp) == target:
+            raise ParameterError(f"{option} {src}: is an input of this command ({inp}); choose another file")
+    if exists and not overwrite:
+        raise ParameterError(f"{option} {src}: exists (add --overwrite to replace it)")
+
+
+JSON_MAX_DEPTH = 64
+"""int: deepest nesting of arrays and objects accepted in a JSON text read by steerfeel (manifests,
+metadata, checkpoints)."""
+
+
+def loads_json(text, *, source="<json>", what="JSON"):
+    """Parse JSON, refusing nesting deeper than :data:`JSON_MAX_DEPTH` (one-line DataError, never a
+    RecursionError).
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        The file, for the message.
+    what : str
+        What the text is (``"metadata 'units'"``...), for the message.
+    """
+    depth = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > JSON_MAX_DEPTH:
+                raise DataError(f"{source}: {what} is nested deeper than {JSON_MAX_DEPTH} levels")
+        elif ch in "]}":
+            depth -= 1
+    try:
+        return json.loads(text)
+    except RecursionError:  # pragma: no cover - the scan above refuses such depths first
+        raise DataError(f"{source}: {what} is nested too deeply") from None
 
 
 # ----------------------------------------------------------------------------

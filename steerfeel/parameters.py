@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ParameterError
+from .io import atomic_write_text
 
 __all__ = [
     "DriverParams",
@@ -217,9 +218,7 @@ def save_params(params: DriverParams, path, *, name: str | None = None) -> None:
     for n in _NAMES:
         info = _INFO[n]
         lines.append(f"{n} = {getattr(params, n)!r}  # [{info['unit']}] {info['description']}")
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def load_params(path, *, base: DriverParams | None = None) -> DriverParams:

@@ -28,13 +28,13 @@ from __future__ import annotations
 import math
 import os
 import re
-import uuid
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import DataError, ParameterError, SteerfeelError
+from .io import atomic_open
 from .signals import SIGNAL_UNITS
 
 __all__ = ["AVERAGED_DRIVER", "DEFAULT_SIGNALS", "FIGURE_FORMATS", "plot_fit_time_history", "plot_parameter_sets",
@@ -253,16 +253,8 @@ def save_figure(fig, path, *, dpi: int = 150) -> None:
     directory = os.path.dirname(os.path.abspath(src))
     if not os.path.isdir(directory):
         raise SteerfeelError(f"{src}: cannot write figure (directory {directory!r} does not exist)")
-    tmp = os.path.join(directory, f".{os.path.basename(src)}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        with open(tmp, "xb") as fh:
-            fig.savefig(fh, format=fmt, dpi=dpi)
-        os.replace(tmp, src)
-    except OSError as exc:
-        raise SteerfeelError(f"{src}: cannot write figure ({exc.strerror or type(exc).__name__})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_open(src, binary=True) as fh:
+        fig.savefig(fh, format=fmt, dpi=dpi)
 
 
 # -- fit figures (plain result dicts as in result.json) ---------------------------------------------------

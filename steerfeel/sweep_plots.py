@@ -23,7 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import DataError
-from .io import _atomic_open
+from .io import atomic_open
 from .signals import SIGNAL_UNITS
 
 __all__ = ["CSV_COLUMNS", "plot_sweep", "read_sweep_csv", "sweep_csv_text", "write_sweep_csv"]
@@ -67,7 +67,7 @@ def write_sweep_csv(result, path) -> None:
         The file cannot be written (one line naming it).
     """
     text = sweep_csv_text(result)
-    with _atomic_open(path, binary=False) as fh:
+    with atomic_open(path) as fh:
         fh.write(text)
 
 

@@ -342,7 +342,7 @@ def test_parameter_files_must_match_the_apparatus(tmp_path, capsys):
     assert rec.metadata["apparatus"]["U"] == 20.0 and sf.record_experiment(rec) == e
     assert main(["params", "--experiment", str(path), "--set-param", "k_r=7", "--out", str(tmp_path / "w.toml")]) == 0
     assert sf.load_params(tmp_path / "w.toml").U == 20.0
-    assert main(argv + ["--set-param", "U=30"]) == 2
+    assert main(argv + ["--set-param", "U=30", "--overwrite"]) == 2
     assert "--set-param: fixed parameter U = 30 m/s differs" in capsys.readouterr().err
     # without --experiment a parameter file's car is simulated as before, and the record says so: a fit of it in
     # the default experiment is refused instead of using the paper's car

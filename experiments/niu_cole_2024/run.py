@@ -51,6 +51,7 @@ from identification.data import AVERAGED, load_records  # noqa: E402
 from identification.html_report import write_report  # noqa: E402
 from identification.tables import load_results, write_tables  # noqa: E402
 from steerfeel.cohort import make_cohort  # noqa: E402
+from steerfeel.io import atomic_write_text  # noqa: E402
 
 TRIALS = (1, 2, 3)
 
@@ -175,9 +176,7 @@ def main(argv=None):
         f"Niu & Cole (2024) on a synthetic cohort: {args.drivers} drivers + the averaged driver, seed {args.seed}, "
         f"profile {args.profile}.\n\nCommand: python experiments/niu_cole_2024/run.py --out {args.out} "
         f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"))
-    tmp = out / "findings.md.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, out / "findings.md")
+    atomic_write_text(out / "findings.md", text)
     print(text)
     print(f"tables: {len(paths)} files in {out / 'tables'}; report: {page}")
 

@@ -34,6 +34,7 @@ from identification import make_engine, profile  # noqa: E402
 from identification.procedure import _local_problem  # noqa: E402
 from identification.uncertainty import profile_interval  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
+from steerfeel.io import atomic_write_text  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from w_uncertainty import build_targets, study_arguments  # noqa: E402
@@ -82,9 +83,7 @@ def main(argv=None):
     with make_engine(workers=args.workers) as engine:
         for _, (driver, res) in engine.map_unordered(_Task(seed=args.seed, profile_name=args.profile), todo):
             done[driver] = res
-            tmp = out_path.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(done, indent=1, allow_nan=True))
-            os.replace(tmp, out_path)
+            atomic_write_text(out_path, json.dumps(done, indent=1, allow_nan=True))
             print(f"{driver}: {res['seconds']:.0f} s", file=sys.stderr, flush=True)
     truth = dict(zip(pop.drivers, pop.params))
     print(f"Command: python experiments/recovery/profile_intervals.py --runs {args.runs} --drivers {args.drivers} "

@@ -32,6 +32,7 @@ import steerfeel as sf  # noqa: E402
 from identification import identify, make_engine, profile  # noqa: E402
 from identification.procedure import validation_table  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
+from steerfeel.io import atomic_write_text  # noqa: E402
 
 
 WELL_DETERMINED = {"c_a": 0.25, "I_arm": 0.25, "q_e": 0.25, "tau_vi": 0.25}
@@ -98,9 +99,7 @@ def main(argv=None):
             done[driver] = fit_driver(driver, truth, cfg=cfg, seed=args.seed, engine=engine)
             print(f"{driver}: {done[driver]['seconds']:.0f} s", file=sys.stderr, flush=True)
             if path is not None:
-                tmp = path.with_suffix(".json.tmp")
-                tmp.write_text(json.dumps(done[driver], allow_nan=True))
-                os.replace(tmp, path)
+                atomic_write_text(path, json.dumps(done[driver], allow_nan=True))
     wall = time.perf_counter() - t_start
     rows = [r for d in pop.drivers for r in done[d]["rows"]]
     vaf_rows = [r for d in pop.drivers for r in done[d]["vaf_rows"]]

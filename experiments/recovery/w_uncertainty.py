@@ -32,6 +32,7 @@ from identification.objective import PredictionError, TrialTarget, identificatio
 from identification.procedure import _bj_summary, _local_problem, _Restored, fit_box_jenkins  # noqa: E402
 from identification.uncertainty import assess_uncertainty  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
+from steerfeel.io import atomic_write_text  # noqa: E402
 
 
 def build_targets(driver, truth, *, seed, cfg):
@@ -89,9 +90,7 @@ def main(argv=None):
         est = truth.replace(**{r[1]: r[3] for r in rows})
         done[driver] = rescore(driver, truth, est, seed=args.seed, cfg=cfg)
         done[driver]["se_old"] = next(r[4] for r in rows if r[1] == "W")
-        tmp = out_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(done, indent=1))
-        os.replace(tmp, out_path)
+        atomic_write_text(out_path, json.dumps(done, indent=1))
         print(f"{driver}: z {done[driver]['z']:+.2f}", file=sys.stderr, flush=True)
     print("| driver | W truth | W | se before | se now (sampling, propagated) | z before | z now | W root at final set |"
           " cost: estimate / true pair / truth |")

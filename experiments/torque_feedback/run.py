@@ -58,6 +58,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
+from steerfeel.io import atomic_write_text  # noqa: E402
 from steerfeel.plotting import save_figure  # noqa: E402
 from steerfeel.sweep import METRICS, rms_metrics, sweep  # noqa: E402
 from steerfeel.sweep_plots import plot_sweep, sweep_csv_text  # noqa: E402
@@ -95,12 +96,7 @@ def compare(p2, p3, *, method, seeds):
     return {n: (r2[n], r3[n]) for n in METRICS}
 
 
-def write_text(path, text):
-    """Write a small text file atomically."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+write_text = atomic_write_text  # steerfeel's one atomic writer
 
 
 def csv_text(header, rows):
