@@ -73,6 +73,7 @@ __all__ = [
     "JITTER_RESAMPLE_LIMIT",
     "DT_CONSISTENCY_RTOL",
     "SAMPLING_OPTIONS",
+    "MAX_MAGNITUDE",
 ]
 
 JITTER_MEAN_LIMIT = 0.01
@@ -83,6 +84,10 @@ JITTER_RESAMPLE_LIMIT = 0.10
 
 DT_CONSISTENCY_RTOL = 1e-6
 """float: relative tolerance [-] within which a stated ``dt`` is kept."""
+
+MAX_MAGNITUDE = 1e12
+"""float: largest magnitude of a value in a record [SI]: beyond it a file is refused as corrupt (a time of
+3e4 years, a force of 1e12 N), before any computation can overflow."""
 
 SAMPLING_OPTIONS = ("auto", "mean", "resample")
 """tuple of str: allowed values of the ``sampling`` option (``None`` = auto)."""
@@ -941,9 +946,15 @@ def _missing_columns_error(src, columns, required=REQUIRED_TRIAL_COLUMNS):
     missing = [c for c in required if c not in columns]
     if missing:
         plural = "s" if len(missing) > 1 else ""
+        hint = ""
+        if len(columns) == 1 and any(d in columns[0] for d in ";\t|"):
+            sep = next(d for d in ";\t|" if d in columns[0])
+            hint = (f"; the header looks {sep!r}-separated, but steerfeel's record files are comma-separated "
+                    f"(a raw log with its own separator is read through an experiment's [logs] table, "
+                    f"docs/experiment.md)")
         raise DataError(
             f"{src}: missing required column{plural} {', '.join(repr(c) for c in missing)} "
-            f"(columns found: {', '.join(columns) if columns else 'none'})"
+            f"(columns found: {', '.join(columns) if columns else 'none'}){hint}"
         )
 
 
@@ -965,23 +976,37 @@ def _read_csv(path, *, sampling, min_duration, require_ids, record_type):
     min_duration = _check_min_duration(min_duration)
     _check_file(src)
     try:
-        with open(src, encoding="utf-8-sig") as fh:
-            text = fh.read()
+        with open(src, encoding="utf-8-sig", newline="") as fh:
+            meta, columns, header_line = _read_csv_header(fh, src)
+            meta = _validate_metadata(meta, src)
+            _missing_columns_error(src, columns, record_type.required_columns)
+            _check_ids(src, meta, require_ids)
+            data = _read_csv_data(fh, src, columns, header_line)
     except UnicodeDecodeError:
         raise DataError(f"{src}: not a UTF-8 text file") from None
     except OSError as exc:
         raise DataError(f"{src}: cannot read file ({_os_reason(exc)})") from exc
-    if not text.strip():
-        raise DataError(f"{src}: file is empty")
+    return _finish(src, columns, data, meta, sampling, min_duration, record_type)
 
-    lines = text.split("\n")
+
+def _read_csv_header(fh, src):
+    """Metadata lines and the column header row: ``(metadata, columns, line number of the header)``."""
     meta = {}
     i = 0
-    while i < len(lines) and (lines[i].startswith("#") or not lines[i].strip()):
-        line = lines[i]
+    anything = False
+    while True:
+        line = fh.readline()
+        if not line:
+            if not anything:
+                raise DataError(f"{src}: file is empty")
+            raise DataError(f"{src}: no column header row after the metadata lines")
         i += 1
+        line = line.rstrip("\r\n")
         if not line.strip():
             continue
+        anything = True
+        if not line.startswith("#"):
+            break
         m = _META_LINE.match(line.rstrip())
         if m is None:
             raise DataError(
@@ -992,21 +1017,20 @@ def _read_csv(path, *, sampling, min_duration, require_ids, record_type):
         if key in meta:
             raise DataError(f"{src}: line {i}: duplicate metadata key {key!r}")
         try:
-            meta[key] = json.loads(raw)
+            meta[key] = loads_json(raw, source=f"{src}: line {i}", what=f"metadata {key!r}")
         except ValueError as exc:
+            if isinstance(exc, DataError):
+                raise
             reason = getattr(exc, "msg", str(exc))
             raise DataError(
                 f"{src}: line {i}: metadata {key!r}: value is not valid JSON ({reason}; strings "
                 f"need double quotes): {_short(repr(raw))}"
             ) from None
-    if i >= len(lines):
-        raise DataError(f"{src}: no column header row after the metadata lines")
-    header_line = i + 1
-    columns = [c.strip() for c in lines[i].split(",")]
+    columns = [c.strip() for c in line.split(",")]
     for pos, name in enumerate(columns, start=1):
         if not name:
             raise DataError(
-                f"{src}: line {header_line}: malformed column header row: empty column name "
+                f"{src}: line {i}: malformed column header row: empty column name "
                 f"at position {pos}"
             )
         try:
@@ -1015,51 +1039,69 @@ def _read_csv(path, *, sampling, min_duration, require_ids, record_type):
             pass
         else:
             raise DataError(
-                f"{src}: line {header_line}: malformed column header row: {name!r} is not a "
+                f"{src}: line {i}: malformed column header row: {name!r} is not a "
                 f"column name (the first line after the metadata must name the columns)"
             )
     seen = set()
     for name in columns:
         if name in seen:
-            raise DataError(
-                f"{src}: line {header_line}: malformed column header row: duplicate column {name!r}"
-            )
+            raise DataError(f"{src}: line {i}: malformed column header row: duplicate column {name!r}")
         seen.add(name)
+    return meta, columns, i
 
-    meta = _validate_metadata(meta, src)
-    _missing_columns_error(src, columns, record_type.required_columns)
-    _check_ids(src, meta, require_ids)
 
-    data_lines = lines[i + 1 :]
-    while data_lines and not data_lines[-1].strip():
-        data_lines.pop()
+def _read_csv_data(fh, src, columns, header_line):
+    """The data as a float array, one row per column, by numpy's C reader (streamed: no cell is kept as a
+    string).
+
+    Anything it refuses, and an empty row between data rows (which it would
+    skip), is then located by a second, line-by-line pass for a one-line
+    message naming the row and column.
+    """
     ncol = len(columns)
-    rows = []
-    for k, line in enumerate(data_lines, start=1):
+    start = fh.tell()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+            arr = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2, comments=None)
+    except ValueError:
+        fh.seek(start)
+        _scan_csv_rows(fh, src, columns)
+        raise DataError(f"{src}: the data rows could not be read as numbers") from None
+    if arr.size == 0:
+        return np.empty((ncol, 0))
+    if arr.shape[1] != ncol:
+        fh.seek(start)
+        _scan_csv_rows(fh, src, columns)
+        raise DataError(f"{src}: {arr.shape[1]} values per row but {ncol} columns ({', '.join(columns)})")
+    fh.seek(start)
+    blank = None
+    for k, line in enumerate(fh, start=1):  # an empty row between data rows is an error, trailing ones are not
         if not line.strip():
-            raise DataError(f"{src}: row {k}: empty row")
+            blank = k if blank is None else blank
+        elif blank is not None:
+            raise DataError(f"{src}: row {blank}: empty row")
+    arr = np.ascontiguousarray(arr.T)  # one row per column; the loaded copy is freed on return
+    return arr
+
+
+def _scan_csv_rows(fh, src, columns):
+    """Raise the DataError of the first bad data row (wrong number of values, a cell that is not a number)."""
+    ncol = len(columns)
+    for k, line in enumerate(fh, start=1):
+        line = line.rstrip("\r\n")
+        if not line.strip():
+            continue
         cells = line.split(",")
         if len(cells) != ncol:
             raise DataError(
                 f"{src}: row {k}: {len(cells)} values but {ncol} columns "
                 f"({', '.join(columns)})"
             )
-        rows.append(cells)
-    if rows:
-        try:
-            arr = np.array(rows, dtype=float)
-        except ValueError:
-            _raise_non_numeric(src, columns, rows)
-            raise DataError(f"{src}: non-numeric values in the data") from None
-    else:
-        arr = np.empty((0, ncol))
-    return _finish(src, columns, arr, meta, sampling, min_duration, record_type)
-
-
-def _raise_non_numeric(src, columns, rows):
-    for k, cells in enumerate(rows, start=1):
         for name, cell in zip(columns, cells):
             try:
+                if "_" in cell:  # Python's float() reads 1_000; a data file should not
+                    raise ValueError
                 float(cell)
             except ValueError:
                 if not cell.strip():
@@ -1097,8 +1139,10 @@ def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
             )
         text = str(raw.ravel()[0]) if raw.size else "{}"
         try:
-            meta = json.loads(text) if text.strip() else {}
+            meta = loads_json(text, source=src, what="variable 'metadata'") if text.strip() else {}
         except ValueError as exc:
+            if isinstance(exc, DataError):
+                raise
             raise DataError(
                 f"{src}: variable 'metadata' is not valid JSON ({getattr(exc, 'msg', exc)})"
             ) from None
@@ -1128,25 +1172,38 @@ def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
     for name, vec in zip(columns, vectors):
         if vec.size != n:
             raise DataError(f"{src}: column {name!r} has {vec.size} samples but 'time' has {n}")
-    arr = np.column_stack(vectors) if n else np.empty((0, len(columns)))
-    return _finish(src, columns, arr, meta, sampling, min_duration, record_type)
+    data = np.vstack(vectors) if n else np.empty((len(columns), 0))
+    del vectors
+    return _finish(src, columns, data, meta, sampling, min_duration, record_type)
 
 
-def _finish(src, columns, arr, meta, sampling, min_duration, record_type):
-    """Common checks after parsing; returns the validated TrialData."""
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        flat = int(np.argmax(bad.ravel()))  # row-major: first row, then leftmost column
-        k, j = divmod(flat, arr.shape[1])
+def _finish(src, columns, data, meta, sampling, min_duration, record_type):
+    """Common checks after parsing; returns the validated TrialData.
+
+    ``data`` holds one row per column (shape ``(n_columns, n_samples)``,
+    C-contiguous); the record's signals are views of its rows, so reading a
+    file holds its numbers once.
+    """
+    if not np.isfinite(data).all():
+        bad = ~np.isfinite(data)
+        flat = int(np.argmax(bad.T.ravel()))  # the first row, then the leftmost column
+        k, j = divmod(flat, data.shape[0])
         raise DataError(
-            f"{src}: column {columns[j]!r}, row {k + 1}: value is {_nonfinite_name(arr[k, j])}"
+            f"{src}: column {columns[j]!r}, row {k + 1}: value is {_nonfinite_name(data[j, k])}"
         )
-    n = arr.shape[0]
+    if data.size and (data.max() > MAX_MAGNITUDE or data.min() < -MAX_MAGNITUDE):
+        flat = int(np.argmax((np.abs(data) > MAX_MAGNITUDE).T.ravel()))
+        k, j = divmod(flat, data.shape[0])
+        raise DataError(
+            f"{src}: column {columns[j]!r}, row {k + 1}: value {data[j, k]:.6g} exceeds {MAX_MAGNITUDE:g} in "
+            f"magnitude, more than any signal steerfeel reads can be in SI units"
+        )
+    n = data.shape[1]
     if n < 2:
         raise DataError(f"{src}: fewer than 2 samples (found {n})")
     jt = columns.index("time")
-    time = arr[:, jt].copy()
-    signals = {name: arr[:, j].copy() for j, name in enumerate(columns) if j != jt}
+    time = data[jt]
+    signals = {name: data[j] for j, name in enumerate(columns) if j != jt}
     _check_time_increasing(time, src)
 
     info = check_sampling(time, sampling=sampling, source=src)

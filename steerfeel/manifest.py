@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import DataError
+from .io import loads_json
 
 __all__ = ["MANIFEST_JSON", "MANIFEST_CSV", "MANIFEST_HEADER", "ManifestEntry", "Manifest", "read_manifest",
            "has_manifest"]
@@ -109,12 +109,11 @@ def _read_json(directory: Path, path: Path) -> Manifest:
     try:
         if path.stat().st_size > _MAX_BYTES:
             raise DataError(f"{path}: larger than {_MAX_BYTES // 2**20} MiB; not a manifest")
-        manifest = json.loads(path.read_text(encoding="utf-8"))
+        manifest = loads_json(path.read_text(encoding="utf-8"), source=str(path), what="the manifest")
     except DataError:
         raise
-    except (OSError, ValueError, RecursionError) as exc:
-        reason = "nested too deeply" if isinstance(exc, RecursionError) else str(exc).splitlines()[0][:80]
-        raise DataError(f"{path}: not readable JSON ({reason})") from None
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{path}: not readable JSON ({str(exc).splitlines()[0][:80]})") from None
     entries = manifest.get("files") if isinstance(manifest, dict) else None
     if not isinstance(entries, list):
         raise DataError(f"{path}: no 'files' list of {{file, driver, trial}} entries")

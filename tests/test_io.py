@@ -13,6 +13,7 @@ from hypothesis.extra.numpy import arrays
 
 from steerfeel.errors import DataError, ParameterError
 from steerfeel.io import (
+    MAX_MAGNITUDE,
     SamplingInfo,
     SamplingWarning,
     TrialData,
@@ -142,9 +143,12 @@ def test_mat_layout(tmp_path):
 
 @settings(max_examples=25, deadline=None)
 @given(
-    arrays(np.float64, st.integers(2, 8), elements=st.floats(allow_nan=False, allow_infinity=False))
+    arrays(np.float64, st.integers(2, 8), elements=st.floats(allow_nan=False, allow_infinity=False,
+                                                              min_value=-MAX_MAGNITUDE, max_value=MAX_MAGNITUDE))
 )
 def test_csv_round_trip_any_finite_floats(values):
+    """Bit-exact round trip of every value the reader accepts (|x| <= MAX_MAGNITUDE; beyond it a file is
+    refused as corrupt, test_values_beyond_the_magnitude_limit_are_refused)."""
     n = values.size
     data = TrialData.from_arrays(np.arange(n) * 0.25, r=values, T_d=-values, theta_sw=values[::-1])
     with tempfile.TemporaryDirectory() as tmp:
@@ -153,6 +157,15 @@ def test_csv_round_trip_any_finite_floats(values):
         back = read_trial_data(path)
     for name in ("r", "T_d", "theta_sw"):
         assert back[name].tobytes() == data[name].tobytes()
+
+
+def test_values_beyond_the_magnitude_limit_are_refused(tmp_path):
+    """Issue 12: a record holding 1e308 was read, and plotting it crashed."""
+    data = TrialData.from_arrays(np.arange(4) * 0.25, r=[0.0, 1e308, 0.0, 0.0], T_d=np.zeros(4),
+                                 theta_sw=np.zeros(4))
+    data.to_csv(tmp_path / "big.csv")
+    with pytest.raises(DataError, match=r"big.csv: column 'r', row 2: value 1e\+308 exceeds 1e\+12"):
+        read_trial_data(tmp_path / "big.csv")
 
 
 # ----------------------------------------------------------------------------

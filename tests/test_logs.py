@@ -229,6 +229,6 @@ def test_manifest_json_entries_are_checked(tmp_path):
         (tmp_path / "manifest.json").write_text(json.dumps({"files": [entry]}))
         with pytest.raises(sf.DataError, match=needle):
             sf.read_manifest(tmp_path)
-    (tmp_path / "manifest.json").write_text("[" * 100000 + "]" * 100000)
-    with pytest.raises(sf.DataError, match="not readable JSON"):
+    (tmp_path / "manifest.json").write_text("[" * 100000 + "]" * 100000)  # issue 12: was a RecursionError
+    with pytest.raises(sf.DataError, match="manifest.json: the manifest is nested deeper than 64 levels"):
         sf.read_manifest(tmp_path)
