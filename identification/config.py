@@ -9,6 +9,7 @@ default file is ``docs/fit.toml``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +18,23 @@ import steerfeel as sf
 
 from .optimize import OptimizerConfig
 
-__all__ = ["FitConfig", "PROFILES", "load_config", "profile"]
+__all__ = ["FitConfig", "PROFILES", "load_config", "profile", "MAX_BJ_ORDER", "MAX_BJ_DELAY"]
+
+MAX_BJ_ORDER = 30
+"""int: largest Box-Jenkins polynomial order accepted in a config."""
+MAX_BJ_DELAY = 1000
+"""int: largest Box-Jenkins input delay searched [samples]."""
+
+
+def _is_list(value):
+    return isinstance(value, (list, tuple))
+
+
+def _whole(value, name, *, low, high=None):
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+        what = f"a whole number >= {low}" + (f" and <= {high}" if high is not None else "")
+        raise sf.ParameterError(f"{name}: expected {what}, got {value!r}")
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -94,25 +111,34 @@ class FitConfig:
     profile_intervals: tuple = ()
 
     def __post_init__(self):
-        if isinstance(self.profile_intervals, str):
+        # a typed schema: bools are bools, whole numbers are whole numbers, every range is checked
+        if not isinstance(self.optimizer, OptimizerConfig):
+            raise sf.ParameterError(f"optimizer: expected an optimizer table, got {self.optimizer!r}")
+        for name in ("per_trial", "averaged", "snr"):
+            if not isinstance(getattr(self, name), bool):
+                raise sf.ParameterError(f"{name}: expected true or false, got {getattr(self, name)!r}")
+        object.__setattr__(self, "later_n_gen", _whole(self.later_n_gen, "later_n_gen", low=0))
+        if isinstance(self.profile_intervals, str) or not _is_list(self.profile_intervals):
             raise sf.ParameterError(f"profile_intervals: expected a list of parameter names, "
                                     f"got {self.profile_intervals!r}")
         names = tuple(self.profile_intervals)
         for name in names:
-            if name not in sf.IDENTIFIED or name == "W":
-                raise sf.ParameterError(f"profile_intervals: '{name}' is not an identified parameter other than W "
+            if not isinstance(name, str) or name not in sf.IDENTIFIED or name == "W":
+                raise sf.ParameterError(f"profile_intervals: {name!r} is not an identified parameter other than W "
                                         f"(known: {', '.join(n for n in sf.IDENTIFIED if n != 'W')})")
         if len(set(names)) != len(names):
             raise sf.ParameterError(f"profile_intervals: a parameter is given twice in {list(names)}")
         object.__setattr__(self, "profile_intervals", names)
-        steps = tuple(int(s) for s in self.steps)
+        if not _is_list(self.steps):
+            raise sf.ParameterError(f"steps: expected an increasing subset of 1-4 starting at 1, got {self.steps!r}")
+        steps = tuple(_whole(v, "steps", low=1) for v in self.steps)
         if not steps or any(s not in (1, 2, 3, 4) for s in steps) or list(steps) != sorted(set(steps)) \
                 or steps[0] != 1:
             raise sf.ParameterError(f"steps: expected an increasing subset of 1-4 starting at 1, got {self.steps!r}")
         object.__setattr__(self, "steps", steps)
         if self.trials is not None:
             trials = self.trials
-            if isinstance(trials, (str, bytes)) or not hasattr(trials, "__iter__"):
+            if not _is_list(trials):
                 raise sf.ParameterError(f"trials: expected a list of trial numbers, got {trials!r}")
             trials = tuple(trials)
             if not trials or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in trials) \
@@ -123,12 +149,46 @@ class FitConfig:
             raise sf.ParameterError(f"bj_focus: expected 'simulation' or 'prediction', got {self.bj_focus!r}")
         if self.averaged_W not in ("scaled", "mean"):
             raise sf.ParameterError(f"averaged_W: expected 'scaled' or 'mean', got {self.averaged_W!r}")
-        if len(self.bj_orders) != 4 or any(int(o) < 0 for o in self.bj_orders) or int(self.bj_orders[0]) < 1:
-            raise sf.ParameterError(f"bj_orders: expected (nb >= 1, nc, nd, nf >= 0), got {self.bj_orders!r}")
-        object.__setattr__(self, "bj_orders", tuple(int(o) for o in self.bj_orders))
-        object.__setattr__(self, "bj_delay_range", tuple(int(o) for o in self.bj_delay_range))
-        object.__setattr__(self, "cutoff", {int(k): float(v) for k, v in dict(self.cutoff).items()})
-        bounds = {k: tuple(float(x) for x in v) for k, v in dict(self.bounds).items()}
+        if not _is_list(self.bj_orders) or len(self.bj_orders) != 4:
+            raise sf.ParameterError(f"bj_orders: expected [nb >= 1, nc, nd, nf] (whole numbers up to "
+                                    f"{MAX_BJ_ORDER}), got {self.bj_orders!r}")
+        orders = tuple(_whole(o, "bj_orders", low=0, high=MAX_BJ_ORDER) for o in self.bj_orders)
+        if orders[0] < 1:
+            raise sf.ParameterError(f"bj_orders: nb must be >= 1, got {list(orders)}")
+        object.__setattr__(self, "bj_orders", orders)
+        if not _is_list(self.bj_delay_range) or len(self.bj_delay_range) != 2:
+            raise sf.ParameterError(f"bj_delay_range: expected [lowest, highest] in samples, got "
+                                    f"{self.bj_delay_range!r}")
+        lo, hi = (_whole(v, "bj_delay_range", low=0, high=MAX_BJ_DELAY) for v in self.bj_delay_range)
+        if lo > hi:
+            raise sf.ParameterError(f"bj_delay_range: lowest {lo} is above highest {hi}")
+        object.__setattr__(self, "bj_delay_range", (lo, hi))
+        if not isinstance(self.sensitivity_step, (int, float)) or isinstance(self.sensitivity_step, bool) \
+                or not 0.0 < self.sensitivity_step <= 0.1:
+            raise sf.ParameterError(f"sensitivity_step: expected a number in (0, 0.1], got {self.sensitivity_step!r}")
+        object.__setattr__(self, "sensitivity_step", float(self.sensitivity_step))
+        if not isinstance(self.cutoff, dict):
+            raise sf.ParameterError(f"cutoff: expected a table of trial number = f_c [Hz], got {self.cutoff!r}")
+        cutoff = {}
+        for key, value in self.cutoff.items():
+            n = key if isinstance(key, int) and not isinstance(key, bool) else None
+            if isinstance(key, str) and key.strip().isdigit():
+                n = int(key)
+            if n is None or n < 1:
+                raise sf.ParameterError(f"cutoff: key {key!r} is not a trial number")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value <= 0:
+                raise sf.ParameterError(f"cutoff {n}: expected a positive number of Hz, got {value!r}")
+            cutoff[n] = float(value)
+        object.__setattr__(self, "cutoff", cutoff)
+        if not isinstance(self.bounds, dict):
+            raise sf.ParameterError(f"bounds: expected a table of name = [low, high], got {self.bounds!r}")
+        bounds = {}
+        for name, bnd in self.bounds.items():
+            if not _is_list(bnd) or len(bnd) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                                                       for v in bnd):
+                raise sf.ParameterError(f"bounds {name}: expected [low, high], got {bnd!r}")
+            bounds[name] = (float(bnd[0]), float(bnd[1]))
         sf.default_bounds(**bounds)  # unknown names / lower >= upper: one-line error
         for name, (lo, hi) in bounds.items():
             try:  # the physical range of each parameter (e.g. c_a > 0, k_r >= 0)
@@ -137,8 +197,6 @@ class FitConfig:
             except sf.ParameterError as exc:
                 raise sf.ParameterError(f"bounds: {exc}") from None
         object.__setattr__(self, "bounds", bounds)
-        if int(self.later_n_gen) < 0:
-            raise sf.ParameterError(f"later_n_gen must be >= 0, got {self.later_n_gen!r}")
 
     def replace(self, **changes) -> "FitConfig":
         """Copy with some settings changed."""
@@ -176,9 +234,10 @@ class FitConfig:
                 raise sf.ParameterError(f"{source}: unknown optimizer setting '{bad[0]}' "
                                         f"(known: {', '.join(sorted(merged))})")
             merged.update(opt)
-            changes["optimizer"] = OptimizerConfig.from_dict(merged)
-        if "cutoff" in changes:
-            changes["cutoff"] = {int(k): v for k, v in changes["cutoff"].items()}
+            try:
+                changes["optimizer"] = OptimizerConfig.from_dict(merged)
+            except sf.ParameterError as exc:
+                raise sf.ParameterError(f"{source}: [optimizer] {exc}") from None
         try:
             return dataclasses.replace(base, **changes)
         except sf.ParameterError as exc:

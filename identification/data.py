@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
+from steerfeel.manifest import check_driver_id
 
 __all__ = ["FitData", "load_data", "load_records", "average_driver", "check_driver_records", "AVERAGED"]
 
@@ -115,6 +116,7 @@ def load_data(paths, *, experiment=None, sampling=None, only=None, trials=None) 
         if raw:
             logs.setdefault(driver, {})[number] = str(path)
         driver, number = str(rec.metadata["driver"]), int(rec.metadata["trial"])
+        check_driver_id(driver, str(path))
         if number in out.setdefault(driver, {}):
             raise sf.DataError(f"{path}: driver {driver} trial {number} is given twice")
         out[driver][number] = rec

@@ -109,6 +109,13 @@ def _load_results(root: Path):
                     failed.setdefault(str(d), str(msg))
         except (OSError, ValueError, AttributeError) as exc:
             notes.append(f"{summary}: unreadable ({_one_line(exc)}); failures listed from the driver directories")
+    try:  # every driver the fit was given is listed: one without a result or a failure did not finish
+        listed = json.loads((root / "fit.json").read_text()).get("drivers") or []
+    except (OSError, ValueError, AttributeError):
+        listed = []
+    for d in listed:
+        if str(d) not in results and str(d) not in failed:
+            failed[str(d)] = "no result: the fit did not finish this driver (resume it with steerfeel fit --resume)"
     return results, failed, notes
 
 

@@ -106,6 +106,8 @@ class _DriverTask:
 
 def _fit_one(driver, records, out_dir, config, seed, engine, progress, W_fixed=None, *, experiment=None):
     ddir = out_dir / driver
+    if ddir.resolve().parent != out_dir.resolve():  # a driver id never names a folder outside --out
+        raise sf.DataError(f"driver id {driver!r} would write outside {out_dir}")
     try:
         res = identify(records, experiment=experiment, config=config, seed=seed, engine=engine, progress=progress,
                        checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed)

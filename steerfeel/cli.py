@@ -240,8 +240,14 @@ def _cmd_simulate(args):
 
     from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
 
+    from .manifest import check_driver_id
+
     _check_extension(args.out, (".csv", ".mat"))
     check_output_file(args.out, overwrite=args.overwrite, inputs=[args.params] if args.params else ())
+    try:
+        check_driver_id(args.driver, "--driver")
+    except SteerfeelError as exc:
+        raise ParameterError(str(exc)) from None
     explicit = _explicit_experiment(args)
     exp = explicit or EXPERIMENTS[DEFAULT_EXPERIMENT]
     t = _get_trial(args.trial, exp)
@@ -372,7 +378,7 @@ def _cmd_demo(args):
     n_steps = n_drivers * len(DEMO_TRIALS) + len(DEMO_TRIALS)
     figures = []
     try:
-        with atomic_directory(out, overwrite=True, marker=_DEMO_MARKER) as tmp:
+        with atomic_directory(out, overwrite=True, marker=_DEMO_MARKER, also=("fit", "report")) as tmp:
             cohort = make_cohort(tmp / "cohort", n_drivers=n_drivers, seed=seed, trials=DEMO_TRIALS,
                                  progress=lambda step, total, text: progress(step, n_steps, text))
             drivers = list(cohort.params)
@@ -1530,9 +1536,9 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     try:
         with warnings.catch_warnings(record=True) as caught:
-            from .io import SamplingWarning
+            from .errors import SteerfeelWarning
 
-            warnings.simplefilter("always", SamplingWarning)  # other warnings keep their filters
+            warnings.simplefilter("always", SteerfeelWarning)  # other warnings keep their filters
             try:
                 return args.func(args)
             finally:

@@ -124,7 +124,9 @@ class DriverModel:
         Largest closed-loop pole magnitude (``inf`` if a Riccati equation
         has no stabilising solution).
     status : str
-        ``"stable"``, ``"unstable"`` or ``"riccati_failed"``.
+        ``"stable"``, ``"unstable"``, ``"riccati_failed"`` or ``"invalid"``
+        (a matrix or Riccati solution that is not finite: the model is never
+        reported stable then).
     reason : str
         One line explaining an unstable or failed model ('' when stable).
     lqr_gain : ndarray, shape (1, n_i)
@@ -204,6 +206,10 @@ class DriverModel:
 
         self.status = "stable"
         self.reason = ""
+        if not all(np.isfinite(M).all() for M in (Ap, Bp, Cp, Dp, Aa, Ga, Rv)):
+            self._refuse("invalid", "non-finite plant or internal-model matrices (parameter values at the edge of "
+                                    "their range)")
+            return
         try:
             c_ts = Ci[out_idx["e_ts"]][None, :]
             if self.solver == "sda":
@@ -212,13 +218,10 @@ class DriverModel:
             else:
                 K, L, P = _scipy_gains(Aa, Ba, Ca, Ga, Rv, c_ts, p.q_e, ni)
         except RiccatiError as exc:
-            self.status = "riccati_failed"
-            self.reason = f"no stabilising Riccati solution ({exc})"
-            self.lqr_gain = None
-            self.kalman_gain = None
-            self.spectral_radius = float("inf")
-            self.is_stable = False
-            self._A = None
+            self._refuse("riccati_failed", f"no stabilising Riccati solution ({exc})")
+            return
+        if not (np.isfinite(K).all() and np.isfinite(L).all() and np.isfinite(P).all()):
+            self._refuse("invalid", "non-finite Riccati solution (parameter values at the edge of their range)")
             return
         self.lqr_gain = K
         self.kalman_gain = L
@@ -298,6 +301,9 @@ class DriverModel:
         D[ia + 2, jw] = 1.0
         C[ia + 3] = (c_theta_i @ Ex)[0]
         D[ia + 3, jv] = (c_theta_i @ Ev)[0]
+        if not all(np.isfinite(M).all() for M in (A, B, C, D)):
+            self._refuse("invalid", "non-finite closed-loop matrices (parameter values at the edge of their range)")
+            return
         self._A, self._B, self._C, self._D = A, B, C, D
         self._slices = {"plant": ip, "taps": is_, "estimate": im_, "reflex": iq}
 
@@ -328,6 +334,16 @@ class DriverModel:
             self.reason = (f"closed loop unstable: spectral radius {self.spectral_radius:.6f} >= 1 "
                            f"(largest error/reflex pole {np.max(np.abs(self._poles_error)):.6f}, "
                            f"largest controlled-plant pole {np.max(np.abs(self._poles_control)):.6f})")
+
+    def _refuse(self, status, reason):
+        """Mark the model as not usable: no closed loop, not stable, infinite spectral radius."""
+        self.status = status
+        self.reason = reason
+        self.lqr_gain = None
+        self.kalman_gain = None
+        self.spectral_radius = float("inf")
+        self.is_stable = False
+        self._A = None
 
     # ------------------------------------------------------------------
     def _require_built(self):

@@ -5,7 +5,8 @@ message is a single line that names the file, column, row or option at fault.
 The command-line interface prints that line and exits with status 2.
 """
 
-__all__ = ["SteerfeelError", "DataError", "ParameterError", "UnstableClosedLoop"]
+__all__ = ["SteerfeelError", "DataError", "ParameterError", "UnstableClosedLoop", "SteerfeelWarning",
+           "CleanupWarning"]
 
 
 class SteerfeelError(Exception):
@@ -32,3 +33,11 @@ class UnstableClosedLoop(SteerfeelError):
     def __init__(self, message, spectral_radius=float("nan")):
         super().__init__(message)
         self.spectral_radius = spectral_radius
+
+
+class SteerfeelWarning(UserWarning):
+    """Base class of steerfeel's warnings; the command line prints each as one ``steerfeel: warning:`` line."""
+
+
+class CleanupWarning(SteerfeelWarning):
+    """Leftovers of an interrupted run (a stale lock, temporary files or directories) were removed."""

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.io
 
-from steerfeel.errors import DataError, ParameterError
+from steerfeel.errors import CleanupWarning, DataError, ParameterError, SteerfeelError, SteerfeelWarning
 from steerfeel.signals import REQUIRED_LANECHANGE_COLUMNS, REQUIRED_TRIAL_COLUMNS, SIGNAL_UNITS
 
 __all__ = [
@@ -66,6 +66,9 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_json",
     "check_output_file",
+    "output_lock",
+    "remove_temporary_files",
+    "LOCK_NAME",
     "loads_json",
     "TMP_PATTERN",
     "JSON_MAX_DEPTH",
@@ -98,7 +101,7 @@ _META_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 _MAT_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
 
 
-class SamplingWarning(UserWarning):
+class SamplingWarning(SteerfeelWarning):
     """The time stamps of a record are irregular (jitter above 1 %)."""
 
 
@@ -574,6 +577,105 @@ def check_output_file(path, *, overwrite: bool = False, inputs=(), option: str =
             raise ParameterError(f"{option} {src}: is an input of this command ({inp}); choose another file")
     if exists and not overwrite:
         raise ParameterError(f"{option} {src}: exists (add --overwrite to replace it)")
+
+
+LOCK_NAME = ".steerfeel.lock"
+"""str: the lock file a run holds inside an output directory it writes in place (``fit``, ``sensitivity``,
+``lanechange study``)."""
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextmanager
+def output_lock(path, *, what: str):
+    """Hold the lock file ``path`` for the duration of a run that writes ``what``.
+
+    The file holds this process's pid, host and start time.  A lock held by
+    a live process on this host refuses the run with one line naming the
+    holder; one left by a process that is gone (killed) is taken over with a
+    :class:`~steerfeel.errors.CleanupWarning`.  A lock from another host is
+    never taken over (its process cannot be checked).
+
+    Raises
+    ------
+    SteerfeelError
+        Another run holds the lock.
+    """
+    import socket
+    import time
+
+    path = os.fspath(path)
+    host = socket.gethostname()
+    me = {"pid": os.getpid(), "host": host, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            try:
+                with open(path, encoding="utf-8") as fh:
+                    holder = json.loads(fh.read() or "{}")
+                pid = int(holder.get("pid"))
+            except (OSError, ValueError, TypeError, AttributeError):
+                holder, pid = {}, None
+            if pid is not None and (holder.get("host") != host or _process_alive(pid)):
+                raise SteerfeelError(
+                    f"{what}: in use by steerfeel process {pid} on {holder.get('host')} (started "
+                    f"{holder.get('started')}); wait for it to finish, or remove {path} if that process is gone"
+                ) from None
+            try:
+                os.unlink(path)
+            except FileNotFoundError:
+                pass
+            warnings.warn(f"{what}: removed the stale lock of a run that is gone (process {pid})", CleanupWarning,
+                          stacklevel=3)
+            continue
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(me))
+        break
+    else:  # pragma: no cover - three races in a row
+        raise SteerfeelError(f"{what}: could not take the lock {path}")
+    try:
+        yield
+    finally:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+
+
+def remove_temporary_files(directory, *, what: str) -> int:
+    """Remove the temporary files of :func:`atomic_open` a killed run left below ``directory``.
+
+    Only names of the form ``.NAME.<12 hex>.tmp`` (:data:`TMP_PATTERN`) are
+    removed; the caller holds the directory's lock, so no live run is
+    writing them.  Reported with a :class:`~steerfeel.errors.CleanupWarning`.
+
+    Returns
+    -------
+    int
+        Number of files removed.
+    """
+    removed = 0
+    for root, _dirs, files in os.walk(directory):
+        for name in files:
+            if TMP_PATTERN.match(name):
+                try:
+                    os.unlink(os.path.join(root, name))
+                    removed += 1
+                except OSError:
+                    pass
+    if removed:
+        warnings.warn(f"{what}: removed {removed} temporary file(s) an interrupted run left", CleanupWarning,
+                      stacklevel=2)
+    return removed
 
 
 JSON_MAX_DEPTH = 64

@@ -29,8 +29,8 @@ from pathlib import Path
 from .errors import DataError
 from .io import loads_json
 
-__all__ = ["MANIFEST_JSON", "MANIFEST_CSV", "MANIFEST_HEADER", "ManifestEntry", "Manifest", "read_manifest",
-           "has_manifest"]
+__all__ = ["MANIFEST_JSON", "MANIFEST_CSV", "MANIFEST_HEADER", "DRIVER_ID", "ManifestEntry", "Manifest",
+           "read_manifest", "has_manifest", "check_driver_id"]
 
 MANIFEST_JSON = "manifest.json"
 MANIFEST_CSV = "manifest.csv"
@@ -38,6 +38,10 @@ MANIFEST_HEADER = ("file", "driver", "trial")
 """tuple of str: the header row of ``manifest.csv``, exactly."""
 
 _TRIAL = re.compile(r"^[1-9][0-9]*$")
+
+DRIVER_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+"""re.Pattern: a valid driver id: 1 to 64 letters, digits, '.', '_' or '-', starting with a letter or a digit
+(a driver id names a results folder, so it may not hold a path separator or start with a dot)."""
 _MAX_BYTES = 64 * 2**20
 
 
@@ -99,10 +103,17 @@ def _inside(directory: Path, name, where):
     return directory / rel
 
 
-def _driver(value, where):
+def check_driver_id(value, where):
+    """Return a valid driver id (:data:`DRIVER_ID`), or raise one DataError naming ``where``."""
     if not isinstance(value, str) or not value.strip():
         raise DataError(f"{where}: 'driver' must be a non-empty string, got {value!r}")
+    if not DRIVER_ID.match(value):
+        raise DataError(f"{where}: driver id {value[:80]!r} is not valid: 1 to 64 letters, digits, '.', '_' or '-', "
+                        f"starting with a letter or digit (it names the driver's results folder)")
     return value
+
+
+_driver = check_driver_id
 
 
 def _read_json(directory: Path, path: Path) -> Manifest:

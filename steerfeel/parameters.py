@@ -31,6 +31,7 @@ from .io import atomic_write_text
 
 __all__ = [
     "DriverParams",
+    "PHYSICAL_RANGES",
     "IDENTIFIED",
     "FIXED",
     "PARAMETER_SETS",
@@ -46,7 +47,7 @@ _NM = _ISSUE + "; typical literature range, cf. [2]"
 
 
 def _p(default, unit, description, source, *, bounds=None, transform=None):
-    """A dataclass field with unit, meaning, source (and bounds) as metadata."""
+    """A dataclass field with unit, meaning, source, physical range (and bounds) as metadata."""
     meta = {"unit": unit, "description": description, "source": source}
     if bounds is not None:
         meta["bounds"] = tuple(float(b) for b in bounds)
@@ -100,7 +101,7 @@ class DriverParams:
     b: float = _p(1.620, "m", "centre of mass to rear axle", _VEH)
     C_f: float = _p(140e3, "N/rad", "front-axle cornering stiffness (both tyres)", _VEH)
     C_r: float = _p(140e3, "N/rad", "rear-axle cornering stiffness (both tyres)", _VEH)
-    U: float = _p(16.7, "m/s", "forward speed (60 km/h)", "[1] section 3.2")
+    U: float = _p(16.7, "m/s", "forward speed", "[1] section 3.2 (60 km/h)")
     # -- fixed: steering system -------------------------------------------
     G: float = _p(16.0, "-", "steering ratio theta_c / delta", _VEH)
     I_c: float = _p(0.02, "kg m^2", "column + roadwheel inertia referred to the column", _VEH)
@@ -128,6 +129,11 @@ class DriverParams:
                 raise ParameterError(f"parameter '{name}' must be > 0, got {getattr(self, name)!r}")
         if self.k_r < 0.0:
             raise ParameterError(f"parameter 'k_r' must be >= 0, got {self.k_r!r}")
+        for name, (lo, hi) in PHYSICAL_RANGES.items():
+            value = getattr(self, name)
+            if not lo <= value <= hi:
+                raise ParameterError(f"parameter '{name}' = {value:.6g} {_INFO[name]['unit']} is outside its "
+                                     f"valid range [{lo:g}, {hi:g}] ({_INFO[name]['description']})")
 
     def replace(self, **changes) -> "DriverParams":
         """Return a copy with some fields changed (unknown names are refused)."""
@@ -171,6 +177,27 @@ IDENTIFIED = tuple(n for n in _NAMES if "bounds" in _INFO[n])
 FIXED = tuple(n for n in _NAMES if n not in IDENTIFIED)
 """tuple of str: names of the fixed (not identified) parameters."""
 _POSITIVE = tuple(n for n in _NAMES if n not in ("k_r", "t_s"))
+
+PHYSICAL_RANGES = {
+    "c_a": (1e-4, 1e4), "I_arm": (1e-5, 10.0), "k_r": (0.0, 1e4), "W": (1e-12, 1e15), "V_e": (1e-12, 1e15),
+    "V_psi": (1e-12, 1e15), "V_theta_a": (1e-12, 1e15), "q_e": (1e-9, 1e12), "t_s": (-10.0, 10.0),
+    "tau_vi": (1e-4, 5.0), "tau_theta_a": (1e-4, 5.0),
+    "m": (1.0, 1e6), "I_z": (0.1, 1e8), "a": (1e-3, 100.0), "b": (1e-3, 100.0), "C_f": (1.0, 1e9),
+    "C_r": (1.0, 1e9), "U": (0.01, 200.0), "G": (0.01, 1e3), "I_c": (1e-6, 100.0), "I_sw": (1e-6, 100.0),
+    "k_t": (1e-3, 1e7), "c_t": (1e-6, 1e6), "k_sw": (1e-6, 1e7), "c_sw": (1e-6, 1e6), "tau_a1": (1e-4, 10.0),
+    "tau_a2": (1e-4, 10.0), "k_a": (1e-3, 1e7), "tau_r": (1e-6, 5.0),
+}
+"""dict of str to (float, float): the closed valid range [low, high] of every parameter [its SI unit].
+
+Far wider than any driver, vehicle or steering system (the search bounds of
+the identified parameters lie well inside; the noise stds reach 1e15 because
+the SNR limits of :mod:`identification.snr` push a std up to 1e12 times its
+value), and narrow enough that no value inside overflows the model's
+matrices: a value outside is refused before any matrix is built
+(:class:`ParameterError`), never simulated.
+"""
+for _n in _NAMES:
+    _INFO[_n]["range"] = PHYSICAL_RANGES[_n]
 
 
 def parameter_info(name: str) -> dict:

@@ -412,9 +412,12 @@ def test_report_replaces_an_earlier_report_and_refuses_other_directories(light_f
     fit_dir = light_fit_dir
     out = tmp_path / "rep"
     write_report(fit_dir, out)
-    (out / "stale.txt").write_text("from the earlier report")
-    write_report(fit_dir, out)
-    assert not (out / "stale.txt").exists() and (out / "index.html").is_file()
+    write_report(fit_dir, out)  # an earlier report is replaced
+    (out / "notes.txt").write_text("the user's own notes, kept beside the report")
+    with pytest.raises(sf.SteerfeelError, match="holds 'notes.txt', which steerfeel did not write there"):
+        write_report(fit_dir, out)  # issue 12: never delete what steerfeel did not make
+    assert (out / "notes.txt").is_file() and (out / "index.html").is_file()
+    (out / "notes.txt").unlink()
     other = tmp_path / "mine"
     other.mkdir()
     (other / "thesis.tex").write_text("precious")
