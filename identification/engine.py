@@ -27,14 +27,23 @@ import contextlib
 import logging
 import math
 import os
+import re
 
 import numpy as np
 
-from steerfeel import ParameterError
+from steerfeel import ParameterError, SteerfeelError
+from steerfeel.threads import BLAS_VARS
 
-__all__ = ["Engine", "SerialEngine", "DaskEngine", "make_engine"]
+__all__ = ["Engine", "SerialEngine", "DaskEngine", "make_engine", "SCHEDULER_ADDRESS", "CONNECT_TIMEOUT",
+           "tls_security"]
 
-_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls|ucx|ws|wss)://[A-Za-z0-9._\-\[\]:]+:[0-9]{1,5}$")
+"""re.Pattern: a Dask scheduler address steerfeel connects to (``tcp://host:8786``, ``tls://host:8786``)."""
+
+CONNECT_TIMEOUT = 10.0
+"""float: seconds to wait for a Dask scheduler before giving up with one line [s]."""
+
+_BLAS_VARS = BLAS_VARS
 # No dashboard; the scheduler's small HTTP server (health and metrics routes, which
 # distributed always starts) on a free loopback port rather than on 8787, so that
 # several engines never compete for, or warn about, the dashboard's port.
@@ -212,10 +221,16 @@ class DaskEngine(Engine):
         processes (default: the CPUs this process may use) on this machine.  The
         engine closes it in :meth:`close`.
     scheduler : str, optional
-        Address of a running scheduler (``'tcp://host:8786'``) to connect
-        to instead; its workers are left as they are (start them with
-        ``--nthreads 1`` and ``OPENBLAS_NUM_THREADS=1``), and :meth:`close`
-        only closes this engine's client.
+        Address of a running scheduler (``'tcp://host:8786'``,
+        ``'tls://host:8786'``, :data:`SCHEDULER_ADDRESS`) to connect to
+        instead, within :data:`CONNECT_TIMEOUT` seconds; its workers get the
+        same BLAS limit by a worker plugin (start them with ``--nthreads
+        1``), and :meth:`close` only closes this engine's client.  A client
+        runs what its scheduler sends back (it unpickles results): connect
+        only to a scheduler you trust, over TLS on a shared network
+        (docs/reliability.md).
+    security : distributed.security.Security, optional
+        TLS settings for a ``tls://`` scheduler (:func:`tls_security`).
     blas_threads : int, optional
         BLAS/OpenMP threads per local worker (default 1, so that N workers
         use N cores and compute like a :class:`SerialEngine`).
@@ -238,13 +253,17 @@ class DaskEngine(Engine):
     """
 
     def __init__(self, n_workers: int | None = None, *, scheduler: str | None = None, blas_threads: int = 1,
-                 tasks_per_worker: int = 4):
+                 tasks_per_worker: int = 4, security=None):
         if n_workers is not None and scheduler is not None:
             raise ParameterError("give either n_workers (a local cluster) or scheduler (an address), not both")
         blas_threads = _check_count(blas_threads, "blas_threads")
         self._tasks_per_worker = _check_count(tasks_per_worker, "tasks_per_worker")
-        if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
-            raise ParameterError(f"scheduler: expected an address such as 'tcp://host:8786', got {scheduler!r}")
+        if scheduler is not None and (not isinstance(scheduler, str) or not SCHEDULER_ADDRESS.match(scheduler)):
+            raise ParameterError(f"--scheduler: expected an address such as tcp://host:8786 or tls://host:8786, "
+                                 f"got {str(scheduler)[:80]!r}")
+        if scheduler is not None and scheduler.startswith("tls://") and security is None:
+            raise ParameterError(f"--scheduler {scheduler}: a tls:// scheduler needs the TLS files (--tls-ca-file, "
+                                 f"--tls-cert, --tls-key)")
         if scheduler is None:
             n_workers = _check_count(_n_cpus() if n_workers is None else n_workers, "n_workers")
 
@@ -283,7 +302,14 @@ class DaskEngine(Engine):
                 if logger.getEffectiveLevel() < logging.WARNING:
                     self._restore_log_level = logger.level
                     logger.setLevel(logging.WARNING)
-                self._client = Client(scheduler, set_as_default=False)
+                try:
+                    self._client = Client(scheduler, set_as_default=False, timeout=f"{CONNECT_TIMEOUT}s",
+                                          security=security)
+                except (OSError, TimeoutError, ValueError) as exc:
+                    reason = " ".join(str(exc).split())[:160] or type(exc).__name__
+                    raise SteerfeelError(f"--scheduler {scheduler}: cannot connect within {CONNECT_TIMEOUT:g} s "
+                                         f"({reason})") from None
+                self._client.register_plugin(_blas_limit_plugin(blas_threads), name="steerfeel-blas-limit")
         except Exception:
             self.close()
             raise
@@ -396,7 +422,25 @@ def _blas_limit_plugin(n):
     return BlasLimit(n)
 
 
-def make_engine(*, workers: int = 1, scheduler: str | None = None) -> Engine:
+def tls_security(*, ca_file, cert, key):
+    """``distributed.security.Security`` for a TLS scheduler: the CA that signed it, this client's certificate
+    and key (PEM files), encryption required.
+
+    Raises
+    ------
+    ParameterError
+        A file that does not exist.
+    """
+    for opt, path in (("--tls-ca-file", ca_file), ("--tls-cert", cert), ("--tls-key", key)):
+        if not path or not os.path.isfile(path):
+            raise ParameterError(f"{opt} {path}: file not found (a tls:// scheduler needs all three)")
+    from distributed.security import Security
+
+    return Security(tls_ca_file=str(ca_file), tls_client_cert=str(cert), tls_client_key=str(key),
+                    require_encryption=True)
+
+
+def make_engine(*, workers: int = 1, scheduler: str | None = None, blas_threads: int = 1, security=None) -> Engine:
     """The engine for ``--workers N`` / ``--scheduler ADDRESS``.
 
     Parameters
@@ -408,6 +452,10 @@ def make_engine(*, workers: int = 1, scheduler: str | None = None) -> Engine:
     scheduler : str, optional
         Address of a Dask scheduler: a :class:`DaskEngine` connected to it
         (``workers`` must then be left at 1).
+    blas_threads : int, optional
+        BLAS threads of every worker and of the serial engine (default 1).
+    security : distributed.security.Security, optional
+        TLS settings of a ``tls://`` scheduler (:func:`tls_security`).
 
     Returns
     -------
@@ -418,7 +466,7 @@ def make_engine(*, workers: int = 1, scheduler: str | None = None) -> Engine:
     if scheduler is not None:
         if workers != 1:
             raise ParameterError("give either workers (processes on this machine) or scheduler, not both")
-        return DaskEngine(scheduler=scheduler)
+        return DaskEngine(scheduler=scheduler, blas_threads=blas_threads, security=security)
     if workers == 1:
-        return SerialEngine()
-    return DaskEngine(n_workers=workers)
+        return SerialEngine(blas_threads=blas_threads)
+    return DaskEngine(n_workers=workers, blas_threads=blas_threads)

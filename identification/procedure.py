@@ -46,6 +46,7 @@ import numpy as np
 
 import steerfeel as sf
 from steerfeel.io import atomic_write_json, atomic_write_text
+from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
 from . import metrics
 from .boxjenkins import box_jenkins
@@ -566,7 +567,8 @@ def effective_config(config: FitConfig, experiment) -> FitConfig:
 
 
 def identify(records, *, experiment=None, config: FitConfig | None = None, seed: int = 0, engine=None,
-             progress=None, checkpoint=None, W_after_step1=None, driver=None) -> IdentificationResult:
+             progress=None, checkpoint=None, W_after_step1=None, driver=None,
+             blas_threads: int = DEFAULT_BLAS_THREADS) -> IdentificationResult:
     """Identify one driver's parameters from their trial records.
 
     Parameters
@@ -600,11 +602,21 @@ def identify(records, *, experiment=None, config: FitConfig | None = None, seed:
         scaled W).
     driver : str, optional
         Driver id (default: from the records' metadata).
+    blas_threads : int, optional
+        BLAS threads of this process while it fits (default 1,
+        :mod:`steerfeel.threads`): the same seed then gives the same numbers
+        whatever the environment and on any number of workers.
 
     Returns
     -------
     IdentificationResult
     """
+    with blas_limits(blas_threads):
+        return _identify(records, experiment=experiment, config=config, seed=seed, engine=engine,
+                         progress=progress, checkpoint=checkpoint, W_after_step1=W_after_step1, driver=driver)
+
+
+def _identify(records, *, experiment, config, seed, engine, progress, checkpoint, W_after_step1, driver):
     from .config import PROFILES
 
     config = PROFILES["paper"] if config is None else config

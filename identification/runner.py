@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.io import atomic_write_text
+from steerfeel.io import LOCK_NAME, atomic_write_text, check_lock, loads_json, output_lock, remove_temporary_files
+from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
 from .config import FitConfig
 from .data import AVERAGED, average_driver, check_driver_records, load_data
@@ -92,31 +93,34 @@ def _fit_manifest(data, config, seed, drivers, notes):
 class _DriverTask:
     """Picklable task: fit one driver, write its result; returns (driver, result dict or error)."""
 
-    def __init__(self, out_dir, config, seed, experiment):
+    def __init__(self, out_dir, *, config, seed, experiment, blas_threads):
         self.out_dir = str(out_dir)
         self.config = config
         self.seed = seed
         self.experiment = experiment
+        self.blas_threads = blas_threads
 
     def __call__(self, item):
         driver, records, W_fixed = item
-        return _fit_one(driver, records, Path(self.out_dir), self.config, self.seed, None, None, W_fixed,
-                        experiment=self.experiment)
+        return _fit_one(driver, records, out_dir=Path(self.out_dir), config=self.config, seed=self.seed,
+                        engine=None, progress=None, W_fixed=W_fixed, experiment=self.experiment,
+                        blas_threads=self.blas_threads)
 
 
-def _fit_one(driver, records, out_dir, config, seed, engine, progress, W_fixed=None, *, experiment=None):
+def _fit_one(driver, records, *, out_dir, config, seed, engine, progress, experiment, blas_threads, W_fixed=None):
     ddir = out_dir / driver
     if ddir.resolve().parent != out_dir.resolve():  # a driver id never names a folder outside --out
         raise sf.DataError(f"driver id {driver!r} would write outside {out_dir}")
     try:
         res = identify(records, experiment=experiment, config=config, seed=seed, engine=engine, progress=progress,
-                       checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed)
+                       checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed,
+                       blas_threads=blas_threads)
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failed driver is reported; the others go on
         msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
         ddir.mkdir(parents=True, exist_ok=True)
-        (ddir / "error.txt").write_text(msg + "\n\n" + traceback.format_exc())
+        atomic_write_text(ddir / "error.txt", msg + "\n\n" + traceback.format_exc())
         return driver, None, msg
     res.save(ddir)
     err = ddir / "error.txt"
@@ -159,7 +163,8 @@ def _write_summary(out_dir, results, failed):
 
 
 def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int = 0, workers: int = 1,
-               scheduler=None, resume: bool = False, only=None, sampling=None, progress=None) -> CohortFit:
+               scheduler=None, resume: bool = False, only=None, sampling=None, progress=None,
+               blas_threads: int = DEFAULT_BLAS_THREADS, security=None) -> CohortFit:
     """Fit every driver of a cohort (and the averaged driver).
 
     Parameters
@@ -186,11 +191,25 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
         The reader's sampling policy.
     progress : callable, optional
         Called with event dicts (driver, stage, event).
+    blas_threads : int, optional
+        BLAS threads of this process and of every worker (default 1,
+        :mod:`steerfeel.threads`).
+    security : distributed.security.Security, optional
+        TLS settings of a ``tls://`` scheduler
+        (:func:`identification.engine.tls_security`).
 
     Returns
     -------
     CohortFit
     """
+    with blas_limits(blas_threads):
+        return _fit_cohort(data, out_dir, config=config, experiment=experiment, seed=seed, workers=workers,
+                           scheduler=scheduler, resume=resume, only=only, sampling=sampling, progress=progress,
+                           blas_threads=blas_threads, security=security)
+
+
+def _fit_cohort(data, out_dir, *, config, experiment, seed, workers, scheduler, resume, only, sampling, progress,
+                blas_threads, security):
     out_dir = Path(out_dir)
     loaded = load_data(data, experiment=experiment, sampling=sampling, only=only)
     exp, records = loaded.experiment, loaded.records
@@ -207,23 +226,55 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
         except sf.DataError as exc:
             notes.append(f"averaged driver skipped: {' '.join(str(exc).split())}; every driver is fitted on its own")
     manifest = _fit_manifest(loaded, config, seed, drivers + ([AVERAGED] if averaged else []), notes)
-    fit_json = out_dir / "fit.json"
-    if out_dir.exists() and any(out_dir.iterdir()):
-        if not resume:
-            raise sf.SteerfeelError(f"{out_dir}: results directory exists and is not empty (use --resume to "
-                                    f"continue that run, or choose another --out)")
-        if not fit_json.exists():
-            raise sf.SteerfeelError(f"{out_dir}: not a steerfeel fit directory (no fit.json); cannot resume")
-        old = json.loads(fit_json.read_text())
-        for key in ("seed", "config", "drivers"):
-            if old.get(key) != json.loads(json.dumps(manifest[key])):
-                raise sf.SteerfeelError(f"{out_dir}: --resume with a different {key} than the interrupted run")
-        if (old.get("experiment") or {}).get("hash") != exp.hash:
-            raise sf.SteerfeelError(f"{out_dir}: --resume with a different experiment than the interrupted run "
-                                    f"({exp.name!r} {exp.short_hash})")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _atomic_json(fit_json, manifest)
+    what = f"--out {out_dir}"
+    _check_out_dir(out_dir, resume, manifest, exp, what)  # every refusal that needs no engine, before it starts
+    # a scheduler that cannot be reached fails here, before --out exists
+    with make_engine(workers=workers, scheduler=scheduler, blas_threads=blas_threads, security=security) as engine:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with output_lock(out_dir / LOCK_NAME, what=what):
+            _check_out_dir(out_dir, resume, manifest, exp, what)
+            if resume:
+                remove_temporary_files(out_dir, what=what)
+            _atomic_json(out_dir / "fit.json", manifest)
+            results, failed, resumed = _fit_drivers(out_dir, records, averaged, drivers, config=config, seed=seed,
+                                                    exp=exp, engine=engine, resume=resume, progress=progress,
+                                                    blas_threads=blas_threads)
+            _write_summary(out_dir, results, failed)
+            _write_figures(out_dir, results,
+                           {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed)
+    return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed), experiment=exp,
+                     notes=tuple(notes), config=config)
 
+
+def _check_out_dir(out_dir, resume, manifest, exp, what):
+    """Refuse a results directory that is in use, not empty without --resume, or another run's."""
+    check_lock(out_dir / LOCK_NAME, what=what)
+    fit_json = out_dir / "fit.json"
+    entries = [p for p in out_dir.iterdir() if p.name != LOCK_NAME] if out_dir.is_dir() else []
+    if out_dir.exists() and not out_dir.is_dir():
+        raise sf.SteerfeelError(f"{out_dir}: exists and is not a directory")
+    if not entries:
+        return
+    if not resume:
+        raise sf.SteerfeelError(f"{out_dir}: results directory exists and is not empty (use --resume to "
+                                f"continue that run, or choose another --out)")
+    if not fit_json.exists():
+        raise sf.SteerfeelError(f"{out_dir}: not a steerfeel fit directory (no fit.json); cannot resume")
+    try:
+        old = loads_json(fit_json.read_text(encoding="utf-8"), source=str(fit_json))
+    except (OSError, ValueError) as exc:
+        raise sf.SteerfeelError(f"{fit_json}: unreadable ({' '.join(str(exc).split())[:100]}); cannot resume") \
+            from None
+    for key in ("seed", "config", "drivers"):
+        if old.get(key) != json.loads(json.dumps(manifest[key])):
+            raise sf.SteerfeelError(f"{out_dir}: --resume with a different {key} than the interrupted run")
+    if (old.get("experiment") or {}).get("hash") != exp.hash:
+        raise sf.SteerfeelError(f"{out_dir}: --resume with a different experiment than the interrupted run "
+                                f"({exp.name!r} {exp.short_hash})")
+
+
+def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engine, resume, progress, blas_threads):
+    """Fit the drivers (and the averaged driver) not finished yet: ``(results, failed, resumed)``."""
     results, failed, resumed = {}, {}, []
     todo = []
     for d in drivers:
@@ -232,46 +283,42 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
             resumed.append(d)
         else:
             todo.append(d)
-
     averaged_done = averaged is None
     if averaged is not None and resume and (out_dir / AVERAGED / "result.json").exists():
         results[AVERAGED] = IdentificationResult.load(out_dir / AVERAGED)
         resumed.append(AVERAGED)
         averaged_done = True
-    with make_engine(workers=workers, scheduler=scheduler) as engine:
-        # with W scaled to its own residual the averaged driver needs no individual result: it is one more
-        # task beside them (otherwise it runs last, on the W of their results)
-        parallel_averaged = not averaged_done and config.averaged_W == "scaled"
-        n_tasks = len(todo) + parallel_averaged
-        if n_tasks > 1 and engine.n_workers > 1:
-            task = _DriverTask(out_dir, config, seed, exp)
-            items = [(d, records[d], None) for d in todo]
-            if parallel_averaged:
-                items.append((AVERAGED, averaged, None))
-                averaged_done = True
-            for _, (d, res, msg) in engine.map_unordered(task, items):
-                _collect(d, res, msg, results, failed, progress)
-        else:
-            for d in todo:
-                inner = engine if engine.n_workers > 1 else SerialEngine()
-                d_, res, msg = _fit_one(d, records[d], out_dir, config, seed, inner, progress, experiment=exp)
-                _collect(d_, res, msg, results, failed, progress)
-        if not averaged_done:
-            W_fixed = None
-            if config.averaged_W == "mean":
-                Ws = [_step1_W(results[d]) for d in drivers if d in results]
-                Ws = [w for w in Ws if math.isfinite(w)]
-                if not Ws:
-                    failed[AVERAGED] = "no individual driver's scaled W to average"
-                W_fixed = float(np.mean(Ws)) if Ws else None
-            if AVERAGED not in failed:
-                d_, res, msg = _fit_one(AVERAGED, averaged, out_dir, config, seed, engine, progress, W_fixed,
-                                        experiment=exp)
-                _collect(d_, res, msg, results, failed, progress)
-    _write_summary(out_dir, results, failed)
-    _write_figures(out_dir, results, {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed)
-    return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed), experiment=exp,
-                     notes=tuple(notes), config=config)
+    # with W scaled to its own residual the averaged driver needs no individual result: it is one more
+    # task beside them (otherwise it runs last, on the W of their results)
+    parallel_averaged = not averaged_done and config.averaged_W == "scaled"
+    n_tasks = len(todo) + parallel_averaged
+    if n_tasks > 1 and engine.n_workers > 1:
+        task = _DriverTask(out_dir, config=config, seed=seed, experiment=exp, blas_threads=blas_threads)
+        items = [(d, records[d], None) for d in todo]
+        if parallel_averaged:
+            items.append((AVERAGED, averaged, None))
+            averaged_done = True
+        for _, (d, res, msg) in engine.map_unordered(task, items):
+            _collect(d, res, msg, results, failed, progress)
+    else:
+        for d in todo:
+            inner = engine if engine.n_workers > 1 else SerialEngine(blas_threads=blas_threads)
+            d_, res, msg = _fit_one(d, records[d], out_dir=out_dir, config=config, seed=seed, engine=inner,
+                                    progress=progress, experiment=exp, blas_threads=blas_threads)
+            _collect(d_, res, msg, results, failed, progress)
+    if not averaged_done:
+        W_fixed = None
+        if config.averaged_W == "mean":
+            Ws = [_step1_W(results[d]) for d in drivers if d in results]
+            Ws = [w for w in Ws if math.isfinite(w)]
+            if not Ws:
+                failed[AVERAGED] = "no individual driver's scaled W to average"
+            W_fixed = float(np.mean(Ws)) if Ws else None
+        if AVERAGED not in failed:
+            d_, res, msg = _fit_one(AVERAGED, averaged, out_dir=out_dir, config=config, seed=seed, engine=engine,
+                                    progress=progress, experiment=exp, blas_threads=blas_threads, W_fixed=W_fixed)
+            _collect(d_, res, msg, results, failed, progress)
+    return results, failed, resumed
 
 
 def _write_figures(out_dir, results, records, failed):
@@ -292,7 +339,7 @@ def _write_figures(out_dir, results, records, failed):
         msg = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
         try:
             err.parent.mkdir(parents=True, exist_ok=True)
-            err.write_text(msg + "\n\n" + traceback.format_exc())
+            atomic_write_text(err, msg + "\n\n" + traceback.format_exc())
         except OSError:
             pass
     if not msg and err.exists():

@@ -22,6 +22,7 @@ from pathlib import Path
 from . import __version__
 from .errors import ParameterError, SteerfeelError
 from .io import check_output_file
+from .threads import blas_limits
 
 __all__ = ["main", "build_parser"]
 
@@ -188,6 +189,28 @@ def _params_from_args(args, exp=None):
         if exp is not None:
             check_params_apparatus(params, exp, source="--set-param")
     return params
+
+
+def _scheduler_options(p):
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask distributed scheduler, tcp://host:port or tls://host:port, instead of local workers. "
+                        "A client runs what its scheduler sends back: use only a scheduler you trust, over TLS on a "
+                        "shared network (docs/reliability.md)")
+    p.add_argument("--tls-ca-file", metavar="PEM", help="with a tls:// scheduler: the CA that signed its certificate")
+    p.add_argument("--tls-cert", metavar="PEM", help="with a tls:// scheduler: this client's certificate")
+    p.add_argument("--tls-key", metavar="PEM", help="with a tls:// scheduler: this client's private key")
+
+
+def _security(args):
+    """TLS settings from --tls-ca-file/--tls-cert/--tls-key (None without them)."""
+    files = (getattr(args, "tls_ca_file", None), getattr(args, "tls_cert", None), getattr(args, "tls_key", None))
+    if not any(files):
+        return None
+    if not getattr(args, "scheduler", None):
+        raise ParameterError("--tls-ca-file/--tls-cert/--tls-key: only with --scheduler tls://...")
+    from identification.engine import tls_security
+
+    return tls_security(ca_file=files[0], cert=files[1], key=files[2])
 
 
 def _explicit_experiment(args):
@@ -647,7 +670,8 @@ def _cmd_fit(args):
     try:
         fit = fit_cohort(args.data, args.out, config=config, experiment=args.experiment, seed=args.seed,
                          workers=args.workers, scheduler=args.scheduler, resume=args.resume, only=only,
-                         sampling=args.sampling, progress=progress)
+                         sampling=args.sampling, progress=progress, blas_threads=args.blas_threads,
+                         security=_security(args))
     except KeyboardInterrupt:
         print(f"steerfeel: interrupted; finished stages are kept in {args.out}: continue with --resume",
               file=sys.stderr)
@@ -758,7 +782,8 @@ def _cmd_lanechange_study(args):
     def progress(done, total, name, seconds):
         print(f"[{done}/{total}] {name}: {seconds:.1f} s", file=sys.stderr, flush=True)
 
-    with make_engine(workers=args.workers, scheduler=args.scheduler) as engine:
+    with make_engine(workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads,
+                     security=_security(args)) as engine:
         summary = run_study(spec, args.out, engine=engine, resume=args.resume, progress=progress)
     write_report(args.out)
     from identification.lanechange_study import summary_markdown
@@ -1021,6 +1046,10 @@ def build_parser() -> argparse.ArgumentParser:
                                  "(Niu & Cole 2024): simulate, cohorts, plots, identification.",
                      epilog=_MAIN_EPILOG)
     parser.add_argument("--version", action="version", version=f"steerfeel {__version__}")
+    parser.add_argument("--blas-threads", type=_count_type, default=1, metavar="N",
+                        help="BLAS/OpenMP threads of this process and of every worker (default 1: the same seed "
+                             "gives the same numbers whatever the shell's OPENBLAS_NUM_THREADS and the number of "
+                             "workers; give it before the command)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     def add(name, help_, epilog):
@@ -1094,7 +1123,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
                    help="force the time base of the records (default: by jitter)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler (instead of local workers)")
+    _scheduler_options(p)
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in RESULTS")
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
     p.set_defaults(func=_cmd_fit)
@@ -1158,7 +1187,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--duration", type=float, default=200.0, metavar="S", help="record length [s] (default 200)")
     q.add_argument("--out", required=True, metavar="DIR", help="study directory (tasks, tables, figures)")
     q.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
-    q.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler (instead of local workers)")
+    _scheduler_options(q)
     q.add_argument("--resume", action="store_true", help="continue an interrupted study in DIR")
     q.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="the one seed (default 0)")
     q.set_defaults(func=_cmd_lanechange_study)
@@ -1211,7 +1240,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="treatment of unstable samples (default drop)")
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="the one seed (default 0)")
     p.add_argument("--workers", type=_count_type, default=1, metavar="N", help="local worker processes (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler (instead of local workers)")
+    _scheduler_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue an interrupted analysis in DIR")
     p.set_defaults(func=_cmd_sensitivity)
@@ -1322,7 +1351,7 @@ def _cmd_sweep(args):
     from identification.engine import make_engine
 
     # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
-    with make_engine(workers=args.workers) as engine:
+    with make_engine(workers=args.workers, blas_threads=args.blas_threads) as engine:
         result = sweep(args.param, values, map=engine.map, params=params, trials=trials, method=args.method,
                        seed=args.seed, n_seeds=args.seeds)
     try:
@@ -1465,7 +1494,8 @@ def _cmd_sensitivity(args):
         raise SteerfeelError(f"--out {out}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
     bar = _Progress()
     written = []
-    with make_engine(workers=args.workers, scheduler=args.scheduler) as engine:
+    with make_engine(workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads,
+                     security=_security(args)) as engine:
         if args.method in ("sobol", "morris"):
             n = args.n if args.n is not None else _SENSITIVITY_DEFAULT_N[args.method]
             run = sens.sobol_analysis if args.method == "sobol" else sens.morris_analysis
@@ -1535,7 +1565,7 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings(record=True) as caught, blas_limits(args.blas_threads):
             from .errors import SteerfeelWarning
 
             warnings.simplefilter("always", SteerfeelWarning)  # other warnings keep their filters

@@ -67,6 +67,7 @@ __all__ = [
     "atomic_write_json",
     "check_output_file",
     "output_lock",
+    "check_lock",
     "remove_temporary_files",
     "LOCK_NAME",
     "loads_json",
@@ -594,15 +595,44 @@ def _process_alive(pid: int) -> bool:
     return True
 
 
+def check_lock(path, *, what: str):
+    """Refuse when a live process holds the lock file ``path``; return its holder's pid if it is stale, else None.
+
+    Raises
+    ------
+    SteerfeelError
+        A live process on this host, or any process on another host, holds it.
+    """
+    import socket
+
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            holder = json.loads(fh.read() or "{}")
+        pid = int(holder.get("pid"))
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, TypeError, AttributeError):
+        return -1  # unreadable: a lock whose writer died while writing it
+    if holder.get("host") == socket.gethostname() and pid == os.getpid():
+        return None  # this process's own lock
+    if holder.get("host") != socket.gethostname() or _process_alive(pid):
+        raise SteerfeelError(
+            f"{what}: in use by steerfeel process {pid} on {holder.get('host')} (started {holder.get('started')}); "
+            f"wait for it to finish, or remove {path} if that process is gone"
+        )
+    return pid
+
+
 @contextmanager
 def output_lock(path, *, what: str):
     """Hold the lock file ``path`` for the duration of a run that writes ``what``.
 
     The file holds this process's pid, host and start time.  A lock held by
     a live process on this host refuses the run with one line naming the
-    holder; one left by a process that is gone (killed) is taken over with a
-    :class:`~steerfeel.errors.CleanupWarning`.  A lock from another host is
-    never taken over (its process cannot be checked).
+    holder (:func:`check_lock`); one left by a process that is gone (killed)
+    is taken over with a :class:`~steerfeel.errors.CleanupWarning`.  A lock
+    from another host is never taken over (its process cannot be checked).
 
     Raises
     ------
@@ -613,29 +643,19 @@ def output_lock(path, *, what: str):
     import time
 
     path = os.fspath(path)
-    host = socket.gethostname()
-    me = {"pid": os.getpid(), "host": host, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     for _ in range(3):
         try:
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         except FileExistsError:
-            try:
-                with open(path, encoding="utf-8") as fh:
-                    holder = json.loads(fh.read() or "{}")
-                pid = int(holder.get("pid"))
-            except (OSError, ValueError, TypeError, AttributeError):
-                holder, pid = {}, None
-            if pid is not None and (holder.get("host") != host or _process_alive(pid)):
-                raise SteerfeelError(
-                    f"{what}: in use by steerfeel process {pid} on {holder.get('host')} (started "
-                    f"{holder.get('started')}); wait for it to finish, or remove {path} if that process is gone"
-                ) from None
+            stale = check_lock(path, what=what)
             try:
                 os.unlink(path)
             except FileNotFoundError:
-                pass
-            warnings.warn(f"{what}: removed the stale lock of a run that is gone (process {pid})", CleanupWarning,
-                          stacklevel=3)
+                continue
+            if stale is not None:
+                warnings.warn(f"{what}: removed the stale lock of a run that is gone (process {stale})",
+                              CleanupWarning, stacklevel=3)
             continue
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(json.dumps(me))
