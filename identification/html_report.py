@@ -120,7 +120,10 @@ def _load_results(root: Path):
 
 
 def _candidates(path: Path, root: Path):
-    """Where a trial file listed in fit.json may be now."""
+    """Where a trial file listed in fit.json may be now: relative to the results directory (as fit.json stores
+    it), then, for fit.json files of earlier versions, relative to the working directory of that fit."""
+    if not path.is_absolute():
+        yield root / path
     yield path
     if not path.is_absolute():
         parts = path.parts

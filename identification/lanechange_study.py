@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from steerfeel.errors import ParameterError
+from steerfeel.io import LOCK_NAME, check_lock, output_lock, remove_temporary_files
 from steerfeel.lanechange.virtual import FAMILIES, draw_virtual_drivers, simulate_lanechange
 
 from .engine import SerialEngine
@@ -180,9 +181,11 @@ def run_study(spec: StudySpec, out, *, engine=None, resume=False, progress=None)
         Called with ``(done, total, task_name, seconds)`` after each task.
     """
     out = Path(out)
+    what = f"--out {out}"
     tasks_dir = out / "tasks"
     spec_path = out / "spec.json"
-    if out.exists() and any(out.iterdir()):
+    check_lock(out / LOCK_NAME, what=what)
+    if out.exists() and any(p.name != LOCK_NAME for p in out.iterdir()):
         if not resume:
             raise ParameterError(f"--out {out}: directory exists and is not empty (use --resume to continue it)")
         if not spec_path.exists():
@@ -190,22 +193,25 @@ def run_study(spec: StudySpec, out, *, engine=None, resume=False, progress=None)
         old = json.loads(spec_path.read_text())
         if old != spec.to_dict():
             raise ParameterError(f"--resume: {out} was started with different settings ({spec_path})")
-    tasks_dir.mkdir(parents=True, exist_ok=True)
-    if not spec_path.exists():
-        _write_json(spec_path, spec.to_dict())
     _cohort(spec)  # validates the family and draws once here (fails before any long work)
-    todo = [t for t in spec.tasks() if not (tasks_dir / f"{task_name(t)}.json").exists()]
-    engine = SerialEngine() if engine is None else engine
-    total = len(spec.tasks())
-    done = total - len(todo)
-    fn = _Task(spec.to_dict())
-    for i, result in engine.map_unordered(fn, todo):
-        _write_json(tasks_dir / f"{task_name(todo[i])}.json", result)
-        done += 1
-        if progress is not None:
-            progress(done, total, task_name(todo[i]), result["seconds"])
-    summary = summarize(out)
-    _write_json(out / "summary.json", summary)
+    tasks_dir.mkdir(parents=True, exist_ok=True)
+    with output_lock(out / LOCK_NAME, what=what):
+        if resume:
+            remove_temporary_files(out, what=what)
+        if not spec_path.exists():
+            _write_json(spec_path, spec.to_dict())
+        todo = [t for t in spec.tasks() if not (tasks_dir / f"{task_name(t)}.json").exists()]
+        engine = SerialEngine() if engine is None else engine
+        total = len(spec.tasks())
+        done = total - len(todo)
+        fn = _Task(spec.to_dict())
+        for i, result in engine.map_unordered(fn, todo):
+            _write_json(tasks_dir / f"{task_name(todo[i])}.json", result)
+            done += 1
+            if progress is not None:
+                progress(done, total, task_name(todo[i]), result["seconds"])
+        summary = summarize(out)
+        _write_json(out / "summary.json", summary)
     return summary
 
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,13 +81,25 @@ class CohortFit:
     config: object = None
 
 
-def _fit_manifest(data, config, seed, drivers, notes):
+def _relative(path, out_dir):
+    """A data path as fit.json stores it: relative to the results directory, so that a report finds the
+    records from any working directory (absolute where no relative path exists)."""
+    if not path:
+        return ""
+    try:
+        return os.path.relpath(os.path.abspath(path), os.path.abspath(out_dir))
+    except ValueError:  # another drive (Windows)
+        return os.path.abspath(path)
+
+
+def _fit_manifest(data, config, seed, drivers, notes, out_dir):
     return {"seed": int(seed), "config": config.to_dict(), "drivers": list(drivers),
             "experiment": {"name": data.experiment.name, "hash": data.experiment.hash,
                            "toml": data.experiment.to_toml()},
-            "files": {d: {str(n): str(r.metadata.get("file", "")) for n, r in sorted(recs.items())}
+            "files": {d: {str(n): _relative(r.metadata.get("file", ""), out_dir) for n, r in sorted(recs.items())}
                       for d, recs in data.records.items()},
-            "logs": {d: {str(n): f for n, f in sorted(v.items())} for d, v in data.logs.items()},
+            "files_relative_to": "the results directory (the directory of this fit.json)",
+            "logs": {d: {str(n): _relative(f, out_dir) for n, f in sorted(v.items())} for d, v in data.logs.items()},
             "notes": list(notes), "versions": _versions()}
 
 
@@ -225,7 +238,7 @@ def _fit_cohort(data, out_dir, *, config, experiment, seed, workers, scheduler, 
             averaged = average_driver({d: {n: records[d][n] for n in config.trials} for d in drivers})
         except sf.DataError as exc:
             notes.append(f"averaged driver skipped: {' '.join(str(exc).split())}; every driver is fitted on its own")
-    manifest = _fit_manifest(loaded, config, seed, drivers + ([AVERAGED] if averaged else []), notes)
+    manifest = _fit_manifest(loaded, config, seed, drivers + ([AVERAGED] if averaged else []), notes, out_dir)
     what = f"--out {out_dir}"
     _check_out_dir(out_dir, resume, manifest, exp, what)  # every refusal that needs no engine, before it starts
     # a scheduler that cannot be reached fails here, before --out exists

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import ParameterError, SteerfeelError
-from .io import check_output_file
+from .io import LOCK_NAME, check_lock, check_output_file, output_lock, remove_temporary_files
 from .threads import blas_limits
 
 __all__ = ["main", "build_parser"]
@@ -96,8 +96,8 @@ def _out(text=""):
 # ----------------------------------------------------------------------------
 
 
-def _int_type(minimum, what):
-    """argparse type: an integer >= ``minimum``."""
+def _int_type(minimum, what, maximum=None):
+    """argparse type: an integer >= ``minimum`` (and <= ``maximum``)."""
 
     def parse(text):
         try:
@@ -106,13 +106,29 @@ def _int_type(minimum, what):
             value = None
         if value is None or value < minimum:
             raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"at most {maximum}, got {text!r}")
         return value
 
     return parse
 
 
-_seed_type = _int_type(0, "non-negative")
+MAX_DRIVERS = 1000
+"""int: most drivers a cohort or the demo draws (--drivers)."""
+MAX_SWEEP_VALUES = 10_000
+"""int: most values a sweep takes (--range N, --values)."""
+MAX_SEEDS = 1000
+"""int: most seeds a sweep averages (--seeds)."""
+MAX_WORKERS = 256
+"""int: most local worker processes (--workers)."""
+MAX_SENSITIVITY_N = 2**20
+"""int: most Sobol' base samples or Morris trajectories (--n)."""
+
+_seed_type = _int_type(0, "non-negative", 2**63 - 1)
 _count_type = _int_type(1, "positive")
+_drivers_type = _int_type(1, "positive", MAX_DRIVERS)
+_seeds_type = _int_type(1, "positive", MAX_SEEDS)
+_workers_type = _int_type(1, "positive", MAX_WORKERS)
 
 
 def _experiment_from_args(args):
@@ -1080,7 +1096,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
 
     p = add("cohort", "simulate a synthetic cohort of drivers in the trials", _COHORT_EPILOG)
-    p.add_argument("--drivers", type=_count_type, default=13, metavar="N", help="number of drivers (default 13)")
+    p.add_argument("--drivers", type=_drivers_type, default=13, metavar="N",
+                   help=f"number of drivers (default 13, at most {MAX_DRIVERS})")
     p.add_argument("--seed", type=_seed_type, required=True, metavar="S", help="random seed")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist or be empty)")
     p.add_argument("--trials", type=int, nargs="+", default=None, metavar="N",
@@ -1122,7 +1139,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", metavar="1,2,3,4", help="steps of the single-set procedure (default all)")
     p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
                    help="force the time base of the records (default: by jitter)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument("--workers", type=_workers_type, default=1, metavar="N", help="local worker processes (default 1)")
     _scheduler_options(p)
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in RESULTS")
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
@@ -1150,7 +1167,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="report directory (new, empty, or an earlier report, which is replaced)")
     p.add_argument("--sensitivity", metavar="DIR",
                    help="sensitivity results to include (default RESULTS/sensitivity when present)")
-    p.add_argument("--workers", type=_count_type, default=1, metavar="N",
+    p.add_argument("--workers", type=_workers_type, default=1, metavar="N",
                    help="local worker processes for the frequency-response bands (default 1)")
     p.set_defaults(func=_cmd_report)
 
@@ -1186,7 +1203,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--scenarios", default="1,2,3,4", metavar="LIST", help="wind scenarios (default 1,2,3,4)")
     q.add_argument("--duration", type=float, default=200.0, metavar="S", help="record length [s] (default 200)")
     q.add_argument("--out", required=True, metavar="DIR", help="study directory (tasks, tables, figures)")
-    q.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1)")
+    q.add_argument("--workers", type=_workers_type, default=1, metavar="N", help="local worker processes (default 1)")
     _scheduler_options(q)
     q.add_argument("--resume", action="store_true", help="continue an interrupted study in DIR")
     q.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="the one seed (default 0)")
@@ -1207,10 +1224,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulation: seeded records, RMS after the first 60 s (default); stationary: exact "
                         "steady-state RMS")
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="first simulation seed (default 0)")
-    p.add_argument("--seeds", type=_count_type, default=1, metavar="N",
+    p.add_argument("--seeds", type=_seeds_type, default=1, metavar="N",
                    help="number of seeds S..S+N-1 averaged (default 1)")
-    p.add_argument("--workers", type=_count_type, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument("--workers", type=_workers_type, default=1, metavar="N", help="local worker processes (default 1)")
     p.add_argument("--out", default=None, metavar="DIR", help="output directory (default ./sweep_PARAM)")
+    p.add_argument("--overwrite", action="store_true", help="replace sweep.csv and sweep.png of an earlier sweep")
     p.set_defaults(func=_cmd_sweep)
 
     p = add("sensitivity", "global (Sobol', Morris) and local sensitivity, identifiability", _SENSITIVITY_EPILOG)
@@ -1233,16 +1251,18 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--set", metavar="NAME", help=f"named base parameter set ({sets})")
     p.add_argument("--set-param", metavar="NAME=VALUE", action="append", default=[],
                    help="change one base parameter (SI units; repeatable)")
-    p.add_argument("--n", type=_count_type, default=None, metavar="N",
-                   help="Sobol' base samples (power of 2, default 256) or Morris trajectories (default 20)")
+    p.add_argument("--n", type=_int_type(1, "positive", MAX_SENSITIVITY_N), default=None, metavar="N",
+                   help=f"Sobol' base samples (power of 2, default 256) or Morris trajectories (default 20); at most "
+                        f"{MAX_SENSITIVITY_N}")
     p.add_argument("--second-order", action="store_true", help="sobol: also second-order indices")
     p.add_argument("--unstable", choices=("drop", "clip"), default="drop",
                    help="treatment of unstable samples (default drop)")
     p.add_argument("--seed", type=_seed_type, default=0, metavar="S", help="the one seed (default 0)")
-    p.add_argument("--workers", type=_count_type, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument("--workers", type=_workers_type, default=1, metavar="N", help="local worker processes (default 1)")
     _scheduler_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue an interrupted analysis in DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier analysis in DIR")
     p.set_defaults(func=_cmd_sensitivity)
 
     p = add("experiment", "show an experiment as TOML, or check one (and its data)", _EXPERIMENT_EPILOG)
@@ -1272,7 +1292,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("demo", "build, plot and summarise a small synthetic cohort", _DEMO_EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
     p.add_argument("--seed", type=_seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
-    p.add_argument("--drivers", type=_count_type, default=DEMO_DRIVERS, metavar="N",
+    p.add_argument("--drivers", type=_drivers_type, default=DEMO_DRIVERS, metavar="N",
                    help=f"synthetic drivers (default {DEMO_DRIVERS}; the averaged driver needs 2 or more)")
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
     p.add_argument("--profile", choices=("quick", "ci"), default="quick",
@@ -1315,6 +1335,8 @@ def _sweep_values(args):
             raise ParameterError(f"--values: expected numbers separated by commas, got {args.values!r}") from None
         if not all(math.isfinite(v) for v in values):
             raise ParameterError(f"--values: expected finite numbers, got {args.values!r}")
+        if len(values) > MAX_SWEEP_VALUES:
+            raise ParameterError(f"--values: at most {MAX_SWEEP_VALUES} values, got {len(values)}")
         return values
     parts = args.range.split(":")
     try:
@@ -1328,6 +1350,8 @@ def _sweep_values(args):
         raise ParameterError(f"--range: need finite LO < HI, got {args.range!r}")
     if n < 2:
         raise ParameterError(f"--range: need N >= 2 values, got {args.range!r}")
+    if n > MAX_SWEEP_VALUES:
+        raise ParameterError(f"--range: at most {MAX_SWEEP_VALUES} values, got {n}")
     if args.log:
         if lo <= 0:
             raise ParameterError(f"--range with --log: need LO > 0, got {args.range!r}")
@@ -1348,6 +1372,9 @@ def _cmd_sweep(args):
     out = Path(args.out if args.out is not None else f"sweep_{args.param}")
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out}: exists and is not a directory")
+    if out.is_dir():
+        for name in ("sweep.csv", "sweep.png"):
+            check_output_file(out / name, overwrite=args.overwrite)
     from identification.engine import make_engine
 
     # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
@@ -1488,49 +1515,65 @@ def _cmd_sensitivity(args):
         sens.parameter_space(names, ranges=ranges, scales=scales, default_names=evaluator.default_names)
     elif args.method == "local":
         sens.ModelOutputs(trials, outputs=outputs, base=base, targets=targets, omega=args.omega)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SteerfeelError(f"--out {out}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
+    outputs_of = {"sobol": ("sensitivity.json", "indices.csv", "sobol.png"),
+                  "morris": ("sensitivity.json", "indices.csv", "morris.png"),
+                  "local": ("sensitivity.json", "local.csv", "local.png"),
+                  "identifiability": ("sensitivity.json", "identifiability.md", "identifiability.png")}
+    check_lock(out / LOCK_NAME, what=f"--out {out}")
+    for name in outputs_of[args.method] if out.is_dir() else ():  # an earlier analysis is replaced only when asked
+        try:
+            check_output_file(out / name, overwrite=args.overwrite or args.resume, inputs=args.data or ())
+        except ParameterError as exc:
+            raise ParameterError(str(exc).replace("(add --overwrite to replace it)", "(add --resume to continue "
+                                                  "that analysis, or --overwrite to replace it)")) from None
     bar = _Progress()
     written = []
+    # a scheduler that cannot be reached fails here, before --out exists
     with make_engine(workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads,
                      security=_security(args)) as engine:
-        if args.method in ("sobol", "morris"):
-            n = args.n if args.n is not None else _SENSITIVITY_DEFAULT_N[args.method]
-            run = sens.sobol_analysis if args.method == "sobol" else sens.morris_analysis
-            extra = {"second_order": args.second_order} if args.method == "sobol" else {}
-            result = run(evaluator, names=names, ranges=ranges, scales=scales, n=n, seed=args.seed,
-                         unstable=args.unstable, engine=engine, checkpoint=out / "checkpoint", resume=args.resume,
-                         progress=lambda done, total: bar(done, total, "model evaluations"), **extra)
-            bar.done()
-            result.write_json(out / "sensitivity.json")
-            result.write_csv(out / "indices.csv")
-            plot = splots.plot_sobol if args.method == "sobol" else splots.plot_morris
-            save_figure(plot(result), out / f"{args.method}.png")
-            written = ["sensitivity.json", "indices.csv", f"{args.method}.png"]
-            _out(result.table(with_warnings=False))
-        elif args.method == "local":
-            result = sens.local_sensitivities(base, trials, outputs=outputs, names=names, bounds=ranges or None,
-                                              targets=targets, omega=args.omega, engine=engine)
-            result.write_json(out / "sensitivity.json")
-            result.write_csv(out / "local.csv")
-            save_figure(splots.plot_local(result), out / "local.png")
-            written = ["sensitivity.json", "local.csv", "local.png"]
-            _out(result.table())
-        else:
-            result = sens.identifiability(targets, base, names=names, bounds=ranges or None, engine=engine)
-            table = result.table_markdown()
-            result.write_json(out / "sensitivity.json")
-            from .io import atomic_write_text
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SteerfeelError(f"--out {out}: cannot create directory ({exc.strerror or type(exc).__name__})") \
+                from None
+        with output_lock(out / LOCK_NAME, what=f"--out {out}"):
+            if args.resume:
+                remove_temporary_files(out, what=f"--out {out}")
+            if args.method in ("sobol", "morris"):
+                n = args.n if args.n is not None else _SENSITIVITY_DEFAULT_N[args.method]
+                run = sens.sobol_analysis if args.method == "sobol" else sens.morris_analysis
+                extra = {"second_order": args.second_order} if args.method == "sobol" else {}
+                result = run(evaluator, names=names, ranges=ranges, scales=scales, n=n, seed=args.seed,
+                             unstable=args.unstable, engine=engine, checkpoint=out / "checkpoint", resume=args.resume,
+                             progress=lambda done, total: bar(done, total, "model evaluations"), **extra)
+                bar.done()
+                result.write_json(out / "sensitivity.json")
+                result.write_csv(out / "indices.csv")
+                plot = splots.plot_sobol if args.method == "sobol" else splots.plot_morris
+                save_figure(plot(result), out / f"{args.method}.png")
+                written = ["sensitivity.json", "indices.csv", f"{args.method}.png"]
+                _out(result.table(with_warnings=False))
+            elif args.method == "local":
+                result = sens.local_sensitivities(base, trials, outputs=outputs, names=names, bounds=ranges or None,
+                                                  targets=targets, omega=args.omega, engine=engine)
+                result.write_json(out / "sensitivity.json")
+                result.write_csv(out / "local.csv")
+                save_figure(splots.plot_local(result), out / "local.png")
+                written = ["sensitivity.json", "local.csv", "local.png"]
+                _out(result.table())
+            else:
+                result = sens.identifiability(targets, base, names=names, bounds=ranges or None, engine=engine)
+                table = result.table_markdown()
+                result.write_json(out / "sensitivity.json")
+                from .io import atomic_write_text
 
-            atomic_write_text(out / "identifiability.md", table + "\n")
-            save_figure(splots.plot_identifiability(result), out / "identifiability.png")
-            written = ["sensitivity.json", "identifiability.md", "identifiability.png"]
-            _out(table)
-            _out(f"condition number {result.condition_number:.3g}; normalised coordinates: log x, "
-                 f"or x / bound width for " + (", ".join(n for n, v in result.normalisation.items()
-                                                        if v != "log") or "none"))
+                atomic_write_text(out / "identifiability.md", table + "\n")
+                save_figure(splots.plot_identifiability(result), out / "identifiability.png")
+                written = ["sensitivity.json", "identifiability.md", "identifiability.png"]
+                _out(table)
+                _out(f"condition number {result.condition_number:.3g}; normalised coordinates: log x, "
+                     f"or x / bound width for " + (", ".join(n for n, v in result.normalisation.items()
+                                                            if v != "log") or "none"))
     _out(f"wrote {', '.join(str(out / w) for w in written)}")
     return EXIT_OK
 
