@@ -975,7 +975,7 @@ def _from_mapping(data, source) -> Experiment:
     fields = dict(name=name, trials=trials, apparatus=apparatus, bounds=bounds, fit_trials=fit.get("trials"),
                   snr_trials=fit.get("snr_trials"), cutoff=fit.get("cutoff"), logs=logs)
     # the experiment-level checks run on what parsed, so that every problem is reported at once
-    parsed_all = len(trials) == len(raw_trials)
+    parsed_all = len(trials) == len(raw_trials) and bool(raw_trials)
     for p in _validate(types.SimpleNamespace(**fields)):
         if parsed_all or not p.startswith(("trials:", "[fit]")):
             problems.append(at(p))
