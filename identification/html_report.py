@@ -46,6 +46,7 @@ import datetime
 import html
 import json
 import math
+import os
 import re
 import traceback
 from pathlib import Path
@@ -721,7 +722,7 @@ def _flags_rows(results, failed):
     return rows
 
 
-def _meta(root: Path, manifest: dict, results) -> str:
+def _meta(root: Path, manifest: dict, results, *, root_label) -> str:
     config = manifest.get("config") or next((r.config for r in results.values() if r.config), {})
     opt = config.get("optimizer") or {}
     versions = manifest.get("versions") or {}
@@ -739,7 +740,7 @@ def _meta(root: Path, manifest: dict, results) -> str:
                     f"<details><summary>definition (TOML)</summary><pre>{_e(exp.to_toml())}</pre></details>")
     except sf.SteerfeelError as exc:
         exp_html = f"<span class='flag'>{_e(_one_line(exc))}</span>"
-    items = [("Results directory", f"<code>{_e(root.absolute())}</code>"),
+    items = [("Results directory", f"<code>{_e(root_label)}</code> (relative to this report)"),
              ("Experiment", exp_html),
              ("Drivers", _e(", ".join(results)) + f" ({len(results)} with results)"),
              ("Trials", _e(listed(config.get("trials")))),
@@ -903,13 +904,14 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
     return results, failed, notes, manifest, sections, figs
 
 
-def _page(root, manifest, results, failed, notes, sections, figs) -> str:
+def _page(root, manifest, results, failed, notes, sections, figs, *, root_label) -> str:
     title = f"steerfeel report: {root.absolute().name}"
     top = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
            f"<meta name='viewport' content='width=device-width, initial-scale=1'><title>{_e(title)}</title>"
            f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>",
            f"<p>Identification of the neuromuscular LQG driver model by the procedure of {_PAPER}: tables and "
-           f"figures of the cohort fit in <code>{_e(root)}</code>.</p>", _meta(root, manifest, results)]
+           f"figures of the cohort fit in <code>{_e(root_label)}</code>.</p>",
+           _meta(root, manifest, results, root_label=root_label)]
     nav = [("notes", "Notes")] + [(sid, t) for sid, t, _ in sections]
     top.append("<nav><ul>" + "".join(f"<li><a href='#{sid}'>{_e(t)}</a></li>" for sid, t in nav) + "</ul></nav>")
     top.append("<section id='notes'><h2>Notes</h2>")
@@ -944,6 +946,14 @@ def _check_target(out: Path, root: Path):
         if any(out.iterdir()) and not (out / REPORT_MARKER).is_file():
             raise sf.SteerfeelError(f"--out {out}: exists and is not a steerfeel report (no {REPORT_MARKER}); "
                                     f"choose another --out")
+
+
+def _relative_to(path: Path, out: Path) -> str:
+    """``path`` relative to the report directory ``out`` (so that a committed report names no machine's paths)."""
+    try:
+        return os.path.relpath(Path(path).absolute(), Path(out).absolute())
+    except ValueError:  # another drive (Windows)
+        return str(Path(path).absolute())
 
 
 def write_report(results_dir, out_dir, *, sensitivity_dir=None, workers: int = 1) -> Path:
@@ -1001,10 +1011,12 @@ def write_report(results_dir, out_dir, *, sensitivity_dir=None, workers: int = 1
     with sf.atomic_directory(out, overwrite=True, marker=REPORT_MARKER) as tmp:
         try:
             results, failed, notes, manifest, sections, figs = _build(root, tmp, sensitivity_dir, workers)
-            page = _page(root, manifest, results, failed, notes, sections, figs)
+            label = _relative_to(root, out)
+            page = _page(root, manifest, results, failed, notes, sections, figs, root_label=label)
             (tmp / REPORT_PAGE).write_text(page, encoding="utf-8")
-            marker = {"steerfeel_version": sf.__version__, "results_dir": str(root.absolute()),
-                      "sensitivity_dir": None if sensitivity_dir is None else str(Path(sensitivity_dir).absolute()),
+            marker = {"steerfeel_version": sf.__version__, "results_dir": label,
+                      "sensitivity_dir": None if sensitivity_dir is None else _relative_to(Path(sensitivity_dir), out),
+                      "paths_relative_to": "the report directory",
                       "drivers": list(results), "figures": list(figs.made),
                       "failed_figures": {s: r for s, r, _ in figs.failed}, "failed_drivers": failed, "notes": notes,
                       "sections": [sid for sid, _, _ in sections]}

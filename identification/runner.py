@@ -122,8 +122,10 @@ class _DriverTask:
 
 def _fit_one(driver, records, *, out_dir, config, seed, engine, progress, experiment, blas_threads, W_fixed=None):
     ddir = out_dir / driver
-    if ddir.resolve().parent != out_dir.resolve():  # a driver id never names a folder outside --out
-        raise sf.DataError(f"driver id {driver!r} would write outside {out_dir}")
+    root = out_dir.resolve()
+    # a driver id never names a folder outside --out, nor does a symbolic link planted in it
+    if ddir.resolve().parent != root or root not in (ddir / "checkpoints").resolve().parents:
+        raise sf.DataError(f"{ddir}: would write outside {out_dir} (a symbolic link?); refusing")
     try:
         res = identify(records, experiment=experiment, config=config, seed=seed, engine=engine, progress=progress,
                        checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed,
