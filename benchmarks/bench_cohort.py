@@ -25,8 +25,8 @@ from pathlib import Path  # noqa: E402
 
 
 def main(argv=None):
-    from identification.config import profile
-    from identification.runner import fit_cohort
+    from identification.fit.config import profile
+    from identification.fit.runner import fit_cohort
     from steerfeel.cohort import make_cohort
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -19,10 +19,10 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification.objective import PredictionError, TrialTarget  # noqa: E402
-from identification.procedure import fit_box_jenkins, _Restored, _bj_summary  # noqa: E402
-from identification.config import PROFILES  # noqa: E402
-from identification.snr import SNRPredictionError, implied_snr  # noqa: E402
+from identification.fit.objective import PredictionError, TrialTarget  # noqa: E402
+from identification.fit.procedure import fit_box_jenkins, _Restored, _bj_summary  # noqa: E402
+from identification.fit.config import PROFILES  # noqa: E402
+from identification.fit.snr import SNRPredictionError, implied_snr  # noqa: E402
 
 
 def timed(fn, repeat):

@@ -3,28 +3,28 @@
 Uses ``steerfeel`` only through its public API.  One engine serves every
 fit in the toolkit: :class:`Problem` (bounds and search transforms),
 :func:`minimize` (DEAP genetic algorithm, then SLSQP from the best
-individuals), the parallel map of :mod:`identification.engine` (serial, a
+individuals), the parallel map of :mod:`identification.engine.parallel` (serial, a
 local Dask cluster, or a remote scheduler), the metrics of
 :mod:`identification.metrics`; the LQG-specific parts are the weighted
-prediction error (:mod:`identification.objective`), the W noise scaling
-(:mod:`identification.noise`) and the uncertainty analysis
-(:mod:`identification.uncertainty`).
+prediction error (:mod:`identification.fit.objective`), the W noise scaling
+(:mod:`identification.fit.noise`) and the uncertainty analysis
+(:mod:`identification.fit.uncertainty`).
 """
 
-from .boxjenkins import BoxJenkinsResult, WhitenessTest, box_jenkins, whiteness_test
-from .frequency import (ParameterCovariance, band_from_covariance, box_jenkins_response, frequency_views,
+from identification.estimator.boxjenkins import BoxJenkinsResult, WhitenessTest, box_jenkins, whiteness_test
+from identification.studies.frequency import (ParameterCovariance, band_from_covariance, box_jenkins_response, frequency_views,
                         parameter_covariance, response_band)
-from .engine import DaskEngine, Engine, SerialEngine, make_engine
-from .metrics import model_efficiency, vaf
-from .optimize import FitResult, GAResult, OptimizerConfig, minimize, refine_sqp, run_ga
-from .problem import DEFAULT_PENALTY, TRANSFORMS, Problem
-from .procedure import IdentificationResult, identify
-from .config import PROFILES, FitConfig, load_config, profile
-from .runner import fit_cohort
-from .signal_noise import (estimate_activation_torque, fit_origin_line, measurement_noise_vs_signal,
+from identification.engine.parallel import DaskEngine, Engine, SerialEngine, make_engine
+from identification.metrics import model_efficiency, vaf
+from identification.engine.optimize import FitResult, GAResult, OptimizerConfig, minimize, refine_sqp, run_ga
+from identification.engine.problem import DEFAULT_PENALTY, TRANSFORMS, Problem
+from identification.fit.procedure import IdentificationResult, identify
+from identification.fit.config import PROFILES, FitConfig, load_config, profile
+from identification.fit.runner import fit_cohort
+from identification.studies.signal_noise import (estimate_activation_torque, fit_origin_line, measurement_noise_vs_signal,
                            rms_activation_torque, signal_dependent_noise)
-from .snr import SNRPredictionError, SNRResult, identify_snr, snr_bounds, snr_fixed_point, snr_limits
-from .uncertainty import ProfileInterval, profile_interval
+from identification.fit.snr import SNRPredictionError, SNRResult, identify_snr, snr_bounds, snr_fixed_point, snr_limits
+from identification.fit.uncertainty import ProfileInterval, profile_interval
 
 __all__ = [
     "estimate_activation_torque", "fit_origin_line", "measurement_noise_vs_signal", "rms_activation_torque",

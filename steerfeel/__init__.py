@@ -7,24 +7,24 @@ efference copy) with a stretch reflex and sensory delays.  SI units, angles
 in rad, throughout.
 """
 
-from .driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel, OutputCovariance
-from .frequency import (FrequencyBand, FrequencyResponse, LoopMargins, closed_loop_response, driver_response,
+from steerfeel.driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel, OutputCovariance
+from steerfeel.frequency import (FrequencyBand, FrequencyResponse, LoopMargins, closed_loop_response, driver_response,
                         loop_transfer, open_visual_loop, path_loop_margins)
-from .errors import DataError, ParameterError, SteerfeelError, UnstableClosedLoop
-from .io import TrialData, read_trial_data, write_trial_data
-from .parameters import (FIXED, IDENTIFIED, PARAMETER_SETS, DriverParams, default_bounds, load_params,
+from steerfeel.errors import DataError, ParameterError, SteerfeelError, UnstableClosedLoop
+from steerfeel.io import TrialData, read_trial_data, write_trial_data
+from steerfeel.parameters import (FIXED, IDENTIFIED, PARAMETER_SETS, DriverParams, default_bounds, load_params,
                          parameter_info, save_params)
-from .plant import discrete_plant, internal_model, plant
-from .signals import SIGNALS, SIGNAL_UNITS
-from .riccati import RiccatiError, solve_dare
-from .simulation import simulate
-from .trials import DISTURBANCE_INPUTS, RECORD_STD, TRIALS, Disturbance, Trial, trial
-from .design import (DEFAULT_EXPERIMENT, EXPERIMENTS, Experiment, ExperimentError, check_params_apparatus,
+from steerfeel.plant import discrete_plant, internal_model, plant
+from steerfeel.signals import SIGNALS, SIGNAL_UNITS
+from steerfeel.riccati import RiccatiError, solve_dare
+from steerfeel.simulation import simulate
+from steerfeel.trials import DISTURBANCE_INPUTS, RECORD_STD, TRIALS, Disturbance, Trial, trial
+from steerfeel.design import (DEFAULT_EXPERIMENT, EXPERIMENTS, Experiment, ExperimentError, check_params_apparatus,
                          experiment, experiment_from_header, read_record, record_experiment,
                          resolve_experiment)
-from .logs import LogFormat
-from .manifest import Manifest, ManifestEntry, read_manifest
-from .cohort import atomic_directory
+from steerfeel.logs import LogFormat
+from steerfeel.manifest import Manifest, ManifestEntry, read_manifest
+from steerfeel.cohort import atomic_directory
 
 __version__ = "0.1.0"
 

@@ -19,10 +19,10 @@ import sys
 import warnings
 from pathlib import Path
 
-from . import __version__
-from .errors import ParameterError, SteerfeelError
-from .io import LOCK_NAME, check_lock, check_output_file, output_lock, remove_temporary_files
-from .threads import blas_limits
+from steerfeel import __version__
+from steerfeel.errors import ParameterError, SteerfeelError
+from steerfeel.io import LOCK_NAME, check_lock, check_output_file, output_lock, remove_temporary_files
+from steerfeel.threads import blas_limits
 
 __all__ = ["main", "build_parser"]
 
@@ -133,7 +133,7 @@ _workers_type = _int_type(1, "positive", MAX_WORKERS)
 
 def _experiment_from_args(args):
     """The experiment of ``--experiment`` (default ``niu_cole_2024``)."""
-    from .design import DEFAULT_EXPERIMENT, experiment
+    from steerfeel.design import DEFAULT_EXPERIMENT, experiment
 
     name = getattr(args, "experiment", None) or DEFAULT_EXPERIMENT
     try:
@@ -170,8 +170,8 @@ def _params_from_args(args, exp=None):
     value is refused.  Without one: the parameters as given (a file's fixed
     values kept), as before experiments existed.
     """
-    from .design import check_params_apparatus
-    from .parameters import PARAMETER_SETS, DriverParams, load_params
+    from steerfeel.design import check_params_apparatus
+    from steerfeel.parameters import PARAMETER_SETS, DriverParams, load_params
 
     base = DriverParams() if exp is None else exp.params()
     source = "parameters"
@@ -224,7 +224,7 @@ def _security(args):
         return None
     if not getattr(args, "scheduler", None):
         raise ParameterError("--tls-ca-file/--tls-cert/--tls-key: only with --scheduler tls://...")
-    from identification.engine import tls_security
+    from identification.engine.parallel import tls_security
 
     return tls_security(ca_file=files[0], cert=files[1], key=files[2])
 
@@ -274,12 +274,12 @@ def _rms_after_discard(data, names):
 
 
 def _cmd_simulate(args):
-    from .io import write_trial_data
-    from .simulation import simulate
+    from steerfeel.io import write_trial_data
+    from steerfeel.simulation import simulate
 
-    from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
+    from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
 
-    from .manifest import check_driver_id
+    from steerfeel.manifest import check_driver_id
 
     _check_extension(args.out, (".csv", ".mat"))
     check_output_file(args.out, overwrite=args.overwrite, inputs=[args.params] if args.params else ())
@@ -330,7 +330,7 @@ def _summary_lines(summary, n_drivers, exp):
 
 
 def _cmd_cohort(args):
-    from .cohort import make_cohort
+    from steerfeel.cohort import make_cohort
 
     exp = _experiment_from_args(args)
     progress = _Progress()
@@ -355,7 +355,7 @@ def _cmd_cohort(args):
 def _read_records(paths, sampling, experiment=None):
     """Records of the files; with ``experiment``, checked against it and given its header (windows included);
     without, a record that states no windows gets those of its own experiment's trial."""
-    from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, read_record, record_experiment
+    from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS, read_record, record_experiment
 
     out = []
     for p in paths:
@@ -370,7 +370,7 @@ def _read_records(paths, sampling, experiment=None):
 
 
 def _cmd_plot(args):
-    from .plotting import FIGURE_FORMATS, plot_time_histories, resolve_signals, save_figure
+    from steerfeel.plots.time_history import FIGURE_FORMATS, plot_time_histories, resolve_signals, save_figure
 
     _check_extension(args.out, tuple(FIGURE_FORMATS))
     check_output_file(args.out, overwrite=args.overwrite, inputs=args.files)
@@ -385,7 +385,7 @@ def _cmd_plot(args):
 
 
 def _cmd_params(args):
-    from .parameters import save_params
+    from steerfeel.parameters import save_params
 
     if args.out:
         _check_extension(args.out, (".toml",))
@@ -404,10 +404,10 @@ def _cmd_params(args):
 
 
 def _cmd_demo(args):
-    from .cohort import atomic_directory, make_cohort, trial_file_name
-    from .design import DEFAULT_EXPERIMENT, EXPERIMENTS
-    from .io import read_trial_data
-    from .plotting import plot_time_histories, save_figure
+    from steerfeel.cohort import atomic_directory, make_cohort, trial_file_name
+    from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS
+    from steerfeel.io import read_trial_data
+    from steerfeel.plots.time_history import plot_time_histories, save_figure
 
     cohort_experiment = EXPERIMENTS[DEFAULT_EXPERIMENT]
     out = Path(args.out)
@@ -465,10 +465,10 @@ def _cmd_demo(args):
 
 def _demo_fit(out, truth, seed, *, resume=False, profile_name="quick"):
     """The demo's identification: quick profile (or ci) on the embedded cohort, true vs identified."""
-    from identification.config import profile
-    from identification.runner import fit_cohort
+    from identification.fit.config import profile
+    from identification.fit.runner import fit_cohort
 
-    from .parameters import IDENTIFIED, parameter_info
+    from steerfeel.parameters import IDENTIFIED, parameter_info
 
     config = profile(profile_name).replace(per_trial=False, snr=False)
     _out("")
@@ -501,7 +501,7 @@ def _demo_fit(out, truth, seed, *, resume=False, profile_name="quick"):
     _out("")
     _out(f"Fit results in {out / 'fit'}{os.sep} (summary.csv, <driver>/result.json). The paper's full settings:")
     _out(f"  steerfeel fit {out / 'cohort'} --workers 2 --out {out}-fit")
-    from identification.html_report import write_report
+    from identification.report.html import write_report
 
     try:
         page = write_report(out / "fit", out / "report", workers=2)
@@ -646,8 +646,8 @@ def _cost_text(value) -> str:
 def _cmd_fit(args):
     import signal
 
-    from identification.config import load_config, profile
-    from identification.runner import fit_cohort
+    from identification.fit.config import load_config, profile
+    from identification.fit.runner import fit_cohort
 
     config = profile(args.profile)
     if args.config:
@@ -743,7 +743,7 @@ Examples:
 
 
 def _cmd_report(args):
-    from identification.html_report import write_report
+    from identification.report.html import write_report
 
     page = write_report(args.results, args.out, sensitivity_dir=args.sensitivity, workers=args.workers)
     _out(f"Report: {page}")
@@ -782,8 +782,8 @@ DIR/figures/ the ME bars, parameter plots and validation time histories.
 
 
 def _cmd_lanechange_study(args):
-    from identification.engine import make_engine
-    from identification.lanechange_study import DESIGNS, StudySpec, run_study, write_report
+    from identification.engine.parallel import make_engine
+    from identification.lanechange.study import DESIGNS, StudySpec, run_study, write_report
 
     try:
         scenarios = tuple(int(v) for v in args.scenarios.split(","))
@@ -802,7 +802,7 @@ def _cmd_lanechange_study(args):
                      security=_security(args)) as engine:
         summary = run_study(spec, args.out, engine=engine, resume=args.resume, progress=progress)
     write_report(args.out)
-    from identification.lanechange_study import summary_markdown
+    from identification.lanechange.study import summary_markdown
 
     print(summary_markdown(summary), end="")
     print(f"tables and figures: {args.out}/summary.md, summary.tex, figures/", file=sys.stderr)
@@ -825,9 +825,9 @@ def _parse_delays(text):
 
 
 def _cmd_lanechange_fit(args):
-    from identification.lanechange import LaneChangeConfig, cross_validate, fit_lanechange, prepare
+    from identification.lanechange.fit import LaneChangeConfig, cross_validate, fit_lanechange, prepare
 
-    from .io import read_lanechange_data
+    from steerfeel.io import read_lanechange_data
 
     if args.delay_step < 1:
         raise ParameterError(f"--delay-step: expected an integer >= 1, got {args.delay_step}")
@@ -843,7 +843,7 @@ def _cmd_lanechange_fit(args):
            "continuous": fit.continuous, "stable": fit.stable, "spectral_radius": fit.spectral_radius,
            "me": cv.me["closed"], "me_open_loop": cv.me["open"] if fit.method == "direct" else None,
            "me_train": fit.me_train, "n_unstable_folds": cv.n_unstable}
-    from identification.lanechange import _jsonable
+    from identification.lanechange.fit import _jsonable
 
     out = _jsonable(out)
     if args.json:
@@ -901,7 +901,7 @@ _TABLE_HEADINGS = {"parameters": "Parameters", "drivers": "Parameter sets per dr
 
 
 def _cmd_table(args):
-    from identification import tables
+    from identification.report import tables
 
     results = tables.load_results(args.results)
     literature = tables.load_literature(args.literature) if args.literature else None
@@ -922,7 +922,7 @@ def _cmd_table(args):
     if not args.out:
         sys.stdout.write(text)
         return EXIT_OK
-    from .io import atomic_write_text
+    from steerfeel.io import atomic_write_text
 
     check_output_file(args.out, overwrite=args.overwrite, inputs=tables.input_files(args.results, args.literature))
     atomic_write_text(args.out, text)
@@ -952,7 +952,7 @@ def _cmd_experiment_help(args):
 
 
 def _cmd_experiment_show(args):
-    from .design import DEFAULT_EXPERIMENT, experiment
+    from steerfeel.design import DEFAULT_EXPERIMENT, experiment
 
     try:
         exp = experiment(args.name or DEFAULT_EXPERIMENT)
@@ -964,7 +964,7 @@ def _cmd_experiment_show(args):
 
 def _load_experiment_file(name):
     """(experiment or None, problems) of FILE or '-' (stdin)."""
-    from .design import Experiment, ExperimentError
+    from steerfeel.design import Experiment, ExperimentError
 
     try:
         if name == "-":
@@ -1017,7 +1017,7 @@ def _cmd_experiment_check(args):
     if not args.data:
         _out("usable: yes")
         return EXIT_OK
-    from .design import check_data
+    from steerfeel.design import check_data
 
     rows = check_data(exp, args.data, sampling=args.sampling)
     bad = [r for r in rows if r["problem"]]
@@ -1054,7 +1054,7 @@ def _cmd_experiment_check(args):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``steerfeel`` command."""
-    from .parameters import PARAMETER_SETS
+    from steerfeel.parameters import PARAMETER_SETS
 
     sets = ", ".join(PARAMETER_SETS)
     parser = _Parser(prog="steerfeel", formatter_class=_Formatter, allow_abbrev=False,
@@ -1360,9 +1360,9 @@ def _sweep_values(args):
 
 
 def _cmd_sweep(args):
-    from .plotting import save_figure
-    from .sweep import sweep, sweep_parameter_info
-    from .sweep_plots import plot_sweep, write_sweep_csv
+    from steerfeel.plots.time_history import save_figure
+    from steerfeel.sweep import sweep, sweep_parameter_info
+    from steerfeel.plots.sweep import plot_sweep, write_sweep_csv
 
     sweep_parameter_info(args.param)  # unknown PARAM: one line, before any work
     values = _sweep_values(args)
@@ -1375,7 +1375,7 @@ def _cmd_sweep(args):
     if out.is_dir():
         for name in ("sweep.csv", "sweep.png"):
             check_output_file(out / name, overwrite=args.overwrite)
-    from identification.engine import make_engine
+    from identification.engine.parallel import make_engine
 
     # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
     with make_engine(workers=args.workers, blas_threads=args.blas_threads) as engine:
@@ -1451,15 +1451,15 @@ def _parse_ranges(items):
 
 
 def _sensitivity_targets(records, prewhiten, exp):
-    from identification.objective import TrialTarget
+    from identification.fit.objective import TrialTarget
 
     targets = []
     for rec in records:
         rec = exp.prepare(rec)
         noise_model = None
         if prewhiten:
-            from identification.config import profile
-            from identification.procedure import fit_box_jenkins
+            from identification.fit.config import profile
+            from identification.fit.procedure import fit_box_jenkins
 
             noise_model, _ = fit_box_jenkins(rec, profile("quick"))
         targets.append(TrialTarget.from_record(rec, noise_model=noise_model, experiment=exp))
@@ -1467,12 +1467,12 @@ def _sensitivity_targets(records, prewhiten, exp):
 
 
 def _cmd_sensitivity(args):
-    from identification import sensitivity as sens
-    from identification.engine import make_engine
+    from identification.studies import sensitivity as sens
+    from identification.engine.parallel import make_engine
 
-    from . import sensitivity_plots as splots
-    from .parameters import parameter_info
-    from .plotting import save_figure
+    from identification.report import sensitivity_plots as splots
+    from steerfeel.parameters import parameter_info
+    from steerfeel.plots.time_history import save_figure
 
     names = None
     if args.params:
@@ -1488,8 +1488,8 @@ def _cmd_sensitivity(args):
             parameter_info(n)
         except ParameterError as exc:
             raise ParameterError(f"--range: {exc}") from None
-    from .design import resolve_experiment
-    from .io import read_trial_data
+    from steerfeel.design import resolve_experiment
+    from steerfeel.io import read_trial_data
 
     records = [read_trial_data(p) for p in args.data or ()]
     for path, rec in zip(args.data or (), records):
@@ -1565,7 +1565,7 @@ def _cmd_sensitivity(args):
                 result = sens.identifiability(targets, base, names=names, bounds=ranges or None, engine=engine)
                 table = result.table_markdown()
                 result.write_json(out / "sensitivity.json")
-                from .io import atomic_write_text
+                from steerfeel.io import atomic_write_text
 
                 atomic_write_text(out / "identifiability.md", table + "\n")
                 save_figure(splots.plot_identifiability(result), out / "identifiability.png")
@@ -1609,7 +1609,7 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     try:
         with warnings.catch_warnings(record=True) as caught, blas_limits(args.blas_threads):
-            from .errors import SteerfeelWarning
+            from steerfeel.errors import SteerfeelWarning
 
             warnings.simplefilter("always", SteerfeelWarning)  # other warnings keep their filters
             try:

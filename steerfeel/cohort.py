@@ -47,13 +47,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .design import DEFAULT_EXPERIMENT, check_params_apparatus
-from .design import experiment as get_experiment
-from .driver import DriverModel
-from .errors import CleanupWarning, ParameterError, SteerfeelError
-from .io import atomic_write_text, output_lock
-from .parameters import IDENTIFIED, DriverParams, parameter_info, save_params
-from .simulation import simulate
+from steerfeel.design import DEFAULT_EXPERIMENT, check_params_apparatus
+from steerfeel.design import experiment as get_experiment
+from steerfeel.driver import DriverModel
+from steerfeel.errors import CleanupWarning, ParameterError, SteerfeelError
+from steerfeel.io import atomic_write_text, output_lock
+from steerfeel.parameters import IDENTIFIED, DriverParams, parameter_info, save_params
+from steerfeel.simulation import simulate
 
 __all__ = [
     "DEFAULT_SPREAD",
@@ -608,7 +608,7 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noi
         Bad options, an existing directory, too many unstable draws, or a
         write failure (nothing is left behind).
     """
-    from . import __version__
+    from steerfeel import __version__
 
     out_dir = Path(out_dir)
     _check_target(out_dir, overwrite, _MANIFEST)  # fail before any work

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from steerfeel.errors import ParameterError
 
 __all__ = ["FractionalDelay", "fractional_delay", "catmull_rom_coefficients"]
 

@@ -45,10 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DataError, ParameterError
-from .logs import LogFormat, read_log
-from .parameters import FIXED, IDENTIFIED, DriverParams, default_bounds, parameter_info
-from .trials import DISTURBANCE_INPUTS, RECORD_STD, TRIALS, Disturbance, Trial
+from steerfeel.errors import DataError, ParameterError
+from steerfeel.logs import LogFormat, read_log
+from steerfeel.parameters import FIXED, IDENTIFIED, DriverParams, default_bounds, parameter_info
+from steerfeel.trials import DISTURBANCE_INPUTS, RECORD_STD, TRIALS, Disturbance, Trial
 
 __all__ = ["Experiment", "ExperimentError", "EXPERIMENTS", "DEFAULT_EXPERIMENT", "WINDOW_NAMES", "experiment",
            "experiment_from_header", "record_experiment", "read_record", "check_data", "resolve_experiment", "default_cutoff", "understeer_gradient",
@@ -353,7 +353,7 @@ class Experiment:
             lines.append("")
         text = "\n".join(lines).rstrip("\n") + "\n"
         if path is not None:
-            from .io import atomic_write_text
+            from steerfeel.io import atomic_write_text
 
             atomic_write_text(path, text)
         return text
@@ -563,7 +563,7 @@ class Experiment:
             The experiment has no ``[logs]`` table, or the log is unusable
             (one line naming the file and column).
         """
-        from .io import TrialData
+        from steerfeel.io import TrialData
 
         src = os.fspath(path)
         if self.logs is None:
@@ -596,7 +596,7 @@ class Experiment:
             [unit] or None for ``std = "record"``, ``band`` [Hz]) and the
             default driver's ``stable``, ``spectral_radius``, ``reason``.
         """
-        from .driver import DriverModel
+        from steerfeel.driver import DriverModel
 
         p = self.params()
         K = understeer_gradient(p)
@@ -1160,7 +1160,7 @@ def read_record(path, *, driver=None, trial=None, experiment=None, raw=False, sa
         One line naming the file (and the column or row, or the header
         field that disagrees).
     """
-    from .io import read_trial_data
+    from steerfeel.io import read_trial_data
 
     if raw:
         if experiment is None:
@@ -1210,7 +1210,7 @@ def check_data(experiment, directory, *, sampling=None) -> list:
     DataError
         The manifest itself cannot be read (no manifest, a bad row).
     """
-    from .manifest import read_manifest
+    from steerfeel.manifest import read_manifest
 
     exp = _as_experiment(experiment)
     manifest = read_manifest(directory)

@@ -37,11 +37,11 @@ import control
 import numpy as np
 import scipy.linalg
 
-from .delays import fractional_delay
-from .errors import ParameterError, UnstableClosedLoop
-from .lifted import lifted_response
-from .plant import INPUTS, OUTPUTS, STATES, discrete_plant, internal_model_matrices
-from .riccati import RiccatiError, kalman_filter_gain, lqr_gain
+from steerfeel.delays import fractional_delay
+from steerfeel.errors import ParameterError, UnstableClosedLoop
+from steerfeel.lifted import lifted_response
+from steerfeel.plant import INPUTS, OUTPUTS, STATES, discrete_plant, internal_model_matrices
+from steerfeel.riccati import RiccatiError, kalman_filter_gain, lqr_gain
 
 __all__ = ["DriverModel", "OutputCovariance", "CLOSED_LOOP_INPUTS", "CLOSED_LOOP_OUTPUTS",
            "MEASURED_CHANNELS"]

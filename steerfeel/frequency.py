@@ -61,9 +61,9 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from .driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel
-from .errors import ParameterError, UnstableClosedLoop
-from .signals import SIGNAL_UNITS
+from steerfeel.driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel
+from steerfeel.errors import ParameterError, UnstableClosedLoop
+from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = ["FrequencyResponse", "FrequencyBand", "BandValues", "LoopMargins", "VISUAL_CHANNELS",
            "closed_loop_response", "driver_response", "open_visual_loop", "path_loop_margins",
@@ -195,7 +195,7 @@ class BandValues(NamedTuple):
 
 @dataclass(frozen=True, eq=False)
 class FrequencyBand:
-    """Uncertainty band of frequency responses (built by ``identification.frequency``).
+    """Uncertainty band of frequency responses (built by ``identification.studies.frequency``).
 
     Attributes
     ----------
@@ -209,7 +209,7 @@ class FrequencyBand:
     level : float
         Coverage of ``[lower, upper]`` (0.95: a 95 % band).
     method : str
-        ``"delta"`` or ``"monte_carlo"`` (see ``identification.frequency``).
+        ``"delta"`` or ``"monte_carlo"`` (see ``identification.studies.frequency``).
     n_draws : int
         Monte Carlo draws (0 for the delta method).
     n_unstable : int

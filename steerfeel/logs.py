@@ -43,8 +43,8 @@ import numpy as np
 import scipy.io
 import scipy.signal
 
-from .errors import DataError, ParameterError
-from .io import SamplingWarning, check_sampling, resample_uniform
+from steerfeel.errors import DataError, ParameterError
+from steerfeel.io import SamplingWarning, check_sampling, resample_uniform
 
 __all__ = ["UNITS", "LOG_SIGNALS", "PASSBAND_EDGE", "PASSBAND_ERROR", "RATIO_RTOL", "Channel", "LogFormat",
            "LogReport", "decimate", "decimation_filter", "read_log"]

@@ -26,8 +26,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import ParameterError
-from .io import atomic_write_text
+from steerfeel.errors import ParameterError
+from steerfeel.io import atomic_write_text
 
 __all__ = [
     "DriverParams",
@@ -191,7 +191,7 @@ PHYSICAL_RANGES = {
 
 Far wider than any driver, vehicle or steering system (the search bounds of
 the identified parameters lie well inside; the noise stds reach 1e15 because
-the SNR limits of :mod:`identification.snr` push a std up to 1e12 times its
+the SNR limits of :mod:`identification.fit.snr` push a std up to 1e12 times its
 value), and narrow enough that no value inside overflows the model's
 matrices: a value outside is refused before any matrix is built
 (:class:`ParameterError`), never simulated.

@@ -12,12 +12,12 @@ import zlib
 
 import numpy as np
 
-from .driver import DriverModel
-from .design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
-from .design import experiment as get_experiment
-from .io import TrialData
-from .parameters import FIXED
-from .signals import SIGNAL_UNITS
+from steerfeel.driver import DriverModel
+from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
+from steerfeel.design import experiment as get_experiment
+from steerfeel.io import TrialData
+from steerfeel.parameters import FIXED
+from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = ["simulate", "driver_noise", "noise_seed_sequence"]
 

@@ -35,7 +35,7 @@ An unstable closed loop (or one whose Riccati equations have no stabilising
 solution) is a legal outcome of a sweep: the point is reported with its
 status, reason and spectral radius and NaN metrics; nothing is raised.
 
-This module does no I/O; :mod:`steerfeel.sweep_plots` writes the CSV file
+This module does no I/O; :mod:`steerfeel.plots.sweep` writes the CSV file
 and draws the figure.
 
 References
@@ -56,13 +56,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel
-from .errors import ParameterError, UnstableClosedLoop
-from .parameters import FIXED, IDENTIFIED, DriverParams, parameter_info
-from .signals import SIGNAL_UNITS
-from .simulation import RECORDED, simulate
-from .design import experiment as get_experiment
-from .trials import Trial, trial as get_trial
+from steerfeel.driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel
+from steerfeel.errors import ParameterError, UnstableClosedLoop
+from steerfeel.parameters import FIXED, IDENTIFIED, DriverParams, parameter_info
+from steerfeel.signals import SIGNAL_UNITS
+from steerfeel.simulation import RECORDED, simulate
+from steerfeel.design import experiment as get_experiment
+from steerfeel.trials import Trial, trial as get_trial
 
 __all__ = ["METRICS", "METHODS", "SWEEP_PARAMETERS", "TRIAL_PARAMETERS", "SweepPoint", "SweepResult",
            "rms_metrics", "sweep", "sweep_parameter_info"]
@@ -341,7 +341,7 @@ class SweepResult:
         return sum(not pt.stable for pt in self.points)
 
     def rows(self) -> list:
-        """One dict per point (the columns of :func:`steerfeel.sweep_plots.write_sweep_csv`)."""
+        """One dict per point (the columns of :func:`steerfeel.plots.sweep.write_sweep_csv`)."""
         out = []
         for pt in self.points:
             row = {"parameter": self.param, "unit": self.unit, "value": pt.value, "trial": pt.trial, "d": pt.d,
@@ -454,7 +454,7 @@ def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 
         Signals whose RMS is reported (default :data:`METRICS`).
     map : callable, optional
         ``map(fn, items)`` returning the results in input order, e.g. the
-        ``map`` method of an :mod:`identification.engine` engine for
+        ``map`` method of an :mod:`identification.engine.parallel` engine for
         parallel evaluation (``fn`` is a picklable module-level function).
         Default: the builtin serial ``map``.
     experiment : Experiment, str or os.PathLike, optional

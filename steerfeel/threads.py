@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import contextlib
 
-from .errors import ParameterError
+from steerfeel.errors import ParameterError
 
 __all__ = ["BLAS_VARS", "DEFAULT_BLAS_THREADS", "blas_limits", "check_blas_threads"]
 

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from .errors import ParameterError
-from .lifted import lifted_response
-from .plant import zoh
+from steerfeel.errors import ParameterError
+from steerfeel.lifted import lifted_response
+from steerfeel.plant import zoh
 
 __all__ = [
     "DISTURBANCE_INPUTS",

@@ -215,7 +215,7 @@ def check_case(kind: str, seed: int, tmp: Path):
                                       encoding="utf-8", errors="surrogatepass")
                 sf.read_manifest(d)
             elif kind == "config":
-                from identification.config import FitConfig
+                from identification.fit.config import FitConfig
 
                 FitConfig.from_dict(config_case(rng))
             elif kind == "experiment":

@@ -1,4 +1,4 @@
-"""Tests of identification.boxjenkins: the MISO Box-Jenkins prediction-error estimator.
+"""Tests of identification.estimator.boxjenkins: the MISO Box-Jenkins prediction-error estimator.
 
 References cited by the tests:
 
@@ -23,8 +23,8 @@ import scipy.signal
 import scipy.stats
 
 import control
-from identification import boxjenkins as bjm
-from identification.boxjenkins import BoxJenkinsResult, WhitenessTest, box_jenkins, whiteness_test
+from identification.estimator import boxjenkins as bjm
+from identification.estimator.boxjenkins import BoxJenkinsResult, WhitenessTest, box_jenkins, whiteness_test
 from steerfeel.errors import DataError, ParameterError
 
 

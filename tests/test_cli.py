@@ -123,7 +123,7 @@ def test_plot_warns_about_irregular_sampling_in_one_line(tmp_path, capsys):
 
 
 def test_plot_function_labels_units_and_window(record):
-    from steerfeel.plotting import plot_time_histories
+    from steerfeel.plots.time_history import plot_time_histories
 
     data = read_trial_data(record)
     fig = plot_time_histories([data], window=(100.0, 130.0))

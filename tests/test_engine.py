@@ -1,4 +1,4 @@
-"""Tests of identification.engine: serial and Dask parallel maps.
+"""Tests of identification.engine.parallel: serial and Dask parallel maps.
 
 One 2-worker LocalCluster serves the whole module (module-scoped fixture);
 the context-manager test starts its own to watch it close.
@@ -11,7 +11,7 @@ import warnings
 import numpy as np
 import pytest
 
-from identification.engine import DaskEngine, Engine, SerialEngine, make_engine
+from identification.engine.parallel import DaskEngine, Engine, SerialEngine, make_engine
 from steerfeel.errors import ParameterError
 
 

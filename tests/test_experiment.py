@@ -363,7 +363,7 @@ def test_parameter_files_must_match_the_apparatus(tmp_path, capsys):
 def test_commands_take_the_experiment(tmp_path, capsys):
     """cohort writes the experiment into its manifest and records; fit's loader picks it up unasked; plot takes
     the experiment's windows for a record that states none; sweep runs in its apparatus."""
-    from identification.data import load_data
+    from identification.fit.data import load_data
 
     e = sf.Experiment.from_toml(FULL.replace('std = "record"', "std = 12.0").replace("200.0", "60.0")
                                 .replace("150.0", "50.0"))  # 60 s trials

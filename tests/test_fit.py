@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 import steerfeel as sf
-from identification.config import PROFILES, FitConfig, load_config
-from identification.data import average_driver, load_records
-from identification.runner import fit_cohort
+from identification.fit.config import PROFILES, FitConfig, load_config
+from identification.fit.data import average_driver, load_records
+from identification.fit.runner import fit_cohort
 from steerfeel.cli import main
 from steerfeel.cohort import draw_population
 

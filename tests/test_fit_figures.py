@@ -14,11 +14,12 @@ import pytest
 from matplotlib.figure import Figure
 
 import steerfeel as sf
-from identification import runner
-from identification.procedure import IdentificationResult
-from identification.report import (MAX_TIME_HISTORY_DRIVERS, latex_table, round_to_se, time_history_drivers,
+from identification.fit import runner
+from identification.fit.procedure import IdentificationResult
+from identification.report.results import (MAX_TIME_HISTORY_DRIVERS, latex_table, round_to_se, time_history_drivers,
                                    write_fit_figures)
-from steerfeel.plotting import plot_fit_time_history, plot_parameter_sets, plot_vaf, save_figure
+from identification.report.figures import plot_fit_time_history, plot_parameter_sets, plot_vaf
+from steerfeel.plots.time_history import save_figure
 
 PNG = b"\x89PNG\r\n\x1a\n"
 TRIALS = (1, 2, 3)
@@ -225,7 +226,7 @@ def test_a_failing_figure_is_reported_and_the_others_written(results, records, t
 
 
 def test_fit_cohort_reports_figure_failures_without_losing_results(results, tmp_path, monkeypatch):
-    import identification.report as report
+    import identification.report.results as report
 
     def boom(*args, **kwargs):
         raise RuntimeError("no figures today")

@@ -1,4 +1,4 @@
-"""Tests of the frequency-domain views (steerfeel.frequency, identification.frequency, plots).
+"""Tests of the frequency-domain views (steerfeel.frequency, identification.studies.frequency, plots).
 
 References of the checks:
 
@@ -25,7 +25,7 @@ References of the checks:
   exact for a linear model, so the band collapses for zero covariance and
   its log-width scales exactly with the standard errors); JCGM 101:2008
   (Monte Carlo; for small errors it agrees with the first-order band).
-* Box-Jenkins conventions: ``identification.boxjenkins`` (MATLAB ``bj``):
+* Box-Jenkins conventions: ``identification.estimator.boxjenkins`` (MATLAB ``bj``):
   ``BoxJenkinsResult.input_model`` (a python-control transfer function) and
   the steady-state response of ``BoxJenkinsResult.simulate`` to a sinusoid.
 """
@@ -38,13 +38,13 @@ import pytest
 import scipy.signal
 
 import steerfeel as sf
-from identification.boxjenkins import BoxJenkinsResult
-from identification.frequency import (ParameterCovariance, band_from_covariance, bj_summary_response,
+from identification.estimator.boxjenkins import BoxJenkinsResult
+from identification.studies.frequency import (ParameterCovariance, band_from_covariance, bj_summary_response,
                                       box_jenkins_response, frequency_views, parameter_covariance, response_band)
-from identification.procedure import IdentificationResult
+from identification.fit.procedure import IdentificationResult
 from steerfeel.frequency import (FrequencyBand, FrequencyResponse, closed_loop_response, driver_response,
                                  evaluate_ss, frequency_grid, loop_transfer, open_visual_loop, path_loop_margins)
-from steerfeel.frequency_plots import plot_frequency_responses
+from steerfeel.plots.frequency import plot_frequency_responses
 
 UNSTABLE = dict(k_r=20.0, c_a=0.1, I_arm=0.01, tau_theta_a=0.15)  # unstable in trial 1 (tests/test_driver.py)
 NEAR_UNSTABLE = dict(k_r=14.0, c_a=0.1, I_arm=0.01, tau_theta_a=0.15)  # stable; unstable from k_r ~ 17 (trial 1)
@@ -491,7 +491,7 @@ def test_box_jenkins_response_of_result_and_views():
 # ----------------------------------------------------------------------------
 def test_bode_plot_band_beside_bj(tmp_path):
     """Agg figure: one column per transfer, magnitude and phase rows; saves a PNG; empty/unknown refused."""
-    from steerfeel.plotting import save_figure
+    from steerfeel.plots.time_history import save_figure
 
     res = _result()
     band1 = response_band(res, 1, omega=W_BAND, method="delta")  # both inputs

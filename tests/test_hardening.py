@@ -86,7 +86,7 @@ def test_cohort_overwrite_keeps_a_users_measured_data(tmp_path, capsys):
 
 
 def test_report_and_table_outputs_replace_nothing_foreign(tmp_path, capsys):
-    from identification.html_report import write_report
+    from identification.report.html import write_report
 
     foreign = tmp_path / "foreign"
     foreign.mkdir()
@@ -263,9 +263,9 @@ def test_a_second_run_on_the_same_out_is_refused_naming_the_holder(tmp_path, cap
 
 
 def test_fit_json_paths_work_from_any_directory_and_files_share_one_mode(tmp_path, capsys, monkeypatch):
-    from identification.config import profile
-    from identification.html_report import load_fit_records
-    from identification.runner import fit_cohort
+    from identification.fit.config import profile
+    from identification.report.html import load_fit_records
+    from identification.fit.runner import fit_cohort
 
     files = [record(tmp_path, "t1.csv", trial=1)]
     cfg = profile("ci").replace(trials=(1,), steps=(1,), per_trial=False, snr=False, bj_delay_range=(0, 10))

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from identification import make_engine
-from identification.lanechange import cross_validate, prepare
+from identification.lanechange.fit import cross_validate, prepare
 from steerfeel.lanechange import draw_virtual_drivers, simulate_lanechange
 
 SCENARIOS = (1, 3, 4)

@@ -15,7 +15,7 @@ import control
 import numpy as np
 import pytest
 
-from identification.lanechange import LaneChangeConfig, cross_validate, evaluate, fit_lanechange, prepare
+from identification.lanechange.fit import LaneChangeConfig, cross_validate, evaluate, fit_lanechange, prepare
 from steerfeel.cli import main
 from steerfeel.io import LaneChangeRecord
 from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_stability, open_loop

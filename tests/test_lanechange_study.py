@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from identification.lanechange_study import StudySpec, run_study, summary_latex, write_report
+from identification.lanechange.study import StudySpec, run_study, summary_latex, write_report
 from steerfeel.cli import main
 from steerfeel.errors import ParameterError
 

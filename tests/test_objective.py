@@ -6,9 +6,9 @@ import scipy.signal
 
 import steerfeel as sf
 from identification.metrics import model_efficiency, vaf
-from identification.noise import propagate_W_uncertainty, sample_variance_se, scale_process_noise
-from identification.objective import PENALTY, PredictionError, TrialTarget, lowpass_coefficients
-from identification.problem import Problem
+from identification.fit.noise import propagate_W_uncertainty, sample_variance_se, scale_process_noise
+from identification.fit.objective import PENALTY, PredictionError, TrialTarget, lowpass_coefficients
+from identification.engine.problem import Problem
 
 UNSTABLE = dict(k_r=20.0, c_a=0.1, I_arm=0.01, tau_theta_a=0.15)  # unstable in trial 1 (tests/test_driver.py)
 

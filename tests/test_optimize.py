@@ -1,4 +1,4 @@
-"""Tests of identification.problem and identification.optimize: transforms, penalties, GA + SQP.
+"""Tests of identification.engine.problem and identification.engine.optimize: transforms, penalties, GA + SQP.
 
 Objectives are module-level functions or callable objects, so that Dask
 workers can unpickle them.  Every run is seeded.  The Dask comparison uses a
@@ -17,9 +17,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from identification.engine import DaskEngine, SerialEngine
-from identification.optimize import FitResult, OptimizerConfig, _CachedObjective, minimize, refine_sqp, run_ga
-from identification.problem import DEFAULT_PENALTY, Problem
+from identification.engine.parallel import DaskEngine, SerialEngine
+from identification.engine.optimize import FitResult, OptimizerConfig, _CachedObjective, minimize, refine_sqp, run_ga
+from identification.engine.problem import DEFAULT_PENALTY, Problem
 from steerfeel.errors import ParameterError, UnstableClosedLoop
 from steerfeel.parameters import default_bounds
 
@@ -454,7 +454,7 @@ class _ShiftedRosenbrockResiduals:
 
 
 def test_least_squares_refinement_finds_the_rosenbrock_valley_minimum():
-    from identification.optimize import refine_least_squares
+    from identification.engine.optimize import refine_least_squares
 
     f = _ShiftedRosenbrockResiduals()
     p = Problem(["x1", "x2"], [-2.0, -1.0], [2.0, 3.0], objective=f)
@@ -465,7 +465,7 @@ def test_least_squares_refinement_finds_the_rosenbrock_valley_minimum():
 
 
 def test_least_squares_refinement_respects_the_box_and_rejects_non_finite_steps():
-    from identification.optimize import refine_least_squares
+    from identification.engine.optimize import refine_least_squares
 
     class Res:
         def residuals(self, v):

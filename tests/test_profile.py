@@ -1,4 +1,4 @@
-"""Profile-likelihood intervals (identification.uncertainty.profile_interval).
+"""Profile-likelihood intervals (identification.fit.uncertainty.profile_interval).
 
 References: for a criterion quadratic in the search coordinates the profile
 interval is the linearised one exactly (the profile of a quadratic form);
@@ -17,9 +17,9 @@ import scipy.optimize
 import scipy.stats
 
 import steerfeel as sf
-from identification.objective import PredictionError, TrialTarget
-from identification.problem import Problem
-from identification.uncertainty import profile_interval
+from identification.fit.objective import PredictionError, TrialTarget
+from identification.engine.problem import Problem
+from identification.fit.uncertainty import profile_interval
 
 K95 = scipy.stats.chi2.ppf(0.95, 1)
 
@@ -37,7 +37,7 @@ class _Target:
 
 
 class _Regression:
-    """Objective interface of identification.objective.PredictionError for y = f(t; theta) + noise."""
+    """Objective interface of identification.fit.objective.PredictionError for y = f(t; theta) + noise."""
 
     def __init__(self, t, y, f, sigma2):
         self.t, self.y, self.f = t, y, f
@@ -269,7 +269,7 @@ def test_identify_reports_the_configured_profile_intervals_and_resumes_them(tmp_
 
 
 def test_strongly_correlated_pairs_are_flagged_with_a_pointer_to_profiles():
-    from identification.procedure import _correlated_pairs
+    from identification.fit.procedure import _correlated_pairs
 
     corr = {"names": ["q_e", "tau_theta_a", "V_theta_a"],
             "matrix": [[1.0, 0.2, -0.1], [0.2, 1.0, -0.998], [-0.1, -0.998, 1.0]]}

@@ -25,7 +25,7 @@ import pytest
 
 import steerfeel as sf
 from identification import identify, make_engine, profile
-from identification.procedure import validation_table
+from identification.fit.procedure import validation_table
 from steerfeel.cohort import draw_population
 
 SEED = 11

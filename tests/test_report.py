@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 
 import steerfeel as sf
-from identification import html_report
-from identification.html_report import load_fit_records, markdown_table_html, write_report
-from identification.procedure import IdentificationResult
+from identification.report import html as html_report
+from identification.report.html import load_fit_records, markdown_table_html, write_report
+from identification.fit.procedure import IdentificationResult
 from steerfeel.cli import main
-from steerfeel.plotting import plot_signal_noise, plot_snr_parameters, plot_validation_vaf, validation_vaf
+from identification.report.figures import plot_signal_noise, plot_snr_parameters, plot_validation_vaf, validation_vaf
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
@@ -88,8 +88,8 @@ def additive(values):
 
 
 def make_sensitivity(directory: Path) -> Path:
-    """Sobol' and Morris results of :func:`additive` (identification.sensitivity), and one broken file."""
-    from identification.sensitivity import FunctionOutputs, SensitivityWarning, morris_analysis, sobol_analysis
+    """Sobol' and Morris results of :func:`additive` (identification.studies.sensitivity), and one broken file."""
+    from identification.studies.sensitivity import FunctionOutputs, SensitivityWarning, morris_analysis, sobol_analysis
 
     ev = FunctionOutputs(additive, outputs=("y",))
     ranges = {"x1": (0.0, 1.0), "x2": (0.0, 1.0)}
@@ -269,7 +269,7 @@ def test_report_renders_in_headless_chromium(browser, report, fit_dir):
     assert "q_e" in flags                                       # at bound (driver_01)
     assert "tau_theta_a" in flags and "V_theta_a" in flags      # unseen (driver_02)
     assert "SNR set, trial 3" in flags                          # unstable closed loop (driver_02, SNR set)
-    # tables of identification.tables rendered as HTML tables
+    # tables of identification.report.tables rendered as HTML tables
     assert len(browser.find_elements(By.CSS_SELECTOR, "#tables table")) >= 4
     # frequency responses: band draws counted, margins of every driver and fitted trial
     freq = browser.find_element(By.ID, "frequency").text
@@ -363,7 +363,7 @@ def test_records_gone_leave_out_time_histories_with_a_note(light_fit_dir, tmp_pa
 
 
 def test_figure_8_leaves_out_an_unstable_driver_with_a_note(fit_dir, monkeypatch):
-    import identification.signal_noise as signal_noise
+    import identification.studies.signal_noise as signal_noise
 
     real = signal_noise.signal_dependent_noise
 
@@ -464,7 +464,7 @@ def test_cli_report_prints_where_to_open_it(light_fit_dir, tmp_path, capsys, qui
 
 def test_demo_ends_with_the_report_of_its_fit(light_fit_dir, tmp_path, monkeypatch, capsys, quick_figures):
     """The demo's fit (here a stand-in returning the hand-made results) is followed by its report."""
-    import identification.runner as runner
+    import identification.fit.runner as runner
     from steerfeel.cli import _demo_fit
 
     out = tmp_path / "demo"

@@ -1,4 +1,4 @@
-"""Global and local sensitivity, identifiability (issue 5, items 1 and 2): identification.sensitivity.
+"""Global and local sensitivity, identifiability (issue 5, items 1 and 2): identification.studies.sensitivity.
 
 Reference values:
 
@@ -27,10 +27,10 @@ import pytest
 import scipy.linalg
 
 import steerfeel as sf
-from identification import sensitivity as sens
-from identification.engine import SerialEngine, make_engine
-from identification.noise import sample_variance_se
-from identification.objective import TrialTarget
+from identification.studies import sensitivity as sens
+from identification.engine.parallel import SerialEngine, make_engine
+from identification.fit.noise import sample_variance_se
+from identification.fit.objective import TrialTarget
 from steerfeel import cli
 
 # -- Ishigami ---------------------------------------------------------------------------------------------
@@ -173,7 +173,7 @@ def test_stationary_rms_matches_a_long_simulation_within_its_statistical_error()
     k0 = int(60.0 / trial.dt)  # the closed loop starts from rest: drop the first minute
     for name, rms in exact.items():
         x = np.asarray(record[name])[k0:]
-        se = sample_variance_se(x, max_lag=10000)  # Bartlett's formula, identification.noise
+        se = sample_variance_se(x, max_lag=10000)  # Bartlett's formula, identification.fit.noise
         assert abs(np.mean(x**2) - rms**2) < 4.0 * se, (name, np.mean(x**2), rms**2, se)
 
 
@@ -390,7 +390,7 @@ def test_identifiability_finds_the_degenerate_inertia_pair(small_data):
 
 
 def test_plots_draw_every_result(driver_sobol, small_data):
-    from steerfeel import sensitivity_plots as sp
+    from identification.report import sensitivity_plots as sp
 
     fig = sp.plot_sobol(driver_sobol.to_dict())
     assert len([a for a in fig.axes if a.get_visible()]) == len(driver_sobol.outputs)

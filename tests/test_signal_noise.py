@@ -8,8 +8,8 @@ import pytest
 
 import steerfeel as sf
 from steerfeel.simulation import driver_noise, noise_seed_sequence
-from identification.objective import identification_window
-from identification.signal_noise import (NOISE_INPUTS, MeasurementNoiseSignal, OriginLine, SignalDependentNoise,
+from identification.fit.objective import identification_window
+from identification.studies.signal_noise import (NOISE_INPUTS, MeasurementNoiseSignal, OriginLine, SignalDependentNoise,
                                          _state_sequence, estimate_activation_torque, fit_origin_line,
                                          measurement_noise_vs_signal, rms_activation_torque, signal_dependent_noise,
                                          smooth_record)

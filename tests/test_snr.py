@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import steerfeel as sf
-from identification.config import FitConfig
-from identification.objective import PredictionError, TrialTarget
-from identification.optimize import OptimizerConfig
-from identification.snr import (CHANNELS, SNR_NAMES, STD_NAMES, SNRPredictionError, SNRResult, identify_snr,
+from identification.fit.config import FitConfig
+from identification.fit.objective import PredictionError, TrialTarget
+from identification.engine.optimize import OptimizerConfig
+from identification.fit.snr import (CHANNELS, SNR_NAMES, STD_NAMES, SNRPredictionError, SNRResult, identify_snr,
                                 implied_snr, snr_bounds, snr_fixed_point, snr_limits, snr_problem)
 
 SHORT = {"discard": [0.0, 20.0], "identification": [20.0, 100.0], "validation": [100.0, 120.0]}

@@ -1,4 +1,4 @@
-"""Parameter sweeps (steerfeel.sweep, steerfeel.sweep_plots, ``steerfeel sweep``).
+"""Parameter sweeps (steerfeel.sweep, steerfeel.plots.sweep, ``steerfeel sweep``).
 
 Reference values and their sources:
 
@@ -25,7 +25,7 @@ import steerfeel as sf
 from steerfeel.cli import main
 from steerfeel.simulation import simulate
 from steerfeel.sweep import METRICS, SWEEP_PARAMETERS, rms_metrics, sweep, sweep_parameter_info
-from steerfeel.sweep_plots import plot_sweep, read_sweep_csv, write_sweep_csv
+from steerfeel.plots.sweep import plot_sweep, read_sweep_csv, write_sweep_csv
 
 
 def _rms_after_60s(record, names=METRICS):

@@ -1,4 +1,4 @@
-"""Paper tables of a fit (``identification.tables``, ``steerfeel table``).
+"""Paper tables of a fit (``identification.report.tables``, ``steerfeel table``).
 
 Everything runs on hand-made results (made-up numbers, no fit) saved with
 ``IdentificationResult.save`` into temporary directories, so the module takes
@@ -7,7 +7,7 @@ PATH and is skipped otherwise.
 
 Reference numbers: means and standard deviations are recomputed with numpy
 (``np.mean``, ``np.std(ddof=1)``) from the known inputs; the rounded strings
-are worked out by hand from the rule of ``identification.report.round_to_se``
+are worked out by hand from the rule of ``identification.report.results.round_to_se``
 (two significant digits of the uncertainty, the value to that decimal
 place) with the uncertainty of a mean ``std / sqrt(n)``, as written in each
 test.
@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 
 import steerfeel as sf
-from identification import tables
-from identification.procedure import IdentificationResult
-from identification.snr import SNRResult
+from identification.report import tables
+from identification.fit.procedure import IdentificationResult
+from identification.fit.snr import SNRResult
 from steerfeel import cli
 
 TRIALS = (1, 2, 3)

@@ -2,7 +2,7 @@
 
 For each paper (000: Donges vs McRuer, indirect; 001: McRuer direct vs
 indirect) and each virtual-driver family (single-loop, multiloop) this runs
-``identification.lanechange_study.run_study`` (the same code as
+``identification.lanechange.study.run_study`` (the same code as
 ``steerfeel lanechange study``) into OUT/<paper>_<family>/, writes its tables
 and figures, and then OUT/summary.md: the four summary tables and the
 papers' findings checked on each cohort.
@@ -23,7 +23,7 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from identification import make_engine  # noqa: E402
-from identification.lanechange_study import (DESIGNS, StudySpec, run_study, summary_markdown,  # noqa: E402
+from identification.lanechange.study import (DESIGNS, StudySpec, run_study, summary_markdown,  # noqa: E402
                                              write_report)
 
 

@@ -10,9 +10,9 @@ public API, as a user would run it on measured data:
    the Box-Jenkins bound per trial, the four-step identification of the
    single parameter set (W scaled after step 1), the per-trial sets, the SNR
    re-identification from trials 2 and 3, validation on the last minute;
-3. the paper's tables (``identification.tables.write_tables``: Table 3
+3. the paper's tables (``identification.report.tables.write_tables``: Table 3
    layout, per-driver, VAF, SNR) as LaTeX, Markdown and CSV;
-4. the report (``identification.html_report.write_report``: one HTML page
+4. the report (``identification.report.html.write_report``: one HTML page
    with Figures 6-11, frequency responses and the tables);
 5. ``findings.md``: each of the paper's findings that a synthetic
    reproduction can test, with the numbers, and the ones it cannot.
@@ -47,9 +47,9 @@ import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification import fit_cohort, profile, signal_dependent_noise  # noqa: E402
-from identification.data import AVERAGED, load_records  # noqa: E402
-from identification.html_report import write_report  # noqa: E402
-from identification.tables import load_results, write_tables  # noqa: E402
+from identification.fit.data import AVERAGED, load_records  # noqa: E402
+from identification.report.html import write_report  # noqa: E402
+from identification.report.tables import load_results, write_tables  # noqa: E402
 from steerfeel.cohort import make_cohort  # noqa: E402
 from steerfeel.io import atomic_write_text  # noqa: E402
 

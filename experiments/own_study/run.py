@@ -127,7 +127,7 @@ def main(argv=None):
     _, table, _ = run(["table", fit_dir, "--kind", "parameters", "--format", "markdown"])
 
     # 5. recovery against the truth
-    from identification.tables import load_results
+    from identification.report.tables import load_results
 
     results = load_results(fit_dir)
     lines = ["# Own study: recovery from raw logs", "",

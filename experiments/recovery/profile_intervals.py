@@ -5,7 +5,7 @@ tau_theta_a / V_theta_a undercover (docs/validation.md), although the
 estimates are true minima of the criterion: the criterion is far from
 quadratic over the interval.  This script computes, at each driver's final
 estimate of a study run by ``run.py``, the profile-likelihood interval of
-each (identification.uncertainty.profile_interval: the parameter held at
+each (identification.fit.uncertainty.profile_interval: the parameter held at
 trial values, the nine other non-W parameters re-minimised, the threshold
 set so that a quadratic criterion gives the sandwich interval exactly), and
 scores the coverage of the true values beside that of the linearised
@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification import make_engine, profile  # noqa: E402
-from identification.procedure import _local_problem  # noqa: E402
-from identification.uncertainty import profile_interval  # noqa: E402
+from identification.fit.procedure import _local_problem  # noqa: E402
+from identification.fit.uncertainty import profile_interval  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 from steerfeel.io import atomic_write_text  # noqa: E402
 

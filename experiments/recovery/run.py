@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification import identify, make_engine, profile  # noqa: E402
-from identification.procedure import validation_table  # noqa: E402
+from identification.fit.procedure import validation_table  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 from steerfeel.io import atomic_write_text  # noqa: E402
 

@@ -1,6 +1,6 @@
 """Re-score W's standard error of a finished recovery study with the propagated covariance.
 
-W's se changed (identification.noise.propagate_W_uncertainty: the other
+W's se changed (identification.fit.noise.propagate_W_uncertainty: the other
 estimates' covariance passed through the implicit W(theta)); the estimates
 did not, since no se feeds back into a fit.  This script therefore re-scores a
 study run by ``run.py`` without refitting: for each driver it regenerates the
@@ -27,10 +27,10 @@ import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification import profile  # noqa: E402
-from identification.noise import propagate_W_uncertainty  # noqa: E402
-from identification.objective import PredictionError, TrialTarget, identification_window  # noqa: E402
-from identification.procedure import _bj_summary, _local_problem, _Restored, fit_box_jenkins  # noqa: E402
-from identification.uncertainty import assess_uncertainty  # noqa: E402
+from identification.fit.noise import propagate_W_uncertainty  # noqa: E402
+from identification.fit.objective import PredictionError, TrialTarget, identification_window  # noqa: E402
+from identification.fit.procedure import _bj_summary, _local_problem, _Restored, fit_box_jenkins  # noqa: E402
+from identification.fit.uncertainty import assess_uncertainty  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 from steerfeel.io import atomic_write_text  # noqa: E402
 

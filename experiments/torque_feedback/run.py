@@ -59,9 +59,9 @@ import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from steerfeel.io import atomic_write_text  # noqa: E402
-from steerfeel.plotting import save_figure  # noqa: E402
+from steerfeel.plots.time_history import save_figure  # noqa: E402
 from steerfeel.sweep import METRICS, rms_metrics, sweep  # noqa: E402
-from steerfeel.sweep_plots import plot_sweep, sweep_csv_text  # noqa: E402
+from steerfeel.plots.sweep import plot_sweep, sweep_csv_text  # noqa: E402
 
 MEASURED = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
 """Group-mean RMS in trials 2 and 3 measured by [1] section 3.4: path error [m], handwheel angle [rad]."""
@@ -127,7 +127,7 @@ def record_rms(data_dir, driver):
 
 def load_cohort(results_dir):
     """``driver -> IdentificationResult`` of every ``<driver>/result.json`` in a fit results directory."""
-    from identification.procedure import IdentificationResult
+    from identification.fit.procedure import IdentificationResult
 
     results_dir = Path(results_dir)
     if not results_dir.is_dir():

@@ -2,7 +2,7 @@
 
 Papers 000 ("A Simple State-Space Model of Human Driver Applicable to Windy
 Conditions") and 001 ("Comparison of Direct and Indirect Identification of a
-Human Driver Model").  Identification lives in :mod:`identification.lanechange`.
+Human Driver Model").  Identification lives in :mod:`identification.lanechange.fit`.
 """
 
 from steerfeel.lanechange.models import MODELS, DriverModel, DriverPolynomials, get_model

@@ -22,7 +22,7 @@ Methods
 Both scan the driver delay d_r over a range and keep the delay with the best
 training criterion (000 section 4); a best delay at the end of the range is
 flagged (``at_delay_bound``).  For each delay the coefficients are
-found by the toolkit's one optimiser (:func:`identification.optimize.refine_least_squares`,
+found by the toolkit's one optimiser (:func:`identification.engine.optimize.refine_least_squares`,
 bounded trust-region least squares on a :class:`identification.Problem`:
 the criteria are sums of squared residuals), started from the
 equation-error (ARX) least-squares estimate at that delay; the indirect fit
@@ -62,9 +62,9 @@ from steerfeel.io import LaneChangeRecord
 from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_stability, open_loop
 from steerfeel.lanechange.forcing import trim_start
 
-from .metrics import model_efficiency
-from .optimize import refine_least_squares
-from .problem import Problem
+from identification.metrics import model_efficiency
+from identification.engine.optimize import refine_least_squares
+from identification.engine.problem import Problem
 
 __all__ = ["LaneChangeConfig", "LaneChangeData", "LaneChangeFit", "CrossValidation", "METHODS",
            "prepare", "fit_lanechange", "evaluate", "cross_validate"]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import steerfeel as sf
 
-from .optimize import OptimizerConfig
+from identification.engine.optimize import OptimizerConfig
 
 __all__ = ["FitConfig", "PROFILES", "load_config", "profile", "MAX_BJ_ORDER", "MAX_BJ_DELAY"]
 
@@ -87,7 +87,7 @@ class FitConfig:
     profile_intervals : tuple of str
         Parameters of the single set (not W) that also get a 95 %
         profile-likelihood interval
-        (:func:`identification.uncertainty.profile_interval`), for those
+        (:func:`identification.fit.uncertainty.profile_interval`), for those
         whose linearised interval is unreliable: ``("tau_theta_a",
         "V_theta_a")`` is the pair docs/validation.md finds undercovered.
         About a minute per parameter and driver on 300 s trials; off by

@@ -1,9 +1,9 @@
 """The optimisation engine: a seeded genetic algorithm (DEAP), then SQP refinement (SciPy).
 
 This is the one optimiser of the toolkit, shared by the driver
-identification and later models; it knows only a :class:`~identification.problem.Problem`
+identification and later models; it knows only a :class:`~identification.engine.problem.Problem`
 (a search box, transforms and an objective) and an
-:class:`~identification.engine.Engine` (a parallel map).
+:class:`~identification.engine.parallel.Engine` (a parallel map).
 
 - :func:`run_ga`: a real-coded GA in the search box — the initial
   population uniform in the box (the paper's 100 random starting points
@@ -41,7 +41,7 @@ platform math libraries).
 
 Penalties
 ---------
-An infeasible point (see :class:`~identification.problem.Problem`) has the
+An infeasible point (see :class:`~identification.engine.problem.Problem`) has the
 finite objective value ``problem.penalty``; the GA simply ranks it last.  In
 a finite-difference stencil, a penalised neighbour is not differenced
 across: the gradient component falls back to the one-sided difference on
@@ -74,8 +74,8 @@ from deap import base, tools
 
 from steerfeel import ParameterError
 
-from .engine import SerialEngine
-from .problem import Problem
+from identification.engine.parallel import SerialEngine
+from identification.engine.problem import Problem
 
 __all__ = ["OptimizerConfig", "GAResult", "FitResult", "run_ga", "refine_sqp", "refine_least_squares", "minimize"]
 

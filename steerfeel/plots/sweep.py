@@ -9,7 +9,7 @@
 
 The figure is built on :class:`matplotlib.figure.Figure` with the Agg
 canvas (no display, no pyplot state); save it with
-:func:`steerfeel.plotting.save_figure`.
+:func:`steerfeel.plots.time_history.save_figure`.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .errors import DataError
-from .io import atomic_open
-from .signals import SIGNAL_UNITS
+from steerfeel.errors import DataError
+from steerfeel.io import atomic_open
+from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = ["CSV_COLUMNS", "plot_sweep", "read_sweep_csv", "sweep_csv_text", "write_sweep_csv"]
 

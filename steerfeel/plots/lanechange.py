@@ -10,7 +10,7 @@
   validation fold (000 Figs. 12-14, 001 Figs. 6 and 7).
 
 Inputs are plain dicts (the task files of
-:mod:`identification.lanechange_study`), so this module imports neither the
+:mod:`identification.lanechange.study`), so this module imports neither the
 identification package nor the model code.
 """
 

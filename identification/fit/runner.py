@@ -2,7 +2,7 @@
 
 :func:`fit_cohort` validates all the data first (missing trials, records
 shorter than the windows, NaN, records that disagree with the experiment),
-then fits each driver with :func:`identification.procedure.identify` in the
+then fits each driver with :func:`identification.fit.procedure.identify` in the
 cohort's experiment and writes
 
 * ``OUT/<driver>/result.json`` and ``params.csv`` (atomically, once the
@@ -12,7 +12,7 @@ cohort's experiment and writes
 * ``OUT/averaged/`` for the averaged driver,
 * ``OUT/summary.csv``, ``OUT/summary.json`` and ``OUT/fit.json`` (settings,
   seed, the experiment, data, versions, notes),
-* ``OUT/figures/`` (:func:`identification.report.write_fit_figures`: VAF,
+* ``OUT/figures/`` (:func:`identification.report.results.write_fit_figures`: VAF,
   parameter sets, time histories), written last; a figure that fails is
   listed in ``OUT/figures/error.txt`` and as ``failed["figures"]`` of the
   :class:`CohortFit`, the results being complete.
@@ -41,10 +41,10 @@ import steerfeel as sf
 from steerfeel.io import LOCK_NAME, atomic_write_text, check_lock, loads_json, output_lock, remove_temporary_files
 from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
-from .config import FitConfig
-from .data import AVERAGED, average_driver, check_driver_records, load_data
-from .engine import SerialEngine, make_engine
-from .procedure import IdentificationResult, _atomic_json, _versions, effective_config, identify
+from identification.fit.config import FitConfig
+from identification.fit.data import AVERAGED, average_driver, check_driver_records, load_data
+from identification.engine.parallel import SerialEngine, make_engine
+from identification.fit.procedure import IdentificationResult, _atomic_json, _versions, effective_config, identify
 
 __all__ = ["CohortFit", "fit_cohort", "summary_rows"]
 
@@ -69,7 +69,7 @@ class CohortFit:
         What was left out and why (e.g. the averaged driver when the
         drivers' disturbance histories differ).
     config : FitConfig
-        The effective settings (:func:`identification.procedure.effective_config`).
+        The effective settings (:func:`identification.fit.procedure.effective_config`).
     """
 
     out_dir: Path
@@ -192,7 +192,7 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
     config : FitConfig
     experiment : steerfeel.Experiment, str or os.PathLike, optional
         The experiment (default: the one the cohort or its records carry,
-        else ``niu_cole_2024``); see :func:`identification.data.load_data`.
+        else ``niu_cole_2024``); see :func:`identification.fit.data.load_data`.
     seed : int
     workers : int
         Local worker processes (1: serial).
@@ -211,7 +211,7 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
         :mod:`steerfeel.threads`).
     security : distributed.security.Security, optional
         TLS settings of a ``tls://`` scheduler
-        (:func:`identification.engine.tls_security`).
+        (:func:`identification.engine.parallel.tls_security`).
 
     Returns
     -------
@@ -337,7 +337,7 @@ def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engi
 
 
 def _write_figures(out_dir, results, records, failed):
-    """Figures of the fit (:func:`identification.report.write_fit_figures`); a failure is reported, never raised.
+    """Figures of the fit (:func:`identification.report.results.write_fit_figures`); a failure is reported, never raised.
 
     The results are on disk before this runs.  A figure that cannot be made
     is listed in ``OUT/figures/error.txt`` and reported as ``failed["figures"]``.
@@ -345,7 +345,7 @@ def _write_figures(out_dir, results, records, failed):
     err = out_dir / "figures" / "error.txt"
     msg = ""
     try:
-        from .report import write_fit_figures
+        from identification.report.results import write_fit_figures
 
         write_fit_figures(out_dir, results, records)
     except KeyboardInterrupt:

@@ -23,7 +23,7 @@ with ``g_W = dg/dW`` and ``g_theta = dg/dtheta`` (central differences,
 W held fixed), ``var(R)`` from Bartlett's formula for the variance of a
 sample variance of a correlated Gaussian sequence,
 ``var(s^2) = (2/N) sum_{|tau|<M} gamma(tau)^2``, and ``cov(theta)`` the
-covariance of the other estimates (:mod:`identification.uncertainty`).  The
+covariance of the other estimates (:mod:`identification.fit.uncertainty`).  The
 second term is what :func:`scale_process_noise` alone leaves out: the
 model's noise variance depends strongly on the measurement-noise stds and
 on the time constants, so their errors pass into W

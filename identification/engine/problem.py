@@ -13,7 +13,7 @@ between its physical value ``x`` and its search coordinate ``z``:
 ``'linear'``
     ``z = x``.  Parameters that may change sign (the aim-point shift ``t_s``).
 
-The optimisers (:mod:`identification.optimize`) know only the search vector
+The optimisers (:mod:`identification.engine.optimize`) know only the search vector
 ``z``, the box ``search_bounds`` and :meth:`Problem.evaluate`; nothing here
 knows about drivers, except the convenience constructor
 :meth:`Problem.from_params` that reads transforms and default bounds from the
@@ -115,7 +115,7 @@ class Problem:
         values.  It must be picklable to run on process or Dask workers:
         pass a module-level function or an instance of a module-level class
         with ``__call__``, not a lambda or a nested function (those work with
-        :class:`~identification.engine.SerialEngine` only, and with Dask only
+        :class:`~identification.engine.parallel.SerialEngine` only, and with Dask only
         through cloudpickle).
     penalty : float, optional
         Value given to an infeasible point (default :data:`DEFAULT_PENALTY`).
@@ -423,7 +423,7 @@ class Problem:
             Search points, one per row.
         map_fn : callable, optional
             ``map_fn(fn, items) -> iterable of results in input order``, e.g.
-            ``engine.map`` of an :class:`~identification.engine.Engine`.
+            ``engine.map`` of an :class:`~identification.engine.parallel.Engine`.
             Default: the built-in ``map`` (serial, in this process).
         return_penalised : bool, optional
             Also return a boolean array marking the penalised rows.

@@ -102,10 +102,10 @@ import scipy.optimize
 
 import steerfeel as sf
 
-from .noise import noise_balance, sample_variance_se
-from .objective import PredictionError, TrialTarget, identification_window
-from .optimize import FitResult, minimize
-from .problem import Problem
+from identification.fit.noise import noise_balance, sample_variance_se
+from identification.fit.objective import PredictionError, TrialTarget, identification_window
+from identification.engine.optimize import FitResult, minimize
+from identification.engine.problem import Problem
 
 __all__ = ["SNR_NAMES", "STD_NAMES", "CHANNELS", "SNR_BOUNDS", "SNRSolution", "snr_fixed_point", "implied_snr",
            "snr_limits", "snr_bounds", "SNRPredictionError", "snr_problem", "scale_snr_W", "SNRResult",
@@ -673,7 +673,7 @@ class SNRPredictionError:
 
     For each trial the stds are solved from the shared SNRs
     (:func:`snr_fixed_point`, from ``base``'s stds), then the trial's cost is
-    :class:`~identification.objective.PredictionError` of that trial at
+    :class:`~identification.fit.objective.PredictionError` of that trial at
     those stds; the costs are summed.  Nothing is cached across calls, so
     the value is a deterministic function of the values, and the object is
     picklable.
@@ -704,10 +704,10 @@ class SNRPredictionError:
     std it replaces) and any other parameter of ``base``.  No fixed point or
     an unstable loop in a trial raises :class:`steerfeel.UnstableClosedLoop`
     with the fixed point's message, which
-    :class:`~identification.problem.Problem` turns into its finite penalty
+    :class:`~identification.engine.problem.Problem` turns into its finite penalty
     (counted).  ``params``, ``simulate``, ``residuals`` and ``targets``
     follow :class:`PredictionError`'s interface (with one parameter set per
-    trial), so :func:`identification.uncertainty.assess_uncertainty` works
+    trial), so :func:`identification.fit.uncertainty.assess_uncertainty` works
     on this objective too.
     """
 
@@ -804,7 +804,7 @@ class SNRPredictionError:
 
 
 def snr_problem(free, *, targets, base, bounds=None, snr=None, starts=None, tol: float = 1e-9) -> Problem:
-    """A :class:`~identification.problem.Problem` over SNRs and other parameters.
+    """A :class:`~identification.engine.problem.Problem` over SNRs and other parameters.
 
     Parameters
     ----------
@@ -945,12 +945,12 @@ class SNRResult:
         Per trial, ``RMS(T_a)`` [N m], ``RMS(e)`` [m], ``RMS(psi)`` [rad],
         ``RMS(theta_a)`` [rad] over the identification window.
     vaf : dict of int to dict
-        Per trial, :func:`identification.procedure.validation_table`'s row.
+        Per trial, :func:`identification.fit.procedure.validation_table`'s row.
     se, crb : dict
         Standard error and Cramér-Rao bound of the free parameters (SNR_W:
         from its noise equation when scaled).
     fit : dict
-        :meth:`identification.optimize.FitResult.to_dict` of the fit.
+        :meth:`identification.engine.optimize.FitResult.to_dict` of the fit.
     flags : dict
         ``unseen`` (kept, not identified), ``kept`` (their values),
         ``kept_stds``, ``snr_W`` (how SNR_W was set), ``at_bound``,
@@ -985,7 +985,7 @@ class SNRResult:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (trial keys as strings, params as dicts of every field)."""
-        from .procedure import _json_default
+        from identification.fit.procedure import _json_default
 
         out = {k: getattr(self, k) for k in ("snr", "se", "crb", "fit", "flags", "start", "trials", "cost",
                                               "config", "seed")}
@@ -1047,7 +1047,7 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
         that std kept).
     targets : dict of int to TrialTarget, optional
         The weighted targets of the trials, e.g. with the Box-Jenkins noise
-        models of :func:`identification.procedure.identify` (the paper's
+        models of :func:`identification.fit.procedure.identify` (the paper's
         weighting).  Default: from the records, low-passed at
         ``config.cutoff``, not prewhitened, each normalised by the variance
         of its prediction error at ``params`` (the Cramér-Rao bounds then
@@ -1064,7 +1064,7 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
         ``optimizer`` and ``later_n_gen`` set the GA+SQP (default: the
         ``paper`` profile); ``bounds`` override parameter bounds.
     seed : int
-    engine : identification.engine.Engine, optional
+    engine : identification.engine.parallel.Engine, optional
     checkpoint : str or os.PathLike, optional
         Directory for the stage checkpoints (``snr_fit``, ``snr_W``,
         ``snr_uncertainty``).
@@ -1079,9 +1079,9 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
     """
     import time
 
-    from .config import PROFILES
-    from .procedure import _Checkpoint, _fingerprint, _seed_for, validation_table
-    from .uncertainty import assess_uncertainty
+    from identification.fit.config import PROFILES
+    from identification.fit.procedure import _Checkpoint, _fingerprint, _seed_for, validation_table
+    from identification.fit.uncertainty import assess_uncertainty
 
     config = PROFILES["paper"] if config is None else config
     if snr_W not in ("scaled", "free", "kept"):

@@ -6,7 +6,7 @@
    identification window: the upper bound on VAF and the noise model of the
    weighted prediction error (eq. 3);
 1. step 1 (Table 2): all eleven parameters, GA then SQP; then W is scaled to
-   the prediction error (:mod:`identification.noise`);
+   the prediction error (:mod:`identification.fit.noise`);
 2. step 2: W fixed, the other ten;
 3. step 3: the neuromuscular three (``c_a``, ``I_arm``, ``k_r``), the rest
    fixed at step 2;
@@ -48,14 +48,14 @@ import steerfeel as sf
 from steerfeel.io import atomic_write_json, atomic_write_text
 from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
-from . import metrics
-from .boxjenkins import box_jenkins
-from .config import FitConfig
-from .noise import propagate_W_uncertainty, scale_process_noise
-from .objective import PredictionError, TrialTarget, identification_window, record_inputs, trial_for_record
-from .optimize import FitResult, minimize
-from .problem import Problem
-from .uncertainty import assess_uncertainty, profile_interval
+from identification import metrics
+from identification.estimator.boxjenkins import box_jenkins
+from identification.fit.config import FitConfig
+from identification.fit.noise import propagate_W_uncertainty, scale_process_noise
+from identification.fit.objective import PredictionError, TrialTarget, identification_window, record_inputs, trial_for_record
+from identification.engine.optimize import FitResult, minimize
+from identification.engine.problem import Problem
+from identification.fit.uncertainty import assess_uncertainty, profile_interval
 
 __all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_inputs", "effective_config",
            "fit_box_jenkins", "validation_table"]
@@ -165,7 +165,7 @@ class _Restored:
     """A Box-Jenkins noise model restored from a checkpoint (prewhiten only)."""
 
     def __init__(self, d):
-        from .boxjenkins import BoxJenkinsResult
+        from identification.estimator.boxjenkins import BoxJenkinsResult
 
         self._bj = BoxJenkinsResult.from_polynomials(d["B"], d["F"], d["C"], d["D"], d["delays"],
                                                      noise_variance=d["noise_variance"])
@@ -351,7 +351,7 @@ class IdentificationResult:
         steerfeel.ParameterError
             pandas is not installed.
         """
-        from .report import result_frame
+        from identification.report.results import result_frame
 
         return result_frame(self)
 
@@ -360,14 +360,14 @@ class IdentificationResult:
 
         Columns parameter, unit, value, standard error, status; numbers in
         ``\num{}``, the se to 2 significant digits and the value to the same
-        decimal place (:func:`identification.report.round_to_se`).
+        decimal place (:func:`identification.report.results.round_to_se`).
         """
-        from .report import latex_table
+        from identification.report.results import latex_table
 
         return latex_table(self)
 
     def plot(self, *, names=None):
-        """Figure of this result's parameter set (:func:`steerfeel.plotting.plot_parameter_sets`).
+        """Figure of this result's parameter set (:func:`identification.report.figures.plot_parameter_sets`).
 
         Parameters
         ----------
@@ -378,7 +378,7 @@ class IdentificationResult:
         -------
         matplotlib.figure.Figure
         """
-        from steerfeel.plotting import plot_parameter_sets
+        from identification.report.figures import plot_parameter_sets
 
         return plot_parameter_sets({self.driver: self.to_dict()}, names=names)
 
@@ -463,7 +463,7 @@ def _uncertainty(stage, targets, params, free, config, ckpt, engine):
 
 
 def _W_uncertainty(stage, targets, params, scaling, unc, config, ckpt):
-    """se of W with the other estimates' covariance propagated (identification.noise)."""
+    """se of W with the other estimates' covariance propagated (identification.fit.noise)."""
     if not math.isfinite(scaling.get("se", float("nan"))):
         return {"se": scaling.get("se", float("nan")), "message": ""}  # W at a bound or fixed by the user
     saved = ckpt.load(stage)
@@ -590,7 +590,7 @@ def identify(records, *, experiment=None, config: FitConfig | None = None, seed:
     seed : int
         Seed of every random draw of the fit (each stage gets its own
         stream from it).
-    engine : identification.engine.Engine, optional
+    engine : identification.engine.parallel.Engine, optional
         Parallel map for objective evaluations (default serial).
     progress : callable, optional
         Called with a dict at the start and end of each stage.
@@ -617,7 +617,7 @@ def identify(records, *, experiment=None, config: FitConfig | None = None, seed:
 
 
 def _identify(records, *, experiment, config, seed, engine, progress, checkpoint, W_after_step1, driver):
-    from .config import PROFILES
+    from identification.fit.config import PROFILES
 
     config = PROFILES["paper"] if config is None else config
     if not isinstance(records, dict):
@@ -717,7 +717,7 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
                                f"the fitted ones ([fit] snr_trials; by default the trials exciting only r, when "
                                f"there are at least two)")
     elif config.snr:
-        from .snr import identify_snr
+        from identification.fit.snr import identify_snr
 
         unseen = sorted({x for n in snr_trials if n in result.per_trial for x in result.per_trial[n]["flags"]["unseen"]}
                         or {"k_r", "tau_theta_a", "V_theta_a"})

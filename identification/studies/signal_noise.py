@@ -96,7 +96,7 @@ adds it back.  For the measurement noises (:func:`measurement_noise_vs_signal`)
 the RMS of ``e``, ``psi``, ``theta_a`` is by default also from the smoothed
 response (``method="smoother"``); ``method="model"`` uses the model's own
 closed-loop response as in the SNR parameterisation of
-:mod:`identification.snr`, ``RMS^2 = mean(x_det^2) + var_noise(x)``.
+:mod:`identification.fit.snr`, ``RMS^2 = mean(x_det^2) + var_noise(x)``.
 
 References
 ----------
@@ -122,7 +122,7 @@ import scipy.linalg
 
 import steerfeel as sf
 
-from .objective import identification_window, record_inputs, trial_for_record
+from identification.fit.objective import identification_window, record_inputs, trial_for_record
 
 __all__ = ["MEASUREMENT_NOISE_FRACTION", "NOISE_INPUTS", "SmoothedRecord", "smooth_record",
            "estimate_activation_torque", "rms_activation_torque", "OriginLine", "fit_origin_line",
@@ -789,7 +789,7 @@ def measurement_noise_vs_signal(entries, *, window="identification", method="smo
         ``theta_a`` given the measured ``theta_sw`` (:func:`smooth_record`).
         ``"model"``: the model's own response, ``RMS^2 = mean(x_det^2) +
         var_noise(x)`` (deterministic response to the measured inputs plus
-        the stationary noise variance, as in :mod:`identification.snr`).
+        the stationary noise variance, as in :mod:`identification.fit.snr`).
     measurement_std : float, optional
         Conditioning noise on ``theta_sw`` [rad] (smoother only).
 

@@ -66,7 +66,7 @@ def prediction_sensitivities(objective, problem, values, *, step=1e-4, engine=No
     ----------
     objective : PredictionError
         Supplies the trials and fixed parameters.
-    problem : identification.problem.Problem
+    problem : identification.engine.problem.Problem
         Supplies the search transforms of the free parameters.
     values : dict
         Physical values of the free parameters at the optimum.

@@ -1,4 +1,4 @@
-"""Figures and tables of a fit: the glue between results and :mod:`steerfeel.plotting`.
+"""Figures and tables of a fit: the glue between results and :mod:`steerfeel.plots.time_history`.
 
 :func:`write_fit_figures` writes, under ``OUT/figures/``,
 
@@ -30,10 +30,10 @@ import numpy as np
 
 import steerfeel as sf
 from steerfeel.io import atomic_write_text
-from steerfeel.plotting import (AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf,
-                                save_figure)
+from identification.report.figures import AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf
+from steerfeel.plots.time_history import save_figure
 
-from .objective import identification_window, record_inputs, trial_for_record
+from identification.fit.objective import identification_window, record_inputs, trial_for_record
 
 __all__ = ["FIGURES_DIR", "MAX_TIME_HISTORY_DRIVERS", "write_fit_figures", "time_history_drivers",
            "parameter_rows", "result_frame", "latex_table", "round_to_se"]

@@ -5,11 +5,11 @@
 :class:`steerfeel.frequency.FrequencyBand` (the identified model's nominal
 response with its uncertainty band) and of any
 :class:`steerfeel.frequency.FrequencyResponse` (e.g. the Box-Jenkins model
-of the same driver and trial, from ``identification.frequency``).
+of the same driver and trial, from ``identification.studies.frequency``).
 
 Built on :class:`matplotlib.figure.Figure` with the Agg canvas (no display,
-no pyplot state), like :mod:`steerfeel.plotting`; save with
-:func:`steerfeel.plotting.save_figure`.
+no pyplot state), like :mod:`steerfeel.plots.time_history`; save with
+:func:`steerfeel.plots.time_history.save_figure`.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .errors import ParameterError
-from .frequency import FrequencyBand, FrequencyResponse, transfer_unit
+from steerfeel.errors import ParameterError
+from steerfeel.frequency import FrequencyBand, FrequencyResponse, transfer_unit
 
 __all__ = ["plot_frequency_responses"]
 

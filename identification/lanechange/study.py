@@ -2,7 +2,7 @@
 
 A study is a virtual cohort (:func:`steerfeel.lanechange.virtual.draw_virtual_drivers`),
 every scenario, and for each driver and scenario a 2-fold cross-validation
-(:func:`identification.lanechange.cross_validate`) of every model and method
+(:func:`identification.lanechange.fit.cross_validate`) of every model and method
 of the design:
 
 ``000`` ("A Simple State-Space Model of Human Driver Applicable to Windy Conditions")
@@ -37,10 +37,10 @@ from steerfeel.errors import ParameterError
 from steerfeel.io import LOCK_NAME, check_lock, output_lock, remove_temporary_files
 from steerfeel.lanechange.virtual import FAMILIES, draw_virtual_drivers, simulate_lanechange
 
-from .engine import SerialEngine
-from .lanechange import LaneChangeConfig, cross_validate, prepare
-from .procedure import _atomic_json
-from .report import _write_text
+from identification.engine.parallel import SerialEngine
+from identification.lanechange.fit import LaneChangeConfig, cross_validate, prepare
+from identification.fit.procedure import _atomic_json
+from identification.report.results import _write_text
 
 __all__ = ["DESIGNS", "StudySpec", "run_study", "summarize", "summary_markdown", "summary_latex", "task_name",
            "record_for", "write_report"]
@@ -301,7 +301,7 @@ def _validation_traces(spec, result, fold):
     """Measured and predicted signals of one task on the validation fold of fold ``fold``'s model."""
     from steerfeel.lanechange import get_model
 
-    from .lanechange import _simulate
+    from identification.lanechange.fit import _simulate
 
     _, rec = record_for(spec, result["driver_index"], result["scenario"])
     data = prepare(rec)
@@ -324,8 +324,8 @@ def write_report(out, *, time_history_drivers=1) -> list:
     ``params_<model>.png`` (000 Figs. 10-11), ``validation_<driver>_scenario<S>.png`` (000 Figs.
     12-14, 001 Figs. 6-7) for the first ``time_history_drivers`` drivers.
     """
-    from steerfeel.lanechange_plots import plot_lanechange_params, plot_lanechange_validation, plot_me_bars
-    from steerfeel.plotting import save_figure
+    from steerfeel.plots.lanechange import plot_lanechange_params, plot_lanechange_validation, plot_me_bars
+    from steerfeel.plots.time_history import save_figure
 
     out = Path(out)
     spec, results = _load_tasks(out)

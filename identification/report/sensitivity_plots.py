@@ -9,11 +9,11 @@
   information, poorest-identified combination first, with the eigenvalues.
 
 The functions take the plain dicts written by
-``identification.sensitivity`` (``to_dict()``; objects with a ``to_dict``
+``identification.studies.sensitivity`` (``to_dict()``; objects with a ``to_dict``
 method are converted), so this module does not depend on that package.
 Figures are :class:`matplotlib.figure.Figure` objects on the Agg canvas
 (no display, no pyplot state); save them with
-:func:`steerfeel.plotting.save_figure`.
+:func:`steerfeel.plots.time_history.save_figure`.
 
 References
 ----------
@@ -39,7 +39,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .errors import DataError, ParameterError
+from steerfeel.errors import DataError, ParameterError
 
 __all__ = ["plot_sobol", "plot_morris", "plot_local", "plot_identifiability"]
 

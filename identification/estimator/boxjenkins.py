@@ -78,7 +78,7 @@ import scipy.stats
 
 from steerfeel import DataError, ParameterError
 
-from .metrics import vaf
+from identification.metrics import vaf
 
 __all__ = ["BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test"]
 

@@ -1,20 +1,20 @@
-"""Figures of trial records and fits: Figures 6, 7 and 11 of Niu & Cole [1]_.
+"""Figures of a fit: Figures 6, 7, 8 and 11 of Niu & Cole [1]_ and the SNR figures.
 
-* :func:`plot_time_histories`: time histories of trial records;
 * :func:`plot_vaf`: VAF per driver and trial (Figure 6);
 * :func:`plot_parameter_sets`: identified parameter sets per driver
   (Figure 7);
+* :func:`plot_signal_noise`: noise against signal level (Figure 8);
+* :func:`plot_snr_parameters`, :func:`plot_validation_vaf`: the SNR
+  re-identification's parameters and validation VAF;
 * :func:`plot_fit_time_history`: measured against simulated handwheel angle
   (Figure 11).
 
-The fit figures take plain data: ``driver -> result dict`` as written to
-``result.json`` by the identification package (objects with a ``to_dict()``
-method are converted), so this module does not depend on that package.
-
-The figures are built on :class:`matplotlib.figure.Figure` directly, with
-the Agg canvas, so nothing here needs (or touches) a display or the pyplot
-state; pass ``fig=matplotlib.pyplot.figure()`` to draw into an interactive
-figure instead.  The only I/O is :func:`save_figure`.
+The figures take ``driver -> result`` where a result is an
+:class:`identification.IdentificationResult` (or anything with a
+``to_dict()``) or the dict it writes to ``result.json``.  They are built on
+:class:`matplotlib.figure.Figure` with the Agg canvas, so nothing here needs
+a display or the pyplot state; save them with
+:func:`steerfeel.plots.time_history.save_figure`.
 
 References
 ----------
@@ -33,231 +33,15 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .errors import DataError, ParameterError, SteerfeelError
-from .io import atomic_open
-from .signals import SIGNAL_UNITS
+from steerfeel.errors import DataError, ParameterError
+from steerfeel.plots.time_history import SIGNAL_LABELS
+from steerfeel.signals import SIGNAL_UNITS
 
-__all__ = ["AVERAGED_DRIVER", "DEFAULT_SIGNALS", "FIGURE_FORMATS", "plot_fit_time_history", "plot_parameter_sets",
-           "plot_time_histories", "plot_vaf", "resolve_signals", "save_figure", "record_label"]
-
-DEFAULT_SIGNALS = ("theta_sw", "r", "T_d", "e")
-"""tuple of str: signals plotted by default (handwheel angle first, as in [1]_ Figure 11)."""
+__all__ = ["AVERAGED_DRIVER", "SNR_PARAMETERS", "plot_fit_time_history", "plot_parameter_sets", "plot_signal_noise",
+           "plot_snr_parameters", "plot_validation_vaf", "plot_vaf", "validation_vaf"]
 
 AVERAGED_DRIVER = "averaged"
 """str: driver id of the averaged driver (drawn last in :func:`plot_vaf`, as a line in :func:`plot_parameter_sets`)."""
-
-FIGURE_FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
-"""dict: figure file extension -> matplotlib format."""
-
-_LABELS = {
-    "theta_sw": "handwheel angle",
-    "theta_c": "column angle",
-    "theta_a": "muscle length",
-    "r": "target path",
-    "y": "lateral position",
-    "T_d": "torque disturbance",
-    "T_a": "activation torque",
-    "e": "path error",
-    "e_ts": "previewed path error",
-    "psi": "heading",
-    "r_z": "yaw rate",
-    "a_y": "lateral acc.",
-    "F_yf": "front tyre force",
-    "alpha": "cognitive command",
-    "alpha_rd": "reflex command",
-    "u": "muscle command",
-}
-
-
-def _source(record, index):
-    meta = record.metadata
-    return meta.get("file") or f"record {index + 1}"
-
-
-def record_label(record, index: int = 0, *, with_trial: bool = True) -> str:
-    """Legend label of a record: ``"driver_01, trial 3"`` from its metadata.
-
-    Falls back to the file name (or ``record N``) when driver and trial are
-    unknown; ``with_trial=False`` leaves the trial out.
-    """
-    meta = record.metadata
-    parts = []
-    if meta.get("driver") is not None:
-        parts.append(str(meta["driver"]))
-    if with_trial and meta.get("trial") is not None:
-        parts.append(f"trial {meta['trial']}")
-    if meta.get("noise") is False:
-        parts.append("noise-free")
-    if not parts:
-        return os.path.basename(str(meta.get("file") or f"record {index + 1}"))
-    return ", ".join(parts)
-
-
-def _select(record, index, window):
-    """(time, signals) of a record restricted to the window."""
-    if window is None:
-        return record.time, record.signals
-    if isinstance(window, str):
-        try:
-            part = record.window(window)
-        except ParameterError as exc:
-            raise ParameterError(f"{_source(record, index)}: --window: {exc}") from None
-        if part.n_samples == 0:
-            raise DataError(f"{_source(record, index)}: window {window!r} holds no samples")
-        return part.time, part.signals
-    try:
-        start, end = (float(v) for v in window)
-    except (TypeError, ValueError):
-        raise ParameterError(f"--window: expected a window name or (start, end) in s, got {window!r}") from None
-    if not (math.isfinite(start) and math.isfinite(end) and start < end):
-        raise ParameterError(f"--window: need finite start < end, got ({start:g}, {end:g})")
-    mask = (record.time >= start) & (record.time <= end)
-    if not mask.any():
-        raise DataError(f"{_source(record, index)}: no samples in the time window {start:g} to {end:g} s "
-                        f"(record: {record.time[0]:g} to {record.time[-1]:g} s)")
-    return record.time[mask], {k: v[mask] for k, v in record.signals.items()}
-
-
-def resolve_signals(records, signals=None) -> list:
-    """The signals :func:`plot_time_histories` draws, in order.
-
-    ``None`` gives :data:`DEFAULT_SIGNALS` without those that no record has
-    or that are zero in every record (``r`` in trial 1, ``T_d`` in trials 2
-    and 3); named signals must each be in at least one record.
-
-    Raises
-    ------
-    ParameterError
-        Empty list.
-    DataError
-        A named signal is in none of the records.
-    """
-    if signals is None:
-        chosen = [s for s in DEFAULT_SIGNALS if any(s in r.signals and np.any(r.signals[s]) for r in records)]
-        return chosen or [s for s in DEFAULT_SIGNALS if any(s in r.signals for r in records)]
-    signals = [signals] if isinstance(signals, str) else list(signals)
-    if not signals:
-        raise ParameterError("--signals: no signal given")
-    for s in signals:
-        if not any(s in r.signals for r in records):
-            have = sorted(set().union(*(r.signals for r in records)))
-            raise DataError(f"--signals: signal {s!r} is in none of the records "
-                            f"(signals found: {', '.join(have)})")
-    return signals
-
-
-def plot_time_histories(records, *, signals=None, window=None, fig=None, title=None, labels=None,
-                        linewidth: float = 0.8) -> Figure:
-    """Time histories of one or more trial records, one subplot per signal.
-
-    Like Figure 11 of [1]_ (handwheel angle of the measured and simulated
-    driver): the records are overlaid in each subplot and labelled with
-    driver and trial from their metadata; axis labels carry the units of
-    the records' metadata.
-
-    Parameters
-    ----------
-    records : TrialData or sequence of TrialData
-        Records to overlay.
-    signals : sequence of str, optional
-        Signals to plot, one subplot each, top to bottom.  Default
-        :data:`DEFAULT_SIGNALS`, leaving out any that no record has or that
-        is zero in every record (``r`` in trial 1, ``T_d`` in trials 2, 3);
-        named signals must each be in at least one record.
-    window : str or (float, float), optional
-        A metadata window name (``"identification"``, ``"validation"``) or
-        ``(start, end)`` [s]; default the whole record.
-    fig : matplotlib.figure.Figure, optional
-        Figure to draw into (cleared first); default a new Agg figure.
-    title : str, optional
-        Figure title (default: the trial(s) and window).
-    labels : sequence of str, optional
-        Legend labels, one per record (default :func:`record_label`).
-    linewidth : float
-        Line width [pt].
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-
-    Raises
-    ------
-    ParameterError
-        Bad ``window``, ``labels`` or an empty signal list.
-    DataError
-        A named signal is in none of the records, or a window holds no
-        samples.
-    """
-    if hasattr(records, "signals"):
-        records = [records]
-    records = list(records)
-    if not records:
-        raise ParameterError("no records to plot")
-    trials = sorted({r.metadata.get("trial") for r in records if r.metadata.get("trial") is not None})
-    one_trial = len(trials) == 1 and all(r.metadata.get("trial") is not None for r in records)
-    if labels is None:
-        labels = [record_label(r, i, with_trial=not one_trial) for i, r in enumerate(records)]
-    elif len(labels) != len(records):
-        raise ParameterError(f"labels: {len(labels)} labels for {len(records)} records")
-    signals = resolve_signals(records, signals)
-    selected = [_select(r, i, window) for i, r in enumerate(records)]
-
-    if fig is None:
-        fig = Figure(figsize=(9.0, 1.2 + 1.9 * len(signals)), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
-    axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
-    for ax, name in zip(axes, signals):
-        units = {r.metadata.get("units", {}).get(name) for r in records if name in r.signals}
-        units.discard(None)
-        unit = "/".join(sorted(units)) if units else SIGNAL_UNITS.get(name, "-")
-        for (t, sig), label in zip(selected, labels):
-            if name in sig:
-                ax.plot(t, sig[name], linewidth=linewidth, label=label)
-        descr = _LABELS.get(name)
-        ax.set_ylabel(f"{descr}\n{name} [{unit}]" if descr else f"{name} [{unit}]")
-        ax.grid(True, linewidth=0.4, alpha=0.6)
-    axes[-1].set_xlabel("time [s]")
-    if len(records) > 1 or labels[0]:
-        axes[0].legend(loc="upper right", fontsize="small", ncol=min(len(records), 4), framealpha=0.8)
-    if title is None:
-        title = ("trial " + ", ".join(str(t) for t in trials)) if trials else "time histories"
-        if isinstance(window, str):
-            title += f" ({window} window)"
-        elif window is not None:
-            title += f" ({float(window[0]):g} to {float(window[1]):g} s)"
-    fig.suptitle(title)
-    return fig
-
-
-def save_figure(fig, path, *, dpi: int = 150) -> None:
-    """Save a figure atomically; the format follows the extension (.png, .pdf, .svg).
-
-    The figure is written to a temporary file in the target directory and
-    moved into place with :func:`os.replace`, so no partial file is left.
-
-    Raises
-    ------
-    ParameterError
-        Unknown extension.
-    SteerfeelError
-        The file cannot be written (e.g. the directory does not exist).
-    """
-    src = os.fspath(path)
-    ext = os.path.splitext(src)[1].lower()
-    fmt = FIGURE_FORMATS.get(ext)
-    if fmt is None:
-        raise ParameterError(f"{src}: unknown figure type {ext or '(no extension)'!r} "
-                             f"(expected {', '.join(FIGURE_FORMATS)})")
-    directory = os.path.dirname(os.path.abspath(src))
-    if not os.path.isdir(directory):
-        raise SteerfeelError(f"{src}: cannot write figure (directory {directory!r} does not exist)")
-    with atomic_open(src, binary=True) as fh:
-        fig.savefig(fh, format=fmt, dpi=dpi)
-
-
-# -- fit figures (plain result dicts as in result.json) ---------------------------------------------------
 
 _VAF_SERIES = (
     # (source, key, label, marker, colour, filled)
@@ -570,7 +354,7 @@ def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
     DataError
         A result lacks a value of a requested parameter.
     """
-    from .parameters import IDENTIFIED, parameter_info
+    from steerfeel.parameters import IDENTIFIED, parameter_info
 
     res = _result_dicts(results)
     names = list(IDENTIFIED if names is None else ([names] if isinstance(names, str) else names))
@@ -664,7 +448,7 @@ def plot_fit_time_history(time, measured, simulated, *, window=None, title=None,
     ax.plot(t, s, color="tab:red", linewidth=linewidth,
             label="simulated" + (f" (VAF {vaf:.1f} %)" if math.isfinite(vaf) else ""))
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{_LABELS['theta_sw']}\ntheta_sw [{SIGNAL_UNITS.get('theta_sw', 'rad')}]")
+    ax.set_ylabel(f"{SIGNAL_LABELS['theta_sw']}\ntheta_sw [{SIGNAL_UNITS.get('theta_sw', 'rad')}]")
     ax.grid(True, linewidth=0.4, alpha=0.6)
     ax.legend(loc="upper right", fontsize="small", ncol=2, framealpha=0.8)
     fig.suptitle("handwheel angle, measured and simulated" if title is None else title)
@@ -716,12 +500,12 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
     Parameters
     ----------
     noise : dict
-        As ``identification.signal_noise.SignalDependentNoise.to_dict()``
+        As ``identification.studies.signal_noise.SignalDependentNoise.to_dict()``
         (objects with ``to_dict()`` are converted): ``drivers``, a list of
         ``{driver, W [N m], rms_T_a [N m], snr [-]}``; ``line``,
         ``{slope, slope_se, r_squared, n}``; ``mean_snr`` [-].
     measurement : dict, optional
-        As ``identification.signal_noise.MeasurementNoiseSignal.to_dict()``:
+        As ``identification.studies.signal_noise.MeasurementNoiseSignal.to_dict()``:
         ``trials``, a list of ``{trial, stds: {V_e [m], V_psi [rad],
         V_theta_a [rad]}, rms: {e [m], psi [rad], theta_a [rad]}}``, and
         ``lines`` per channel.  Without it panel (c) is left out.
@@ -868,7 +652,7 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
     ----------
     results : dict
         ``driver -> result dict`` as in ``result.json``; its ``snr`` entry
-        is ``identification.snr.SNRResult.to_dict()`` (``snr``, ``se``,
+        is ``identification.fit.snr.SNRResult.to_dict()`` (``snr``, ``se``,
         ``params`` per trial, ``implied_snr`` per trial, ``flags``).
     names : sequence of str, optional
         Parameters, one panel each (default: the eleven identified
@@ -888,7 +672,7 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
     DataError
         No result has an SNR re-identification.
     """
-    from .parameters import IDENTIFIED, parameter_info
+    from steerfeel.parameters import IDENTIFIED, parameter_info
 
     res = _result_dicts(results)
     names = [_SNR_OF_STD.get(n, n) for n in IDENTIFIED] if names is None else \
@@ -1046,5 +830,3 @@ def plot_validation_vaf(results, *, source="snr", ax=None) -> Figure:
                  fontsize="medium")
     return fig
 
-
-__all__ += ["SNR_PARAMETERS", "plot_signal_noise", "plot_snr_parameters", "plot_validation_vaf", "validation_vaf"]

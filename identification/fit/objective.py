@@ -198,7 +198,7 @@ class PredictionError:
         Cost of an unstable closed loop (finite).  ``None`` (default):
         calling the objective on an unstable loop raises
         :class:`steerfeel.UnstableClosedLoop`, which the optimiser's
-        :class:`identification.problem.Problem` turns into its own finite
+        :class:`identification.engine.problem.Problem` turns into its own finite
         penalty and counts.
 
     Notes
