@@ -20,7 +20,8 @@ import time  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification.fit.objective import PredictionError, TrialTarget  # noqa: E402
-from identification.fit.procedure import fit_box_jenkins, _Restored, _bj_summary  # noqa: E402
+from identification.fit.checkpoint import RestoredNoiseModel  # noqa: E402
+from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins  # noqa: E402
 from identification.fit.config import PROFILES  # noqa: E402
 from identification.fit.snr import SNRPredictionError, implied_snr  # noqa: E402
 
@@ -45,7 +46,7 @@ def main(argv=None):
     targets = {}
     for n, rec in recs.items():
         bj, name = fit_box_jenkins(rec, cfg)
-        targets[n] = TrialTarget.from_record(rec, noise_model=_Restored(_bj_summary(rec, bj, name)))
+        targets[n] = TrialTarget.from_record(rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name)))
     single = timed(lambda: sf.DriverModel(p, sf.trial(3)).predict(recs[3].r, recs[3].T_d), args.repeat)
     three = PredictionError([targets[n] for n in (1, 2, 3)], base=p)
     t3 = timed(lambda: three({"c_a": 2.1}), args.repeat)

@@ -24,7 +24,7 @@ from steerfeel.design import (DEFAULT_EXPERIMENT, EXPERIMENTS, Experiment, Exper
                          resolve_experiment)
 from steerfeel.logs import LogFormat
 from steerfeel.manifest import Manifest, ManifestEntry, read_manifest
-from steerfeel.cohort import atomic_directory
+from steerfeel.files import atomic_directory
 
 __version__ = "0.1.0"
 

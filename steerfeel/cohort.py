@@ -36,12 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import re
-import shutil
-import uuid
-import warnings
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,8 +44,8 @@ import numpy as np
 from steerfeel.design import DEFAULT_EXPERIMENT, check_params_apparatus
 from steerfeel.design import experiment as get_experiment
 from steerfeel.driver import DriverModel
-from steerfeel.errors import CleanupWarning, ParameterError, SteerfeelError
-from steerfeel.io import atomic_write_text, output_lock
+from steerfeel.errors import ParameterError, SteerfeelError
+from steerfeel.files import atomic_directory, check_output_directory, format_csv_value
 from steerfeel.parameters import IDENTIFIED, DriverParams, parameter_info, save_params
 from steerfeel.simulation import simulate
 
@@ -312,161 +306,6 @@ def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = No
                       redraw_reasons=tuple(reasons), seed=seed, trials=trials, spread=spread)
 
 
-# ----------------------------------------------------------------------------
-# atomic output directory
-# ----------------------------------------------------------------------------
-
-
-def _is_empty_dir(path: Path) -> bool:
-    with os.scandir(path) as it:
-        return next(it, None) is None
-
-
-MARKER_KINDS = {"manifest.json": "steerfeel synthetic cohort", "demo.json": "steerfeel demo",
-                "report.json": "steerfeel report"}
-"""dict of str to str: the marker file steerfeel writes into each kind of output directory, and its kind."""
-
-
-def _check_target(out_dir: Path, overwrite: bool, marker: str | None):
-    """Refuse an output directory that must not be replaced: one steerfeel did not make, wholly.
-
-    A non-empty directory is replaced only with ``overwrite``, and only when
-    its marker is steerfeel's (JSON with the expected ``kind``) and every
-    entry of the directory is in the marker's ``inventory`` (what steerfeel
-    wrote there): a user's own file in it refuses the replacement by name.
-    """
-    if not os.path.lexists(out_dir):
-        return
-    if not out_dir.is_dir() or out_dir.is_symlink():
-        raise SteerfeelError(f"{out_dir}: exists and is not a directory")
-    if _is_empty_dir(out_dir):
-        return
-    if not overwrite:
-        raise SteerfeelError(f"{out_dir}: directory exists and is not empty (use --overwrite to replace it)")
-    if marker is None:
-        raise SteerfeelError(f"{out_dir}: directory exists and is not empty; choose another --out")
-    kind = MARKER_KINDS.get(marker)
-    try:
-        info = json.loads((out_dir / marker).read_text(encoding="utf-8"))
-        if not isinstance(info, dict):
-            raise ValueError
-    except FileNotFoundError:
-        raise SteerfeelError(f"{out_dir}: not a steerfeel output directory (no {marker}); "
-                             f"refusing to replace it, choose another --out") from None
-    except (OSError, ValueError, RecursionError):
-        raise SteerfeelError(f"{out_dir}: its {marker} is not steerfeel's; refusing to replace it, choose another "
-                             f"--out") from None
-    if kind is not None and info.get("kind") != kind:
-        raise SteerfeelError(f"{out_dir}: its {marker} is not that of a {kind} (kind {info.get('kind')!r}); refusing "
-                             f"to replace it, choose another --out")
-    inventory = info.get("inventory")
-    if not isinstance(inventory, list):
-        raise SteerfeelError(f"{out_dir}: its {marker} lists no inventory of what steerfeel wrote (an older or "
-                             f"hand-made directory); refusing to replace it: remove it yourself, or choose another "
-                             f"--out")
-    known = set(map(str, inventory)) | {marker}
-    extra = sorted(p.name for p in out_dir.iterdir() if p.name not in known)
-    if extra:
-        raise SteerfeelError(f"{out_dir}: holds {extra[0]!r}, which steerfeel did not write there; refusing to "
-                             f"replace the directory, choose another --out")
-
-
-def _remove_stale(parent: Path, name: str):
-    """Remove the temporary and old siblings a killed :func:`atomic_directory` of ``name`` left (reported)."""
-    stale = re.compile(rf"^\.{re.escape(name)}\.[0-9a-f]{{12}}\.(tmp|old)$")
-    for p in parent.iterdir() if parent.is_dir() else ():
-        if stale.match(p.name) and p.is_dir() and not p.is_symlink():
-            shutil.rmtree(p, ignore_errors=True)
-            warnings.warn(f"{parent / name}: removed {p.name}, left by an interrupted run", CleanupWarning,
-                          stacklevel=3)
-
-
-@contextmanager
-def atomic_directory(out_dir, *, overwrite: bool = False, marker: str | None = _MANIFEST, also=()):
-    """Build a directory in a temporary sibling and move it into place on success.
-
-    Parameters
-    ----------
-    out_dir : str or os.PathLike
-        Final directory.  Its parent is created if needed.
-    overwrite : bool
-        Replace an existing non-empty directory, only if steerfeel made it:
-        its ``marker`` is steerfeel's (the kind of :data:`MARKER_KINDS`) and
-        every entry in it is in the marker's inventory.  An empty directory
-        is always replaced.
-    marker : str or None
-        The marker file the caller writes into the directory (a JSON object);
-        on success its ``kind`` and ``inventory`` (the top-level entries
-        written, and ``also``) are added.  None: no marker, and a non-empty
-        directory is never replaced.
-    also : sequence of str
-        Entries the caller writes into the directory after it is in place
-        (the demo's fit and report), recorded in the inventory.
-
-    Yields
-    ------
-    pathlib.Path
-        The temporary directory to fill.  On an exception it is removed
-        and ``out_dir`` is left untouched.
-
-    Notes
-    -----
-    While it builds, the run holds the lock ``.NAME.lock`` beside the
-    directory (:func:`steerfeel.io.output_lock`): a second run on the same
-    directory is refused, and the temporary siblings a killed run left are
-    removed with a :class:`~steerfeel.errors.CleanupWarning`.
-
-    Raises
-    ------
-    SteerfeelError
-        ``out_dir`` exists and may not be replaced, is in use, or cannot be
-        created.
-    """
-    out_dir = Path(out_dir)
-    _check_target(out_dir, overwrite, marker)
-    parent = out_dir.absolute().parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SteerfeelError(f"{out_dir}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
-    with output_lock(parent / f".{out_dir.name}.lock", what=str(out_dir)):
-        _remove_stale(parent, out_dir.name)
-        tag = uuid.uuid4().hex[:12]
-        tmp = parent / f".{out_dir.name}.{tag}.tmp"
-        try:
-            tmp.mkdir()
-        except OSError as exc:
-            raise SteerfeelError(f"{out_dir}: cannot create directory ({exc.strerror or type(exc).__name__})") \
-                from None
-        try:
-            yield tmp
-            if marker is not None:
-                path = tmp / marker
-                info = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
-                if MARKER_KINDS.get(marker):
-                    info["kind"] = MARKER_KINDS[marker]
-                info["inventory"] = sorted({p.name for p in tmp.iterdir()} | set(also) | {marker})
-                atomic_write_text(path, json.dumps(info, indent=2) + "\n")
-            _check_target(out_dir, overwrite, marker)  # it may have changed meanwhile
-            old = None
-            if os.path.lexists(out_dir):
-                old = parent / f".{out_dir.name}.{tag}.old"
-                os.replace(out_dir, old)
-            try:
-                os.replace(tmp, out_dir)
-            except OSError:
-                if old is not None:
-                    os.replace(old, out_dir)
-                raise
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
-        except OSError as exc:
-            raise SteerfeelError(f"{out_dir}: cannot write directory ({exc.strerror or type(exc).__name__})") \
-                from None
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
-
 
 # ----------------------------------------------------------------------------
 # cohort
@@ -546,10 +385,6 @@ def rms_summary(rms: dict) -> dict:
     return out
 
 
-def _fmt(value: float) -> str:
-    return repr(float(value))
-
-
 def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noise: bool = True,
                 base: DriverParams | None = None, spread: dict | None = None, overwrite: bool = False,
                 progress=None, experiment=None) -> Cohort:
@@ -611,7 +446,7 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noi
     from steerfeel import __version__
 
     out_dir = Path(out_dir)
-    _check_target(out_dir, overwrite, _MANIFEST)  # fail before any work
+    check_output_directory(out_dir, overwrite=overwrite, marker=_MANIFEST)  # fail before any work
     exp, base = _experiment_and_base(experiment, base)
     pop = draw_population(n_drivers, seed=seed, base=base, spread=spread, trials=trials, experiment=exp)
     trial_objs = [exp.trial(n) for n in pop.trials]
@@ -634,7 +469,7 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noi
         header = ["driver", *IDENTIFIED]
         lines = [",".join(header)]
         for did, params in zip(pop.drivers, pop.params):
-            lines.append(",".join([did, *(_fmt(getattr(params, n)) for n in IDENTIFIED)]))
+            lines.append(",".join([did, *(format_csv_value(float(getattr(params, n))) for n in IDENTIFIED)]))
         (tmp / _TRUTH).write_text("\n".join(lines) + "\n", encoding="utf-8")
         manifest = {
             "steerfeel_version": __version__,

@@ -353,7 +353,7 @@ class Experiment:
             lines.append("")
         text = "\n".join(lines).rstrip("\n") + "\n"
         if path is not None:
-            from steerfeel.io import atomic_write_text
+            from steerfeel.files import atomic_write_text
 
             atomic_write_text(path, text)
         return text

@@ -36,20 +36,23 @@ jitter of a time vector is ``std(diff(time)) / mean(diff(time))``.
 """
 
 import copy as _copy
-import json
 import math
 import numbers
 import os
 import re
-import uuid
 import warnings
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.io
 
-from steerfeel.errors import CleanupWarning, DataError, ParameterError, SteerfeelError, SteerfeelWarning
+from steerfeel.errors import DataError, ParameterError, SteerfeelWarning
+from steerfeel.files import (JSON_MAX_DEPTH, LOCK_NAME, TMP_PATTERN, atomic_open, atomic_write_json,
+                             atomic_write_text, check_lock, check_output_file, dumps_json, loads_json, output_lock,
+                             remove_temporary_files)
+from steerfeel.files import display_path as _src
+from steerfeel.files import os_reason as _os_reason
+from steerfeel.files import shorten as _short
 from steerfeel.signals import REQUIRED_LANECHANGE_COLUMNS, REQUIRED_TRIAL_COLUMNS, SIGNAL_UNITS
 
 __all__ = [
@@ -136,20 +139,6 @@ class SamplingInfo:
 # ----------------------------------------------------------------------------
 # small helpers
 # ----------------------------------------------------------------------------
-
-
-def _src(path):
-    """Path as given, as a str for messages."""
-    try:
-        return os.fspath(path)
-    except TypeError:
-        return str(path)
-
-
-def _short(text, limit=60):
-    """Text cut to ``limit`` characters for a one-line message."""
-    text = str(text).replace("\n", " ").replace("\r", " ")
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _fmt(value):
@@ -422,321 +411,12 @@ def _fill_units(meta, columns, source):
     meta["units"] = units
 
 
-def _json_default(value):
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, tuple):
-        return list(value)
-    raise TypeError(f"value of type {type(value).__name__} is not JSON serialisable")
-
-
 def _json_dumps(value, source, key=None):
     try:
-        return json.dumps(value, default=_json_default, allow_nan=True, ensure_ascii=True)
+        return dumps_json(value, indent=None, sort_keys=False)
     except (TypeError, ValueError) as exc:
         where = f"metadata {key!r}" if key is not None else "metadata"
         raise DataError(f"{source}: {where}: cannot be written as JSON ({_short(exc)})") from exc
-
-
-# ----------------------------------------------------------------------------
-# atomic writing
-# ----------------------------------------------------------------------------
-
-
-def _os_reason(exc):
-    return exc.strerror or type(exc).__name__
-
-
-TMP_PATTERN = re.compile(r"^\..+\.[0-9a-f]{12}\.tmp$")
-"""re.Pattern: names of the temporary files of :func:`atomic_open` (``.NAME.<12 hex>.tmp``), for the
-clean-up of a killed run's leftovers."""
-
-
-@contextmanager
-def atomic_open(path, *, binary: bool = False):
-    """Open a temporary file beside ``path``; move it into place when the block ends without an error.
-
-    The one atomic-write helper of the toolkit: the temporary file is
-    ``.NAME.<12 hex>.tmp`` in the target's directory (:data:`TMP_PATTERN`),
-    created with mode ``0o666`` less the umask (every file steerfeel writes
-    has the same mode), flushed and fsynced, then renamed over ``path`` with
-    :func:`os.replace`.  On an error it is removed and ``path`` is left as it
-    was.
-
-    Yields
-    ------
-    file
-        Text (UTF-8, ``\n`` newlines) or binary file object.
-
-    Raises
-    ------
-    DataError
-        The file cannot be written (one line naming it).
-    """
-    src = _src(path)
-    directory = os.path.dirname(os.path.abspath(src))
-    tmp = os.path.join(directory, f".{os.path.basename(src)}.{uuid.uuid4().hex[:12]}.tmp")
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    try:
-        fd = os.open(tmp, flags, 0o666)
-    except FileNotFoundError as exc:
-        raise DataError(
-            f"{src}: cannot write file (directory {directory!r} does not exist)"
-        ) from exc
-    except OSError as exc:
-        raise DataError(f"{src}: cannot write file ({_os_reason(exc)})") from exc
-    try:
-        if binary:
-            fh = os.fdopen(fd, "wb")
-        else:
-            fh = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        with fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, src)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise DataError(f"{src}: cannot write file ({_os_reason(exc)})") from exc
-        raise
-
-
-_atomic_open = atomic_open  # the name the readers and writers of this module use
-
-
-def atomic_write_text(path, text: str) -> None:
-    """Write UTF-8 text to ``path`` atomically (:func:`atomic_open`).
-
-    Raises
-    ------
-    DataError
-        The file cannot be written (nothing is left behind).
-    """
-    with atomic_open(path) as fh:
-        fh.write(text)
-
-
-def atomic_write_json(path, data, *, allow_nan: bool = True, indent: int = 1) -> None:
-    """Write JSON atomically (:func:`atomic_open`): numpy scalars and arrays as numbers and lists, keys sorted.
-
-    ``allow_nan=False`` refuses NaN and infinity (strict JSON); with the
-    default they are written as ``NaN`` / ``Infinity``, which Python reads
-    back.
-
-    Raises
-    ------
-    DataError
-        The file cannot be written, or the data is not JSON-serialisable.
-    """
-    try:
-        text = json.dumps(data, indent=indent, sort_keys=True, allow_nan=allow_nan, default=_json_default)
-    except (TypeError, ValueError) as exc:
-        raise DataError(f"{_src(path)}: cannot be written as JSON ({_short(exc)})") from None
-    atomic_write_text(path, text + "\n")
-
-
-def check_output_file(path, *, overwrite: bool = False, inputs=(), option: str = "--out") -> None:
-    """Refuse a single output file that would replace an input of the command, or any file without overwrite.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The output file.
-    overwrite : bool
-        Allow replacing an existing file (never an input).
-    inputs : iterable of path
-        The files the command reads.
-    option : str
-        The option that names ``path``, for the message.
-
-    Raises
-    ------
-    ParameterError
-        One line naming the option and the file.
-    """
-    src = _src(path)
-    if os.path.isdir(src):
-        raise ParameterError(f"{option} {src}: is a directory, not a file")
-    parent = os.path.dirname(os.path.abspath(src))
-    if not os.path.isdir(parent):
-        raise ParameterError(f"{option} {src}: directory {os.path.dirname(src) or parent!r} does not exist")
-    exists = os.path.lexists(src)
-    target = os.path.realpath(src)
-    for inp in inputs:
-        inp = _src(inp)
-        if os.path.realpath(inp) == target:
-            raise ParameterError(f"{option} {src}: is an input of this command ({inp}); choose another file")
-    if exists and not overwrite:
-        raise ParameterError(f"{option} {src}: exists (add --overwrite to replace it)")
-
-
-LOCK_NAME = ".steerfeel.lock"
-"""str: the lock file a run holds inside an output directory it writes in place (``fit``, ``sensitivity``,
-``lanechange study``)."""
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def check_lock(path, *, what: str):
-    """Refuse when a live process holds the lock file ``path``; return its holder's pid if it is stale, else None.
-
-    Raises
-    ------
-    SteerfeelError
-        A live process on this host, or any process on another host, holds it.
-    """
-    import socket
-
-    path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            holder = json.loads(fh.read() or "{}")
-        pid = int(holder.get("pid"))
-    except FileNotFoundError:
-        return None
-    except (OSError, ValueError, TypeError, AttributeError):
-        return -1  # unreadable: a lock whose writer died while writing it
-    if holder.get("host") == socket.gethostname() and pid == os.getpid():
-        return None  # this process's own lock
-    if holder.get("host") != socket.gethostname() or _process_alive(pid):
-        raise SteerfeelError(
-            f"{what}: in use by steerfeel process {pid} on {holder.get('host')} (started {holder.get('started')}); "
-            f"wait for it to finish, or remove {path} if that process is gone"
-        )
-    return pid
-
-
-@contextmanager
-def output_lock(path, *, what: str):
-    """Hold the lock file ``path`` for the duration of a run that writes ``what``.
-
-    The file holds this process's pid, host and start time.  A lock held by
-    a live process on this host refuses the run with one line naming the
-    holder (:func:`check_lock`); one left by a process that is gone (killed)
-    is taken over with a :class:`~steerfeel.errors.CleanupWarning`.  A lock
-    from another host is never taken over (its process cannot be checked).
-
-    Raises
-    ------
-    SteerfeelError
-        Another run holds the lock.
-    """
-    import socket
-    import time
-
-    path = os.fspath(path)
-    me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-    for _ in range(3):
-        try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
-            stale = check_lock(path, what=what)
-            try:
-                os.unlink(path)
-            except FileNotFoundError:
-                continue
-            if stale is not None:
-                warnings.warn(f"{what}: removed the stale lock of a run that is gone (process {stale})",
-                              CleanupWarning, stacklevel=3)
-            continue
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(me))
-        break
-    else:  # pragma: no cover - three races in a row
-        raise SteerfeelError(f"{what}: could not take the lock {path}")
-    try:
-        yield
-    finally:
-        try:
-            os.unlink(path)
-        except OSError:
-            pass
-
-
-def remove_temporary_files(directory, *, what: str) -> int:
-    """Remove the temporary files of :func:`atomic_open` a killed run left below ``directory``.
-
-    Only names of the form ``.NAME.<12 hex>.tmp`` (:data:`TMP_PATTERN`) are
-    removed; the caller holds the directory's lock, so no live run is
-    writing them.  Reported with a :class:`~steerfeel.errors.CleanupWarning`.
-
-    Returns
-    -------
-    int
-        Number of files removed.
-    """
-    removed = 0
-    for root, _dirs, files in os.walk(directory):
-        for name in files:
-            if TMP_PATTERN.match(name):
-                try:
-                    os.unlink(os.path.join(root, name))
-                    removed += 1
-                except OSError:
-                    pass
-    if removed:
-        warnings.warn(f"{what}: removed {removed} temporary file(s) an interrupted run left", CleanupWarning,
-                      stacklevel=2)
-    return removed
-
-
-JSON_MAX_DEPTH = 64
-"""int: deepest nesting of arrays and objects accepted in a JSON text read by steerfeel (manifests,
-metadata, checkpoints)."""
-
-
-def loads_json(text, *, source="<json>", what="JSON"):
-    """Parse JSON, refusing nesting deeper than :data:`JSON_MAX_DEPTH` (one-line DataError, never a
-    RecursionError).
-
-    Parameters
-    ----------
-    text : str
-    source : str
-        The file, for the message.
-    what : str
-        What the text is (``"metadata 'units'"``...), for the message.
-    """
-    depth = 0
-    in_string = escaped = False
-    for ch in text:
-        if in_string:
-            if escaped:
-                escaped = False
-            elif ch == "\\":
-                escaped = True
-            elif ch == '"':
-                in_string = False
-        elif ch == '"':
-            in_string = True
-        elif ch in "[{":
-            depth += 1
-            if depth > JSON_MAX_DEPTH:
-                raise DataError(f"{source}: {what} is nested deeper than {JSON_MAX_DEPTH} levels")
-        elif ch in "]}":
-            depth -= 1
-    try:
-        return json.loads(text)
-    except RecursionError:  # pragma: no cover - the scan above refuses such depths first
-        raise DataError(f"{source}: {what} is nested too deeply") from None
 
 
 # ----------------------------------------------------------------------------
@@ -1009,7 +689,7 @@ class TrialData:
             row_fmt = ",".join(["%.17g"] * len(cols))
             lines.extend(row_fmt % tuple(row) for row in data.tolist())
         text = "\n".join(lines) + "\n"
-        with _atomic_open(path, binary=False) as fh:
+        with atomic_open(path, binary=False) as fh:
             fh.write(text)
 
     def to_mat(self, path):
@@ -1035,7 +715,7 @@ class TrialData:
                 )
             variables[name] = values.reshape(-1, 1)
         variables["metadata"] = _json_dumps(self.metadata, source)
-        with _atomic_open(path, binary=True) as fh:
+        with atomic_open(path, binary=True) as fh:
             scipy.io.savemat(fh, variables, format="5", do_compression=False, oned_as="column")
 
 

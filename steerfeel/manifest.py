@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from steerfeel.errors import DataError
-from steerfeel.io import loads_json
+from steerfeel.files import loads_json
 
 __all__ = ["MANIFEST_JSON", "MANIFEST_CSV", "MANIFEST_HEADER", "DRIVER_ID", "ManifestEntry", "Manifest",
            "read_manifest", "has_manifest", "check_driver_id"]

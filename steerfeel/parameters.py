@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from steerfeel.errors import ParameterError
-from steerfeel.io import atomic_write_text
+from steerfeel.files import atomic_write_text
 
 __all__ = [
     "DriverParams",

@@ -54,9 +54,8 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
-from steerfeel.driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverModel
+from steerfeel.driver import DriverModel
 from steerfeel.errors import ParameterError, UnstableClosedLoop
 from steerfeel.parameters import FIXED, IDENTIFIED, DriverParams, parameter_info
 from steerfeel.signals import SIGNAL_UNITS
@@ -80,7 +79,6 @@ TRIAL_PARAMETERS = {"d": ("m", "mechanical trail of the trial (0 in trials 1, 2;
 SWEEP_PARAMETERS = tuple(f.name for f in dataclasses.fields(DriverParams)) + tuple(TRIAL_PARAMETERS)
 """tuple of str: every name :func:`sweep` accepts: the fields of DriverParams, then the trial's ``d``."""
 
-_DRIVER_NOISES = (("w", "W"), ("v_e", "V_e"), ("v_psi", "V_psi"), ("v_theta_a", "V_theta_a"))
 _DISCARD_TOL = 1e-6  # as steerfeel.cohort._analysed: t >= end of discard - 1e-6 dt
 
 
@@ -148,46 +146,15 @@ def _simulated_rms(model, seeds, outputs):
 
 
 def _stationary_rms(model, outputs):
-    """Steady-state RMS due to the trial's disturbances and the driver noises (discrete Lyapunov).
+    """Steady-state RMS due to the trial's disturbances and the driver noises.
 
-    The closed loop ``X(k+1) = A X + B u`` is augmented with the trial's
-    ZOH disturbance filters ``x_f(k+1) = A_f x_f + B_f w_f``, input
-    ``std C_f x_f`` (docs/model.md section 2), all white noises
-    independent with unit variance (``w_f``) or the driver's per-sample
-    variances (``W^2, V_e^2, V_psi^2, V_theta_a^2``).
+    The square roots of the diagonal of
+    :meth:`steerfeel.DriverModel.stationary_covariance` (``component="total"``:
+    the closed loop augmented with the trial's disturbance filters, one
+    discrete Lyapunov equation).
     """
-    p, trial = model.params, model.trial
-    A, B, C, D = model.matrices()
-    n = A.shape[0]
-    filters = trial.discrete_filters()
-    nf = sum(f["A"].shape[0] for f in filters)
-    N = n + nf
-    rows = [CLOSED_LOOP_OUTPUTS.index(name) for name in outputs]
-    Aa = np.zeros((N, N))
-    Aa[:n, :n] = A
-    Ca = np.zeros((len(rows), N))
-    Ca[:, :n] = C[rows]
-    n_src = len(filters) + len(_DRIVER_NOISES)
-    Bn = np.zeros((N, n_src))
-    Dn = np.zeros((len(rows), n_src))
-    j = n
-    for i, f in enumerate(filters):
-        k = f["A"].shape[0]
-        col = CLOSED_LOOP_INPUTS.index(f["input"])
-        cf = f["std"] * f["C"][0]
-        Aa[j:j + k, j:j + k] = f["A"]
-        Aa[:n, j:j + k] = np.outer(B[:, col], cf)
-        Ca[:, j:j + k] = np.outer(D[rows, col], cf)
-        Bn[j:j + k, i] = f["B"][:, 0]
-        j += k
-    for i, (inp, std_name) in enumerate(_DRIVER_NOISES, start=len(filters)):
-        col = CLOSED_LOOP_INPUTS.index(inp)
-        sd = getattr(p, std_name)
-        Bn[:n, i] = B[:, col] * sd
-        Dn[:, i] = D[rows, col] * sd
-    S = scipy.linalg.solve_discrete_lyapunov(Aa, Bn @ Bn.T)
-    var = np.einsum("ij,jk,ik->i", Ca, S, Ca) + np.sum(Dn**2, axis=1)
-    return {name: math.sqrt(max(float(v), 0.0)) for name, v in zip(outputs, var)}
+    cov = model.stationary_covariance(outputs=tuple(outputs), component="total")
+    return {name: math.sqrt(max(cov.var(name), 0.0)) for name in outputs}
 
 
 def rms_metrics(params, trial, *, method: str = "simulation", seeds=(0,), outputs=METRICS,

@@ -270,7 +270,7 @@ def test_progress_line_on_a_terminal():
             return True
 
     stream = Tty()
-    progress = cli._Progress(stream)
+    progress = cli.common.Progress(stream)
     progress(1, 9, "driver_01 trial 1")
     progress(2, 9, "driver_01 trial 2")
     progress.done()
@@ -278,7 +278,7 @@ def test_progress_line_on_a_terminal():
     assert "\r[1/9] driver_01 trial 1" in text and "\r[2/9] driver_01 trial 2" in text
     assert text.endswith("\r")
     silent = io.StringIO()
-    cli._Progress(silent)(1, 2, "x")
+    cli.common.Progress(silent)(1, 2, "x")
     assert silent.getvalue() == ""
 
 

@@ -465,7 +465,7 @@ def test_cli_report_prints_where_to_open_it(light_fit_dir, tmp_path, capsys, qui
 def test_demo_ends_with_the_report_of_its_fit(light_fit_dir, tmp_path, monkeypatch, capsys, quick_figures):
     """The demo's fit (here a stand-in returning the hand-made results) is followed by its report."""
     import identification.fit.runner as runner
-    from steerfeel.cli import _demo_fit
+    from steerfeel.cli.demo import demo_fit
 
     out = tmp_path / "demo"
     shutil.copytree(light_fit_dir, out / "fit")
@@ -477,7 +477,7 @@ def test_demo_ends_with_the_report_of_its_fit(light_fit_dir, tmp_path, monkeypat
 
     monkeypatch.setattr(runner, "fit_cohort", fake_fit_cohort)
     truth = {d: sf.DriverParams() for d in DRIVERS}
-    assert _demo_fit(out, truth, 1) == 0
+    assert demo_fit(out, truth, 1) == 0
     stdout = capsys.readouterr().out
     assert stdout.rstrip().splitlines()[-2] == f"Report: {out / 'report' / 'index.html'}"
     assert (out / "report" / "index.html").is_file()

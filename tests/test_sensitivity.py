@@ -27,6 +27,7 @@ import pytest
 import scipy.linalg
 
 import steerfeel as sf
+from steerfeel.driver import discrete_lyapunov
 from identification.studies import sensitivity as sens
 from identification.engine.parallel import SerialEngine, make_engine
 from identification.fit.noise import sample_variance_se
@@ -157,7 +158,7 @@ def test_stationary_rms_noise_part_and_sum_against_independent_computations():
     # the doubling solution satisfies the Lyapunov equation better than scipy's bilinear route
     A, B, _, _ = model.matrices()
     Q = B[:, 2:6] @ np.diag([6.0**2, 0.05**2, 0.005**2, 0.005**2]) @ B[:, 2:6].T
-    S1 = sens._dlyap(A, Q)
+    S1 = discrete_lyapunov(A, Q, method="doubling")
     S2 = scipy.linalg.solve_discrete_lyapunov(A, Q)
     res1 = np.max(np.abs(A @ S1 @ A.T + Q - S1)) / np.max(np.abs(S1))
     res2 = np.max(np.abs(A @ S2 @ A.T + Q - S2)) / np.max(np.abs(S2))

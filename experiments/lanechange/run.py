@@ -11,7 +11,11 @@ Run (about an hour on 2 cores for the papers' cohort sizes):
 
     python experiments/lanechange/run.py --out experiments/lanechange/results --workers 2
 
-Every task is checkpointed; rerun with --resume to continue.
+Every task is checkpointed; rerun with --resume to continue.  A smoke run (one driver,
+one scenario, paper 001, single-loop drivers; about a minute)::
+
+    python experiments/lanechange/run.py --out lc_smoke --papers 001 --families single --drivers 1 \
+        --scenarios 1 --duration 60
 """
 
 import argparse
@@ -25,6 +29,7 @@ from pathlib import Path  # noqa: E402
 from identification import make_engine  # noqa: E402
 from identification.lanechange.study import (DESIGNS, StudySpec, run_study, summary_markdown,  # noqa: E402
                                              write_report)
+from steerfeel.files import atomic_write_text  # noqa: E402
 
 
 def _row(summary, scenario, model, method):
@@ -71,7 +76,8 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--drivers", type=int, default=None, help="cohort size (default the papers': 12 and 23)")
-    ap.add_argument("--duration", type=float, default=200.0)
+    ap.add_argument("--duration", type=float, default=200.0, help="record length [s] (default 200)")
+    ap.add_argument("--scenarios", default="1,2,3,4", help="scenarios, comma-separated (default all four)")
     ap.add_argument("--papers", default="000,001")
     ap.add_argument("--families", default="multiloop,single")
     ap.add_argument("--resume", action="store_true")
@@ -82,12 +88,16 @@ def main(argv=None):
              f"Command: python experiments/lanechange/run.py --out {args.out} --workers {args.workers} "
              f"--seed {args.seed}" + (f" --drivers {args.drivers}" if args.drivers else "")
              + (f" --papers {args.papers}" if args.papers != "000,001" else "")
-             + (f" --families {args.families}" if args.families != "multiloop,single" else ""), ""]
+             + (f" --families {args.families}" if args.families != "multiloop,single" else "")
+             + (f" --scenarios {args.scenarios}" if args.scenarios != "1,2,3,4" else "")
+             + (f" --duration {args.duration:g}" if args.duration != 200.0 else ""), ""]
+    scenarios = tuple(int(s) for s in args.scenarios.split(","))
     with make_engine(workers=args.workers) as engine:
         for paper in args.papers.split(","):
             for family in args.families.split(","):
                 n = DESIGNS[paper]["n_drivers"] if args.drivers is None else args.drivers
-                spec = StudySpec(paper=paper, family=family, n_drivers=n, seed=args.seed, duration=args.duration)
+                spec = StudySpec(paper=paper, family=family, n_drivers=n, scenarios=scenarios, seed=args.seed,
+                                 duration=args.duration)
                 d = out / f"{paper}_{family}"
                 summary = run_study(spec, d, engine=engine, resume=args.resume or d.exists(),
                                     progress=lambda done, tot, name, sec: print(f"[{done}/{tot}] {name} {sec:.0f} s",
@@ -98,7 +108,7 @@ def main(argv=None):
                           "| finding | holds | detail |", "|---|---|---|"]
                 lines += [f"| {f} | {'yes' if ok else 'NO'} | {det} |" for f, ok, det in findings(paper, family, summary)]
                 lines.append("")
-    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -25,6 +25,12 @@ is the only source of randomness, and the outputs go to ``--out``::
 
 The paper profile (100 individuals, 20 generations, per-trial sets and SNR
 re-identification) takes of the order of 10 minutes per driver on 2 cores.
+``--config FILE.toml`` overrides settings of the profile (as ``steerfeel fit
+--config``; applied after the per-trial sets and the SNR re-identification are
+switched on, so it can switch them off), for a smoke run of the whole pipeline
+in about a minute::
+
+    python experiments/niu_cole_2024/run.py --out niu_cole_smoke --drivers 1 --profile ci --config tiny_fit.toml
 
 References
 ----------
@@ -46,12 +52,12 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification import fit_cohort, profile, signal_dependent_noise  # noqa: E402
+from identification import fit_cohort, load_config, profile, signal_dependent_noise  # noqa: E402
 from identification.fit.data import AVERAGED, load_records  # noqa: E402
 from identification.report.html import write_report  # noqa: E402
 from identification.report.tables import load_results, write_tables  # noqa: E402
 from steerfeel.cohort import make_cohort  # noqa: E402
-from steerfeel.io import atomic_write_text  # noqa: E402
+from steerfeel.files import atomic_write_text  # noqa: E402
 
 TRIALS = (1, 2, 3)
 
@@ -149,10 +155,13 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = profile(args.profile).replace(per_trial=True, snr=True)
+    if args.config is not None:
+        cfg = load_config(args.config, base=cfg)
     cohort_dir = out / "cohort"
     if not (cohort_dir / "manifest.json").exists():
         print(f"cohort: {args.drivers} drivers, seed {args.seed}", file=sys.stderr, flush=True)
@@ -175,7 +184,8 @@ def main(argv=None):
     text = findings_markdown(rows, header=(
         f"Niu & Cole (2024) on a synthetic cohort: {args.drivers} drivers + the averaged driver, seed {args.seed}, "
         f"profile {args.profile}.\n\nCommand: python experiments/niu_cole_2024/run.py --out {args.out} "
-        f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"))
+        f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"
+        + (f" --config {Path(args.config).name}" if args.config is not None else "")))
     atomic_write_text(out / "findings.md", text)
     print(text)
     print(f"tables: {len(paths)} files in {out / 'tables'}; report: {page}")

@@ -29,7 +29,11 @@ Run (about 20 minutes on 2 cores with the defaults below):
 
 The logs (60 MB) and the fit's checkpoints are not committed (.gitignore):
 the same seed writes the same logs again.  ``--resume`` continues an
-interrupted fit.
+interrupted fit.  A smoke run (one driver, the ``ci`` profile and a fit
+config overriding it, e.g. fewer steps and trials; about a minute)::
+
+    python experiments/own_study/run.py --drivers 1 --profile ci --workers 1 --config tiny_fit.toml \
+        --out own_smoke
 """
 
 import argparse
@@ -48,6 +52,7 @@ import numpy as np  # noqa: E402
 import steerfeel as sf  # noqa: E402
 from steerfeel.cli import main as steerfeel  # noqa: E402
 from steerfeel.cohort import make_cohort  # noqa: E402
+from steerfeel.files import atomic_open, atomic_write_text  # noqa: E402
 from steerfeel.logs import decimate  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -61,7 +66,7 @@ def write_raw_log(path, rec):
     x = decimate(np.column_stack([rec.theta_sw, rec.r, rec.T_d]), LOG_RATE, 1)
     t_ms = np.arange(x.shape[0]) * 1e3 * rec.dt / LOG_RATE
     swa = -np.degrees(x[:, 0]) + OFFSET_DEG          # their sensor: positive to the right
-    with open(path, "w") as fh:
+    with atomic_open(path) as fh:
         fh.write("t;SteeringWheelAngle;TargetLateral;DisturbanceTorque;VehicleSpeed\n")
         fh.write("ms;deg;cm;Nm;km/h\n")
         np.savetxt(fh, np.column_stack([t_ms, swa, 100.0 * x[:, 1], x[:, 2], np.full(t_ms.size, 90.0)]),
@@ -84,6 +89,8 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=HERE / "run")
     ap.add_argument("--resume", action="store_true", help="continue an interrupted fit in OUT/fit")
+    ap.add_argument("--config", type=Path, default=None,
+                    help="FILE.toml of fit settings overriding the profile (steerfeel fit --config)")
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -104,12 +111,12 @@ def main(argv=None):
             name = f"{pid}_run{entry['trial']}.csv"
             write_raw_log(logs / name, sf.read_trial_data(cohort / entry["file"]))
             rows.append(f"{name},{pid},{entry['trial']}")
-        (logs / "manifest.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+        atomic_write_text(logs / "manifest.csv", "\n".join(rows) + "\n")
     truth = {"P" + p.stem.split("_")[-1]: sf.load_params(p) for p in sorted(cohort.glob("driver_*.toml"))}
 
     # 3. the dry run
     code, text, err = run(["experiment", "check", STUDY, "--data", logs])
-    (out / "check.txt").write_text(f"$ steerfeel experiment check own_study.toml --data logs\n{text}{err}")
+    atomic_write_text(out / "check.txt", f"$ steerfeel experiment check own_study.toml --data logs\n{text}{err}")
     print(text + err, end="")
     if code != 0:
         sys.exit(f"the dry run found problems (exit {code})")
@@ -118,10 +125,12 @@ def main(argv=None):
     fit_dir = out / "fit"
     argv_fit = ["fit", logs, "--experiment", STUDY, "--profile", args.profile, "--workers", args.workers,
                 "--seed", args.seed, "--out", fit_dir] + (["--resume"] if args.resume and fit_dir.exists() else [])
+    if args.config is not None:
+        argv_fit += ["--config", args.config]
     if fit_dir.exists() and not args.resume:
         shutil.rmtree(fit_dir)
     code, text, err = run(argv_fit)
-    (out / "fit.txt").write_text(text)
+    atomic_write_text(out / "fit.txt", text)
     if code != 0:
         sys.exit(f"steerfeel fit failed (exit {code}): {err.strip().splitlines()[-1] if err.strip() else ''}")
     _, table, _ = run(["table", fit_dir, "--kind", "parameters", "--format", "markdown"])
@@ -132,7 +141,9 @@ def main(argv=None):
     results = load_results(fit_dir)
     lines = ["# Own study: recovery from raw logs", "",
              f"Made by `python experiments/own_study/run.py --drivers {args.drivers} --seed {args.seed} "
-             f"--profile {args.profile} --workers {args.workers}` (steerfeel {sf.__version__}).", "",
+             f"--profile {args.profile} --workers {args.workers}"
+             + (f" --config {args.config.name}" if args.config is not None else "")
+             + f"` (steerfeel {sf.__version__}).", "",
              f"Experiment `{exp.name}` ({exp.short_hash}): U = {exp.apparatus['U']:g} m/s, G = "
              f"{exp.apparatus['G']:g}, m = {exp.apparatus['m']:g} kg; logs at {100 * LOG_RATE} Hz in degrees "
              f"(positive right, {OFFSET_DEG:g} deg sensor offset), cm, ms; fitted at dt = {exp.dt:g} s.", "",
@@ -171,7 +182,7 @@ def main(argv=None):
         lines += [f"$ steerfeel fit {data.name} --experiment niu_cole_2024 --profile ci --out wrong",
                   err.strip().replace(str(out) + os.sep, ""), f"(exit {code})"]
     lines += ["```", ""]
-    (out / "recovery.md").write_text("\n".join(lines), encoding="utf-8")
+    atomic_write_text(out / "recovery.md", "\n".join(lines))
     print("\n".join(lines))
 
 

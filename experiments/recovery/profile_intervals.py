@@ -15,6 +15,11 @@ drivers are kept in ``RUNS/profile_intervals.json`` and skipped on a rerun.
 
     python experiments/recovery/profile_intervals.py --runs experiments/recovery/runs/paper_seed3 \\
         --drivers 20 --seed 3 --workers 2
+
+``--max-points`` and ``--max-nfev`` bound the search of each interval (the
+defaults, 12 and 100, made the committed intervals); a smoke run of a study
+made with ``run.py --config FILE.toml`` passes the same ``--config`` and small
+bounds, e.g. ``--max-points 1 --max-nfev 4``.
 """
 
 import os
@@ -30,14 +35,14 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification import make_engine, profile  # noqa: E402
-from identification.fit.procedure import _local_problem  # noqa: E402
+from identification import make_engine  # noqa: E402
+from identification.fit.procedure import local_problem  # noqa: E402
 from identification.fit.uncertainty import profile_interval  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
-from steerfeel.io import atomic_write_text  # noqa: E402
+from steerfeel.files import atomic_write_text  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from w_uncertainty import build_targets, study_arguments  # noqa: E402
+from w_uncertainty import build_targets, study_arguments, study_config  # noqa: E402
 
 PAIR = ("tau_theta_a", "V_theta_a")
 
@@ -45,22 +50,23 @@ PAIR = ("tau_theta_a", "V_theta_a")
 class _Task:
     """Picklable: one driver's profile intervals."""
 
-    def __init__(self, *, seed, profile_name):
-        self.seed, self.profile_name = seed, profile_name
+    def __init__(self, *, seed, cfg, max_points, max_nfev):
+        self.seed, self.cfg = seed, cfg
+        self.max_points, self.max_nfev = max_points, max_nfev
 
     def __call__(self, item):
         driver, truth, est = item
-        cfg = profile(self.profile_name)
+        cfg = self.cfg
         t0 = time.perf_counter()
         targets = build_targets(driver, truth, seed=self.seed, cfg=cfg)
         free = [n for n in sf.IDENTIFIED if n != "W"]
-        objective, problem = _local_problem(targets, est, free, cfg)
+        objective, problem = local_problem(targets, est, free, cfg)
         values = {n: getattr(est, n) for n in free}
         out = {}
         for name in PAIR:
             try:
-                out[name] = profile_interval(objective, problem, values, name,
-                                             step=cfg.sensitivity_step).to_dict()
+                out[name] = profile_interval(objective, problem, values, name, step=cfg.sensitivity_step,
+                                             max_points=self.max_points, max_nfev=self.max_nfev).to_dict()
             except (ArithmeticError, ValueError) as exc:
                 out[name] = {"error": str(exc)}
         out["seconds"] = time.perf_counter() - t0
@@ -70,6 +76,9 @@ class _Task:
 def main(argv=None):
     ap = study_arguments(__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--max-points", type=int, default=12, help="profile points per side at most (default 12)")
+    ap.add_argument("--max-nfev", type=int, default=100,
+                    help="residual evaluations per inner least-squares solve at most (default 100)")
     args = ap.parse_args(argv)
     runs = Path(args.runs)
     pop = draw_population(args.drivers, seed=args.seed)
@@ -80,14 +89,18 @@ def main(argv=None):
     for driver, truth in zip(pop.drivers, pop.params):
         if driver not in done:
             todo.append((driver, truth, truth.replace(**{r[1]: r[3] for r in rows[driver]})))
+    task = _Task(seed=args.seed, cfg=study_config(args), max_points=args.max_points, max_nfev=args.max_nfev)
     with make_engine(workers=args.workers) as engine:
-        for _, (driver, res) in engine.map_unordered(_Task(seed=args.seed, profile_name=args.profile), todo):
+        for _, (driver, res) in engine.map_unordered(task, todo):
             done[driver] = res
             atomic_write_text(out_path, json.dumps(done, indent=1, allow_nan=True))
             print(f"{driver}: {res['seconds']:.0f} s", file=sys.stderr, flush=True)
     truth = dict(zip(pop.drivers, pop.params))
     print(f"Command: python experiments/recovery/profile_intervals.py --runs {args.runs} --drivers {args.drivers} "
-          f"--seed {args.seed} --profile {args.profile} --workers {args.workers}\n")
+          f"--seed {args.seed} --profile {args.profile} --workers {args.workers}"
+          + (f" --config {Path(args.config).name}" if args.config is not None else "")
+          + (f" --max-points {args.max_points}" if args.max_points != 12 else "")
+          + (f" --max-nfev {args.max_nfev}" if args.max_nfev != 100 else "") + "\n")
     print("| driver | parameter | truth | estimate | linearised 95 % interval | profile 95 % interval | unseen |"
           " truth in: linearised / profile |")
     print("|---|---|---|---|---|---|---|---|")

@@ -13,6 +13,10 @@ docs/validation.md with the command line that made it).
 Run:  python experiments/recovery/run.py --drivers 20 --profile paper --workers 2 --seed 3 --no-per-trial --out recovery_runs
 
 ``--out`` keeps one JSON file per finished driver, so an interrupted run resumes.
+``--config FILE.toml`` overrides settings of the profile (as ``steerfeel fit
+--config``), e.g. for a smoke run of one driver in well under a minute::
+
+    python experiments/recovery/run.py --drivers 1 --profile ci --no-per-trial --config tiny_fit.toml --out smoke
 """
 
 import argparse
@@ -29,11 +33,10 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification import identify, make_engine, profile  # noqa: E402
+from identification import identify, load_config, make_engine, profile  # noqa: E402
 from identification.fit.procedure import validation_table  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
-from steerfeel.io import atomic_write_text  # noqa: E402
-
+from steerfeel.files import atomic_write_text  # noqa: E402
 
 WELL_DETERMINED = {"c_a": 0.25, "I_arm": 0.25, "q_e": 0.25, "tau_vi": 0.25}
 """Relative tolerance of the well-determined parameters (the identification issue's recovery test)."""
@@ -80,8 +83,11 @@ def main(argv=None):
     ap.add_argument("--no-per-trial", action="store_true", help="skip the per-trial sets (faster)")
     ap.add_argument("--out", default=None,
                     help="directory for one JSON file per finished driver; a rerun skips those (resume)")
+    ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
     args = ap.parse_args(argv)
     cfg = profile(args.profile).replace(snr=False)
+    if args.config is not None:
+        cfg = load_config(args.config, base=cfg)
     if args.no_per_trial:
         cfg = cfg.replace(per_trial=False)
     pop = draw_population(args.drivers, seed=args.seed)
@@ -105,7 +111,8 @@ def main(argv=None):
     vaf_rows = [r for d in pop.drivers for r in done[d]["vaf_rows"]]
     fit_seconds = sum(done[d]["seconds"] for d in pop.drivers)
     print(f"Command: python experiments/recovery/run.py --drivers {args.drivers} --profile {args.profile} "
-          f"--workers {args.workers} --seed {args.seed}{' --no-per-trial' if args.no_per_trial else ''}\n")
+          f"--workers {args.workers} --seed {args.seed}{' --no-per-trial' if args.no_per_trial else ''}"
+          + (f" --config {Path(args.config).name}" if args.config is not None else "") + "\n")
     print(f"{args.drivers} drivers, identification time {fit_seconds:.0f} s "
           f"({fit_seconds / args.drivers:.0f} s per driver; this invocation {wall:.0f} s)\n")
     print("| driver | parameter | truth | estimate | se | CRB | (est - truth)/se | unseen | recovered |")

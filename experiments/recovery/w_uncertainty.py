@@ -26,13 +26,14 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification import profile  # noqa: E402
+from identification import load_config, profile  # noqa: E402
+from identification.fit.checkpoint import RestoredNoiseModel  # noqa: E402
 from identification.fit.noise import propagate_W_uncertainty  # noqa: E402
 from identification.fit.objective import PredictionError, TrialTarget, identification_window  # noqa: E402
-from identification.fit.procedure import _bj_summary, _local_problem, _Restored, fit_box_jenkins  # noqa: E402
+from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins, local_problem  # noqa: E402
 from identification.fit.uncertainty import assess_uncertainty  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
-from steerfeel.io import atomic_write_text  # noqa: E402
+from steerfeel.files import atomic_write_text  # noqa: E402
 
 
 def build_targets(driver, truth, *, seed, cfg):
@@ -42,7 +43,7 @@ def build_targets(driver, truth, *, seed, cfg):
     for n, rec in recs.items():
         identification_window(rec)
         bj, name = fit_box_jenkins(rec, cfg)
-        targets.append(TrialTarget.from_record(rec, noise_model=_Restored(_bj_summary(rec, bj, name)),
+        targets.append(TrialTarget.from_record(rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name)),
                                                f_c=cfg.cutoff.get(n)))
     return targets
 
@@ -50,7 +51,7 @@ def build_targets(driver, truth, *, seed, cfg):
 def rescore(driver, truth, est, *, seed, cfg):
     targets = build_targets(driver, truth, seed=seed, cfg=cfg)
     free = [n for n in sf.IDENTIFIED if n != "W"]
-    objective, problem = _local_problem(targets, est, free, cfg)
+    objective, problem = local_problem(targets, est, free, cfg)
     bounds = sf.default_bounds(**cfg.bounds)
     unc = assess_uncertainty(objective, problem, {n: getattr(est, n) for n in free}, step=cfg.sensitivity_step)
     sd = np.array([unc.se[n] for n in free])
@@ -73,12 +74,19 @@ def study_arguments(description):
     ap.add_argument("--drivers", type=int, required=True)
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--profile", default="paper")
+    ap.add_argument("--config", default=None, help="the study's FILE.toml of fit settings overriding the profile")
     return ap
+
+
+def study_config(args):
+    """The fit settings of the study: ``--profile``, with ``--config`` over it (as run.py)."""
+    cfg = profile(args.profile)
+    return cfg if args.config is None else load_config(args.config, base=cfg)
 
 
 def main(argv=None):
     args = study_arguments(__doc__.splitlines()[0]).parse_args(argv)
-    cfg = profile(args.profile)
+    cfg = study_config(args)
     runs = Path(args.runs)
     pop = draw_population(args.drivers, seed=args.seed)
     out_path = runs / "w_uncertainty.json"

@@ -18,6 +18,9 @@ run it checks that
 
 Run:  python experiments/reliability/kill.py --kills 6 --seed 1 --out kill_runs
 (prints a Markdown table for docs/reliability.md; about 15 minutes on 2 cores).
+A smoke run (one kill of ``cohort``; about 20 s)::
+
+    python experiments/reliability/kill.py --kills 1 --commands cohort --out kill_smoke
 """
 
 import argparse
@@ -34,6 +37,8 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from steerfeel.files import atomic_write_json, atomic_write_text  # noqa: E402
 
 TMP = re.compile(r"^\..+\.[0-9a-f]{12}\.(tmp|old)$")
 FIT_CONFIG = """\
@@ -85,7 +90,7 @@ def commands(work: Path):
     cohort = work / "cohort"
     fit = work / "fit_ref"
     cfg = work / "fit.toml"
-    cfg.write_text(FIT_CONFIG)
+    atomic_write_text(cfg, FIT_CONFIG)
     return {
         "cohort": lambda out, again: ["cohort", "--drivers", 3, "--seed", 5, "--trials", 1, 3, "--out", out]
         + (["--overwrite"] if again else []),
@@ -155,7 +160,7 @@ def main(argv=None):
               f"{'yes' if r['ok'] else 'NO'} |")
     n_killed = sum(r["killed"] for r in rows)
     print(f"\n{len(rows)} runs, {n_killed} killed mid-way, {sum(r['ok'] for r in rows)} ok")
-    (work / "kills.json").write_text(json.dumps(rows, indent=1))
+    atomic_write_json(work / "kills.json", rows)
     return 0 if all(r["ok"] for r in rows) else 1
 
 

@@ -49,8 +49,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import contextlib  # noqa: E402
-import csv  # noqa: E402
-import io  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -58,16 +56,19 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from steerfeel.io import atomic_write_text  # noqa: E402
+from steerfeel.files import atomic_write_text, write_csv  # noqa: E402
+from steerfeel.plots.sweep import plot_sweep, sweep_csv_text  # noqa: E402
 from steerfeel.plots.time_history import save_figure  # noqa: E402
 from steerfeel.sweep import METRICS, rms_metrics, sweep  # noqa: E402
-from steerfeel.plots.sweep import plot_sweep, sweep_csv_text  # noqa: E402
 
 MEASURED = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
 """Group-mean RMS in trials 2 and 3 measured by [1] section 3.4: path error [m], handwheel angle [rad]."""
 
 UNITS = {"e": "m", "theta_sw": "rad", "T_a": "N m", "a_y": "m/s^2"}
 METHODS = ("simulation", "stationary")
+ROW_HEADER = ("driver", "set", "method", "signal", "unit", "rms_trial_2", "rms_trial_3", "change_pct",
+              "measured_change_pct")
+"""The columns of ``default_driver.csv`` and ``cohort.csv``: RMS [unit] in trials 2 and 3, their change [%]."""
 
 
 def pct(a, b):
@@ -94,18 +95,6 @@ def compare(p2, p3, *, method, seeds):
     r2 = rms_metrics(p2, sf.trial(2), method=method, seeds=seeds)
     r3 = rms_metrics(p3, sf.trial(3), method=method, seeds=seeds)
     return {n: (r2[n], r3[n]) for n in METRICS}
-
-
-write_text = atomic_write_text  # steerfeel's one atomic writer
-
-
-def csv_text(header, rows):
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for r in rows:
-        w.writerow([repr(v) if isinstance(v, float) else v for v in r])
-    return buf.getvalue()
 
 
 def record_rms(data_dir, driver):
@@ -185,7 +174,9 @@ def main(argv=None):
     md = ["# Does steering torque feedback help? Trail 0 vs trail d (trial 2 vs trial 3)", "",
           f"Produced by `python experiments/torque_feedback/run.py --out {args.out}"
           + (f" --results {args.results}" if args.results else "")
-          + (f" --seeds {args.seeds}" if args.seeds != 5 else "") + "`"
+          + (f" --data {args.data}" if args.data else "")
+          + (f" --seeds {args.seeds}" if args.seeds != 5 else "")
+          + (f" --points {args.points}" if args.points != 13 else "") + "`"
           + f" (steerfeel {sf.__version__}).", "",
           "RMS definitions (`steerfeel.sweep`): **simulation** = `steerfeel.simulate` with driver noise, "
           f"RMS over 60-300 s, mean over seeds {seeds[0]}-{seeds[-1]} (as `steerfeel cohort` and "
@@ -210,9 +201,7 @@ def main(argv=None):
                 meas = f"{measured_pct(n):+.1f}" if n in MEASURED else "-"
                 md.append(f"| {method} | RMS {n} [{UNITS[n]}] | {a:.3f} | {b:.3f} | {pct(a, b):+.1f} | {meas} |")
                 default_change[(method, n)] = pct(a, b)
-        write_text(out / "default_driver.csv",
-                   csv_text(["driver", "set", "method", "signal", "unit", "rms_trial_2", "rms_trial_3",
-                             "change_pct", "measured_change_pct"], rows))
+        write_csv(out / "default_driver.csv", ROW_HEADER, rows)
         md.append("")
 
         # ---- 2. the trail from 0 to 2 d, trial 3 ----------------------------------------------
@@ -223,7 +212,7 @@ def main(argv=None):
         for method in METHODS:
             res = sweep("d", trails, params=base, trials=(3,), method=method, seed=0, n_seeds=len(seeds), map=mapper)
             sweeps[method] = res
-            write_text(out / f"trail_sweep_default_{method}.csv", sweep_csv_text(res))
+            atomic_write_text(out / f"trail_sweep_default_{method}.csv", sweep_csv_text(res))
             md += [f"{method}:", ""] + sweep_table(res, base) + [""]
         fig = plot_sweep(sweeps["stationary"], title="default driver, trial 3 with the trail from 0 to 2 d "
                                                      "(stationary RMS)")
@@ -233,7 +222,7 @@ def main(argv=None):
         qe_values = [float(v) for v in np.geomspace(10.0, 3000.0, 16)]
         qe = sweep("q_e", sorted(set(qe_values) | {base.q_e}), params=base, trials=(2, 3), method="stationary",
                    map=mapper)
-        write_text(out / "qe_sweep_default_stationary.csv", sweep_csv_text(qe))
+        atomic_write_text(out / "qe_sweep_default_stationary.csv", sweep_csv_text(qe))
         save_figure(plot_sweep(qe, title="default driver, q_e swept in trials 2 and 3 (stationary RMS)"),
                     out / "qe_sweep_default.png", dpi=100)
         q = np.asarray(qe.values)
@@ -340,8 +329,7 @@ def main(argv=None):
                                   float(np.mean([per[d][n][0] for d in drivers])),
                                   float(np.mean([per[d][n][1] for d in drivers])), grp[n], measured_pct(n)])
             md.append("")
-            write_text(out / "cohort.csv", csv_text(["driver", "set", "method", "signal", "unit", "rms_trial_2",
-                                                      "rms_trial_3", "change_pct", "measured_change_pct"], crows))
+            write_csv(out / "cohort.csv", ROW_HEADER, crows)
             # trail sweep per driver (single set, stationary: exact and fast)
             text_parts = []
             for driver, res in cohort.items():
@@ -353,7 +341,7 @@ def main(argv=None):
                 th = sw.metric("theta_sw", 3)
                 e = sw.metric("e", 3)
                 srows.append((driver, e[0], e[-1], th[0], th[-1], sw.n_unstable))
-            write_text(out / "cohort_trail_sweep.csv", "\n".join(text_parts) + "\n")
+            atomic_write_text(out / "cohort_trail_sweep.csv", "\n".join(text_parts) + "\n")
             md += ["Trail sweep per driver (single set, trial 3, stationary RMS), from d = 0 to 2 d:", "",
                    "| driver | RMS e at 0 [m] | at 2 d [m] | RMS theta_sw at 0 [rad] | at 2 d [rad] | unstable points |",
                    "|---|---|---|---|---|---|"]
@@ -422,7 +410,7 @@ def main(argv=None):
                   "drivers adapting (q_e, noise levels, muscle state) to torque feedback, shows only in "
                   "per-trial sets identified from measured data.")
     md.append("")
-    write_text(out / "summary.md", "\n".join(md))
+    atomic_write_text(out / "summary.md", "\n".join(md))
     print("\n".join(md))
     print(f"wrote {out}/summary.md and the CSV files", file=sys.stderr)
     return 0

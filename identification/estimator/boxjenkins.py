@@ -407,11 +407,12 @@ class BoxJenkinsResult:
         Raises
         ------
         DataError
-            If ``y`` is identically zero.
+            If ``y`` is identically zero (:func:`identification.metrics.vaf`:
+            no energy, VAF undefined).
         """
         y = _check_signal(y, "y")
         ysim = self.simulate(_check_inputs(u, self.n_inputs, n=len(y)))
-        return _vaf(y, ysim)
+        return vaf(y, ysim)
 
     def residual_test(self, y, u, *, max_lag=25, confidence=0.99) -> WhitenessTest:
         """Whiteness and input-independence tests of the residuals on (new) data.
@@ -895,12 +896,6 @@ def _stabilise(p, radius):
     roots = np.where(mod >= radius, roots * (radius / np.maximum(mod, 1e-300)), roots)
     q = np.real(np.poly(roots))
     return np.concatenate([q, np.zeros(len(p) - len(q))])
-
-
-def _vaf(y, ysim):
-    if not np.any(y):
-        raise DataError("VAF undefined: y is identically zero")
-    return vaf(y, ysim)
 
 
 def _tf(num, den, n, dt):
@@ -1440,7 +1435,7 @@ def _make_result(fit, y, U, scan, how, max_lag, confidence):
         "message": None if ls is None else str(ls.message),
         "optimality": None if ls is None else float(ls.optimality),
         "output_error_loss": float(fit.loss) if fit.noise is not None else None,
-        "vaf": _vaf(y, ysim) if float(y @ y) > 0 else float("nan"),
+        "vaf": vaf(y, ysim) if float(y @ y) > 0 else float("nan"),  # undefined (zero y) is recorded as NaN
         "initial": "estimate" if st.ic else "zero",
         "initial_state": tuple(float(x) for x in initial_state),
         "n_skip": st.n_skip,

@@ -16,6 +16,12 @@ All problems are reported before any computation, as one-line
 The *averaged driver* of Niu & Cole [1]_ (section 4) is the sample-by-sample
 mean of the handwheel angle over drivers who saw identical disturbance
 histories; drivers whose histories differ are refused.
+
+References
+----------
+.. [1] T. Niu and D. J. Cole, "Experimental identification of a linear
+   parametric driver steering control model with torque feedback",
+   Vehicle System Dynamics, 2024.
 """
 
 from __future__ import annotations

@@ -32,13 +32,13 @@ import numpy as np
 import scipy.signal
 
 import steerfeel as sf
+from steerfeel.contract import build_driver_model
+
+# the engine owns the one penalty constant; PENALTY is its name here
+from identification.engine.problem import DEFAULT_PENALTY as PENALTY  # noqa: F401
 
 __all__ = ["lowpass_coefficients", "TrialTarget", "PredictionError", "trial_for_record", "identification_window",
            "record_inputs"]
-
-PENALTY = 1.0e6
-"""Cost of a parameter set whose closed loop is unstable (finite, far above any fit)."""
-
 
 def lowpass_coefficients(f_c: float, dt: float):
     """Second-order low-pass ``(w_c/(s + w_c))^2``, bilinear transform prewarped at ``f_c``.
@@ -194,12 +194,17 @@ class PredictionError:
         The trials.
     base : DriverParams
         Values of every parameter not being fitted.
+    model : str, optional
+        The registered driver model to build per trial
+        (:data:`steerfeel.contract.DRIVER_MODELS`, built from
+        ``(params, trial)``; default ``"lqg"``, :class:`steerfeel.DriverModel`).
     penalty : float or None
         Cost of an unstable closed loop (finite).  ``None`` (default):
         calling the objective on an unstable loop raises
         :class:`steerfeel.UnstableClosedLoop`, which the optimiser's
         :class:`identification.engine.problem.Problem` turns into its own finite
-        penalty and counts.
+        penalty (:data:`identification.engine.problem.DEFAULT_PENALTY`, the
+        toolkit's one penalty constant) and counts.
 
     Notes
     -----
@@ -207,10 +212,11 @@ class PredictionError:
     picklable, so it can be shipped to worker processes.
     """
 
-    def __init__(self, targets, *, base, penalty=None):
+    def __init__(self, targets, *, base, penalty=None, model: str = "lqg"):
         self.targets = tuple(targets)
         self.base = base
         self.penalty = None if penalty is None else float(penalty)
+        self.model = model
 
     def params(self, values) -> "sf.DriverParams":
         """The full parameter set for some free values."""
@@ -220,10 +226,10 @@ class PredictionError:
         """Noise-free theta_sw per trial (list of arrays), or None if any loop is unstable."""
         out = []
         for tg in self.targets:
-            model = sf.DriverModel(params, tg.trial)
+            model = build_driver_model(getattr(self, "model", "lqg"), params, tg.trial)
             if not model.is_stable:
                 return None
-            out.append(model.response(tg.inputs(), outputs=("theta_sw",))["theta_sw"])
+            out.append(model.predict(**tg.inputs(), outputs=("theta_sw",))["theta_sw"])
         return out
 
     def residuals(self, values):

@@ -36,7 +36,6 @@ References
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -45,20 +44,22 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.io import atomic_write_json, atomic_write_text
+from steerfeel.files import atomic_write_json, atomic_write_text, json_default
 from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
 from identification import metrics
 from identification.estimator.boxjenkins import box_jenkins
+from identification.fit.checkpoint import Checkpoint, RestoredNoiseModel, derived_seed, fingerprint, software_versions
 from identification.fit.config import FitConfig
 from identification.fit.noise import propagate_W_uncertainty, scale_process_noise
-from identification.fit.objective import PredictionError, TrialTarget, identification_window, record_inputs, trial_for_record
+from identification.fit.objective import PredictionError, TrialTarget, identification_window, trial_for_record
 from identification.engine.optimize import FitResult, minimize
 from identification.engine.problem import Problem
 from identification.fit.uncertainty import assess_uncertainty, profile_interval
+from identification.fit.validation import validation_table
 
 __all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_inputs", "effective_config",
-           "fit_box_jenkins", "validation_table"]
+           "fit_box_jenkins", "box_jenkins_summary", "local_problem", "validation_table"]
 
 NEUROMUSCULAR = ("c_a", "I_arm", "k_r")
 STEP_FREE = {
@@ -75,54 +76,6 @@ PER_TRIAL_FIXED = ("I_arm", "t_s", "W")
 def excited_inputs(record) -> tuple:
     """The inputs a record's trial excites (``("T_d",)``, ``("r",)``...), from its experiment."""
     return trial_for_record(record).excited_inputs
-
-
-def _seed_for(seed, *key):
-    return int(np.random.SeedSequence([int(seed), *key]).generate_state(1)[0] >> 1)
-
-
-def _atomic_json(path: Path, data, *, allow_nan: bool = True):
-    """:func:`steerfeel.io.atomic_write_json`, creating the directory first (checkpoints, results)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(path, data, allow_nan=allow_nan)
-
-
-def _fingerprint(records, config, seed):
-    h = hashlib.sha256()
-    for n in sorted(records):
-        rec = records[n]
-        for sig in ("r", "T_d", "F_y", "M_z", "theta_sw"):
-            if sig in rec:
-                h.update(np.ascontiguousarray(rec[sig], dtype=float).tobytes())
-        h.update(repr((n, rec.dt)).encode())
-        h.update(str((rec.metadata.get("experiment") or {}).get("hash")).encode())
-    h.update(json.dumps(config.to_dict(), sort_keys=True, default=str).encode())
-    h.update(str(seed).encode())
-    return h.hexdigest()
-
-
-class _Checkpoint:
-    """Stage results on disk, keyed by a fingerprint of data, settings and seed."""
-
-    def __init__(self, directory, fingerprint):
-        self.dir = None if directory is None else Path(directory)
-        self.fingerprint = fingerprint
-
-    def load(self, stage):
-        if self.dir is None:
-            return None
-        path = self.dir / f"{stage}.json"
-        if not path.exists():
-            return None
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError):
-            return None
-        return data["value"] if data.get("fingerprint") == self.fingerprint else None
-
-    def save(self, stage, value):
-        if self.dir is not None:
-            _atomic_json(self.dir / f"{stage}.json", {"fingerprint": self.fingerprint, "value": value})
 
 
 def fit_box_jenkins(record, config: FitConfig):
@@ -147,7 +100,27 @@ def _bj_input(record, name):
     return cols[0] if len(cols) == 1 else np.column_stack(cols)
 
 
-def _bj_summary(record, bj, name):
+def box_jenkins_summary(record, bj, name) -> dict:
+    """What a fit keeps of one trial's Box-Jenkins model: its polynomials, delays, noise variance and VAF.
+
+    Parameters
+    ----------
+    record : steerfeel.TrialData
+        The prepared record (its ``theta_sw`` [rad] and windows).
+    bj : identification.estimator.boxjenkins.BoxJenkinsResult
+        The fit (:func:`fit_box_jenkins`).
+    name : str or list of str
+        The input (inputs) of the fit.
+
+    Returns
+    -------
+    dict
+        ``input``, ``delays`` [samples], ``noise_variance`` [rad^2], ``B``,
+        ``F``, ``C``, ``D`` (coefficients; the checkpointed form, restored
+        by :class:`identification.fit.checkpoint.RestoredNoiseModel`) and
+        ``vaf_identification`` / ``vaf_validation`` [%] for the windows the
+        record declares.
+    """
     y = np.asarray(record.theta_sw, float)
     u = _bj_input(record, name)
     sim = bj.simulate(u)
@@ -158,49 +131,6 @@ def _bj_summary(record, bj, name):
         if win in (record.metadata.get("windows") or {}):
             k0, k1 = identification_window(record, win)
             out[f"vaf_{win}"] = metrics.vaf(y[k0:k1], sim[k0:k1])
-    return out
-
-
-class _Restored:
-    """A Box-Jenkins noise model restored from a checkpoint (prewhiten only)."""
-
-    def __init__(self, d):
-        from identification.estimator.boxjenkins import BoxJenkinsResult
-
-        self._bj = BoxJenkinsResult.from_polynomials(d["B"], d["F"], d["C"], d["D"], d["delays"],
-                                                     noise_variance=d["noise_variance"])
-        self.noise_variance = d["noise_variance"]
-
-    def prewhiten(self, x):
-        return self._bj.prewhiten(x)
-
-    def simulate(self, u):
-        return self._bj.simulate(u)
-
-
-def validation_table(params, records, bj_summaries=None) -> dict:
-    """VAF [%] and ME [-] per trial on the identification and validation windows.
-
-    Returns ``{trial: {"vaf_identification", "me_identification",
-    "vaf_validation", "me_validation", "bj_vaf_identification",
-    "bj_vaf_validation"}}``; ``None`` values for an unstable loop.
-    """
-    out = {}
-    for n, rec in sorted(records.items()):
-        row = {}
-        trial = trial_for_record(rec)
-        model = sf.DriverModel(params, trial)
-        sim = model.response(record_inputs(rec, trial), outputs=("theta_sw",))["theta_sw"] if model.is_stable else None
-        for win in ("identification", "validation"):
-            if win not in (rec.metadata.get("windows") or {}):
-                continue
-            k0, k1 = identification_window(rec, win)
-            y = np.asarray(rec.theta_sw[k0:k1], float)
-            row[f"vaf_{win}"] = None if sim is None else metrics.vaf(y, sim[k0:k1])
-            row[f"me_{win}"] = None if sim is None else metrics.model_efficiency(y, sim[k0:k1])
-            if bj_summaries and n in bj_summaries:
-                row[f"bj_vaf_{win}"] = bj_summaries[n].get(f"vaf_{win}")
-        out[n] = row
     return out
 
 
@@ -234,7 +164,7 @@ class IdentificationResult:
         ``unseen`` (parameters the data cannot pin down), ``at_bound``,
         ``W_scaling`` (the noise-scaling message), ``W_uncertainty``,
         ``uncertainty`` (messages), ``correlated`` (pairs of estimates with
-        |correlation| > 0.95, whose linearised intervals are unreliable:
+        ``|correlation| > 0.95``, whose linearised intervals are unreliable:
         ``{"names", "correlation", "message"}`` each).
     correlation : dict
         ``names`` and ``matrix`` of the estimates' correlation.
@@ -291,7 +221,7 @@ class IdentificationResult:
         out["per_trial"] = {str(n): {**v, "params": v["params"].as_dict()} for n, v in self.per_trial.items()}
         out["vaf"] = {str(k): v for k, v in self.vaf.items()}
         out["box_jenkins"] = {str(k): v for k, v in self.box_jenkins.items()}
-        return json.loads(json.dumps(out, default=_json_default))
+        return json.loads(json.dumps(out, default=json_default))
 
     @classmethod
     def from_dict(cls, d) -> "IdentificationResult":
@@ -313,7 +243,7 @@ class IdentificationResult:
     def save(self, directory) -> None:
         """Write ``result.json`` and ``params.csv`` (name, value, se, crb, unit, status) atomically."""
         directory = Path(directory)
-        _atomic_json(directory / "result.json", self.to_dict())
+        atomic_write_json(directory / "result.json", self.to_dict(), parents=True)
         lines = ["name,value,se,crb,unit,status"]
         for name in sf.IDENTIFIED:
             status = ("unseen" if name in self.flags.get("unseen", ()) else
@@ -383,74 +313,108 @@ class IdentificationResult:
         return plot_parameter_sets({self.driver: self.to_dict()}, names=names)
 
 
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, tuple):
-        return list(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+def local_problem(targets, params, free, config):
+    """The weighted prediction error over ``targets`` around ``params``, ``free`` searched in the config's bounds.
 
+    Parameters
+    ----------
+    targets : list of identification.fit.objective.TrialTarget
+        The trials.
+    params : steerfeel.DriverParams
+        The base set (the parameters not in ``free`` keep its values).
+    free : sequence of str
+        The parameters searched.
+    config : identification.fit.config.FitConfig
+        Its ``bounds`` give the search bounds [each parameter's unit].
 
-def _versions():
-    import importlib.metadata as md
-
-    out = {}
-    for pkg in ("steerfeel", "numpy", "scipy", "control", "casadi", "deap"):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def _local_problem(targets, params, free, config):
-    """The weighted prediction error over ``targets`` around ``params``, ``free`` searched in the config's
-    bounds: ``(objective, problem)``."""
+    Returns
+    -------
+    tuple
+        ``(objective, problem)``: the
+        :class:`~identification.fit.objective.PredictionError` and the
+        :class:`~identification.engine.problem.Problem` over ``free``.
+    """
     objective = PredictionError(targets, base=params)
     bounds = sf.default_bounds(**config.bounds)
     return objective, Problem.from_params(list(free), bounds={n: bounds[n] for n in free}, objective=objective)
 
 
-def _run_step(stage, free, base, targets, config, seed, engine, initial, n_gen, progress, ckpt, driver):
+@dataclass(frozen=True)
+class FitContext:
+    """What every stage of one driver's fit shares (internal to :func:`identify`).
+
+    Attributes
+    ----------
+    config : FitConfig
+        The effective settings (:func:`effective_config`).
+    seed : int
+        The user's seed; each stage draws from
+        :func:`~identification.fit.checkpoint.derived_seed` of it.
+    engine : identification.engine.parallel.Engine or None
+        Parallel map for objective evaluations (None: serial).
+    progress : callable or None
+        Called with a dict at the start and end of a stage.
+    checkpoint : identification.fit.checkpoint.Checkpoint
+        Where finished stages are saved and reloaded.
+    driver : str
+        Driver id, for the progress reports.
+    """
+
+    config: FitConfig
+    seed: int
+    engine: object
+    progress: object
+    checkpoint: Checkpoint
+    driver: str
+
+    def report(self, stage, event, **info) -> None:
+        """Send ``{"driver", "stage", "event", **info}`` to :attr:`progress`, if any."""
+        if self.progress:
+            self.progress({"driver": self.driver, "stage": stage, "event": event, **info})
+
+
+def _run_step(ctx: FitContext, stage, *, free, base, targets, seed_key, initial, n_gen):
+    """One GA + SQP search of ``free`` from ``initial``, seeded by ``derived_seed(ctx.seed, seed_key)``."""
+    ckpt, config = ctx.checkpoint, ctx.config
     saved = ckpt.load(stage)
     if saved is not None:
         fit = FitResult.from_dict(saved)
     else:
-        if progress:
-            progress({"driver": driver, "stage": stage, "event": "start", "free": list(free)})
-        _, problem = _local_problem(targets, base, free, config)
+        ctx.report(stage, "start", free=list(free))
+        _, problem = local_problem(targets, base, free, config)
         bounds = problem.bounds
-        fit = minimize(problem, seed=seed, config=config.optimizer, n_gen=n_gen,
+        fit = minimize(problem, seed=derived_seed(ctx.seed, seed_key), config=config.optimizer, n_gen=n_gen,
                        initial=[{n: min(max(initial[n], bounds[n][0]), bounds[n][1]) for n in free}],
-                       engine=engine)
+                       engine=ctx.engine)
         ckpt.save(stage, fit.to_dict())
-    if progress:
-        progress({"driver": driver, "stage": stage, "event": "done", "fun": fit.fun})
+    ctx.report(stage, "done", fun=fit.fun)
     summary = {"stage": stage, "free": list(free), "x": fit.x, "fun": fit.fun, "source": fit.source,
                "n_evaluations": fit.n_evaluations, "n_penalised": fit.n_penalised, "logbook": fit.logbook,
                "sqp": fit.sqp, "ga_best": fit.ga_best}
     return base.replace(**fit.x), summary
 
 
-def _scale_W(stage, targets, params, config, ckpt):
+def _scale_W(ctx: FitContext, stage, *, targets, params):
+    """W scaled to the prediction error of ``targets`` at ``params`` (checkpointed)."""
+    ckpt = ctx.checkpoint
     saved = ckpt.load(stage)
     if saved is None:
-        ns = scale_process_noise(targets, params, bounds=sf.default_bounds(**config.bounds)["W"])
+        ns = scale_process_noise(targets, params, bounds=sf.default_bounds(**ctx.config.bounds)["W"])
         saved = {"W": ns.W, "se": ns.se, "bracketed": ns.bracketed, "message": ns.message,
                  "model_variance": ns.model_variance, "residual_variance": ns.residual_variance}
         ckpt.save(stage, saved)
     return saved
 
 
-def _uncertainty(stage, targets, params, free, config, ckpt, engine):
+def _uncertainty(ctx: FitContext, stage, *, targets, params, free):
+    """Standard errors, Cramér-Rao bounds and correlations of ``free`` at ``params`` (checkpointed)."""
+    ckpt, config = ctx.checkpoint, ctx.config
     saved = ckpt.load(stage)
     if saved is None:
-        objective, problem = _local_problem(targets, params, free, config)
+        objective, problem = local_problem(targets, params, free, config)
         values = {n: getattr(params, n) for n in free}
         try:
-            unc = assess_uncertainty(objective, problem, values, step=config.sensitivity_step, engine=engine)
+            unc = assess_uncertainty(objective, problem, values, step=config.sensitivity_step, engine=ctx.engine)
             saved = {"se": unc.se, "crb": unc.crb, "unseen": list(unc.unseen), "at_bound": list(unc.at_bound),
                      "correlation": {"names": list(unc.names), "matrix": np.asarray(unc.correlation).tolist()},
                      "message": ""}
@@ -462,10 +426,11 @@ def _uncertainty(stage, targets, params, free, config, ckpt, engine):
     return saved
 
 
-def _W_uncertainty(stage, targets, params, scaling, unc, config, ckpt):
+def _W_uncertainty(ctx: FitContext, stage, *, targets, params, scaling, unc):
     """se of W with the other estimates' covariance propagated (identification.fit.noise)."""
     if not math.isfinite(scaling.get("se", float("nan"))):
         return {"se": scaling.get("se", float("nan")), "message": ""}  # W at a bound or fixed by the user
+    ckpt = ctx.checkpoint
     saved = ckpt.load(stage)
     if saved is None:
         names = list(unc["correlation"]["names"])
@@ -473,7 +438,8 @@ def _W_uncertainty(stage, targets, params, scaling, unc, config, ckpt):
         sd = np.array([unc["se"].get(n, float("nan")) for n in names], float)
         cov = corr * np.outer(sd, sd) if corr.shape == (len(names), len(names)) else np.full((0, 0), np.nan)
         saved = propagate_W_uncertainty(targets, params, names=names, cov=np.nan_to_num(cov, nan=0.0)
-                                        if np.isfinite(sd).all() else cov, bounds=sf.default_bounds(**config.bounds))
+                                        if np.isfinite(sd).all() else cov,
+                                        bounds=sf.default_bounds(**ctx.config.bounds))
         W, Wr = float(params.W), saved["W_resolved"]
         saved["message"] = (f"se(W) {saved['se']:.3g} N m: {saved['se_sampling']:.3g} from the residual "
                             f"variance, {saved['se_parameters']:.3g} propagated from the other estimates; the "
@@ -509,29 +475,28 @@ def _correlated_pairs(correlation, *, profiled=()):
     return out
 
 
-def _profile_interval(stage, targets, params, free, name, config, ckpt, engine, progress, driver):
+def _profile_interval(ctx: FitContext, stage, *, targets, params, free, name):
     """Profile-likelihood interval of one parameter of the single set (checkpointed)."""
+    ckpt = ctx.checkpoint
     saved = ckpt.load(stage)
     if saved is None:
-        if progress:
-            progress({"driver": driver, "stage": stage, "event": "start", "free": [name]})
-        objective, problem = _local_problem(targets, params, free, config)
+        ctx.report(stage, "start", free=[name])
+        objective, problem = local_problem(targets, params, free, ctx.config)
         try:
             saved = profile_interval(objective, problem, {n: getattr(params, n) for n in free}, name,
-                                     step=config.sensitivity_step, engine=engine).to_dict()
+                                     step=ctx.config.sensitivity_step, engine=ctx.engine).to_dict()
         except ArithmeticError as exc:
             saved = {"name": name, "error": f"profile interval not computed: {exc}"}
         ckpt.save(stage, saved)
-        if progress:
-            progress({"driver": driver, "stage": stage, "event": "done", "fun": float("nan")})
+        ctx.report(stage, "done", fun=float("nan"))
     return saved
 
 
-def _crb_unseen(targets, params, candidates, config, engine):
+def _crb_unseen(ctx: FitContext, *, targets, params, candidates):
     """Parameters among ``candidates`` whose Cramér-Rao bound on these trials exceeds their magnitude."""
-    objective, problem = _local_problem(targets, params, candidates, config)
+    objective, problem = local_problem(targets, params, candidates, ctx.config)
     unc = assess_uncertainty(objective, problem, {n: getattr(params, n) for n in candidates},
-                             step=config.sensitivity_step, engine=engine)
+                             step=ctx.config.sensitivity_step, engine=ctx.engine)
     return list(unc.unseen), unc.crb
 
 
@@ -635,7 +600,8 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
     driver = driver or str(next(iter(records.values())).metadata.get("driver"))
     for rec in records.values():
         identification_window(rec)
-    ckpt = _Checkpoint(checkpoint, _fingerprint(records, config, seed))
+    ckpt = Checkpoint(checkpoint, fingerprint(records, config, seed))
+    ctx = FitContext(config=config, seed=seed, engine=engine, progress=progress, checkpoint=ckpt, driver=driver)
     record_stds = {n: exp.record_stds(rec) for n, rec in records.items()}
     exp_info = {**exp.header(), "record_stds": {str(n): v for n, v in record_stds.items() if v}}
 
@@ -647,10 +613,10 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
             if progress:
                 progress({"driver": driver, "stage": f"box-jenkins trial {n}", "event": "start"})
             bj, name = fit_box_jenkins(rec, config)
-            saved = _bj_summary(rec, bj, name)
+            saved = box_jenkins_summary(rec, bj, name)
             ckpt.save(f"bj_trial{n}", saved)
         bj_summ[n] = saved
-        noise_models[n] = _Restored(saved)
+        noise_models[n] = RestoredNoiseModel(saved)
     targets = {n: TrialTarget.from_record(rec, noise_model=noise_models[n], f_c=config.cutoff[n], experiment=exp)
                for n, rec in records.items()}
     all_targets = [targets[n] for n in config.trials]
@@ -658,11 +624,11 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
     steps = []
     base = exp.params()
     # 1. all eleven
-    p, summ = _run_step("step1", STEP_FREE[1], base, all_targets, config, _seed_for(seed, 1), engine,
-                        base.identified(), None, progress, ckpt, driver)
+    p, summ = _run_step(ctx, "step1", free=STEP_FREE[1], base=base, targets=all_targets, seed_key=1,
+                        initial=base.identified(), n_gen=None)
     steps.append(summ)
     if W_after_step1 is None:
-        scaling = _scale_W("step1_W", all_targets, p, config, ckpt)
+        scaling = _scale_W(ctx, "step1_W", targets=all_targets, params=p)
     else:
         scaling = {"W": float(W_after_step1), "se": float("nan"), "bracketed": False,
                    "message": f"W fixed at {float(W_after_step1):.4g} N m (mean of the individual drivers' scaled W)"}
@@ -670,26 +636,26 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
     steps[-1]["W_scaling"] = scaling
     p2 = p3 = p
     if 2 in config.steps:
-        p2, summ = _run_step("step2", STEP_FREE[2], p, all_targets, config, _seed_for(seed, 2), engine,
-                             p.identified(), config.later_n_gen, progress, ckpt, driver)
+        p2, summ = _run_step(ctx, "step2", free=STEP_FREE[2], base=p, targets=all_targets, seed_key=2,
+                             initial=p.identified(), n_gen=config.later_n_gen)
         steps.append(summ)
         p3 = p2
     if 3 in config.steps:
-        p3, summ = _run_step("step3", STEP_FREE[3], p2, all_targets, config, _seed_for(seed, 3), engine,
-                             p2.identified(), config.later_n_gen, progress, ckpt, driver)
+        p3, summ = _run_step(ctx, "step3", free=STEP_FREE[3], base=p2, targets=all_targets, seed_key=3,
+                             initial=p2.identified(), n_gen=config.later_n_gen)
         steps.append(summ)
     final = p3
     if 4 in config.steps:
-        final, summ = _run_step("step4", STEP_FREE[4], p3, all_targets, config, _seed_for(seed, 4), engine,
-                                p3.identified(), config.later_n_gen, progress, ckpt, driver)
+        final, summ = _run_step(ctx, "step4", free=STEP_FREE[4], base=p3, targets=all_targets, seed_key=4,
+                                initial=p3.identified(), n_gen=config.later_n_gen)
         steps.append(summ)
 
     # uncertainty of the single set: every parameter but W jointly; W from its noise equation
     free = tuple(n for n in sf.IDENTIFIED if n != "W")
-    unc = _uncertainty("uncertainty", all_targets, final, free, config, ckpt, engine)
-    w_unc = _W_uncertainty("uncertainty_W", all_targets, final, scaling, unc, config, ckpt)
-    profiles = {name: _profile_interval(f"profile_{name}", all_targets, final, free, name, config, ckpt, engine,
-                                        progress, driver)
+    unc = _uncertainty(ctx, "uncertainty", targets=all_targets, params=final, free=free)
+    w_unc = _W_uncertainty(ctx, "uncertainty_W", targets=all_targets, params=final, scaling=scaling, unc=unc)
+    profiles = {name: _profile_interval(ctx, f"profile_{name}", targets=all_targets, params=final, free=free,
+                                        name=name)
                 for name in config.profile_intervals}
     se = dict(unc["se"])
     se["W"] = w_unc["se"]
@@ -702,13 +668,13 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
     result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
                                   correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),
                                   box_jenkins=bj_summ, steps=steps, config=config.to_dict(), seed=int(seed),
-                                  versions=_versions(), profile_intervals=profiles, experiment=exp_info)
+                                  versions=software_versions(), profile_intervals=profiles, experiment=exp_info)
 
     # 6. per-trial sets
     if config.per_trial:
         for n in config.trials:
-            result.per_trial[n] = _per_trial(n, targets[n], records[n], final, config, seed, engine, progress,
-                                             ckpt, driver, bj_summ)
+            result.per_trial[n] = _per_trial(ctx, n, target=targets[n], record=records[n], single=final,
+                                             bj_summ=bj_summ)
 
     # 8. SNR re-identification from the experiment's SNR trials (paper section 5: trials 2 and 3)
     snr_trials = tuple(n for n in exp.snr_trials if n in records)
@@ -727,7 +693,7 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
         try:
             snr = identify_snr({n: records[n] for n in snr_trials}, final, trials=snr_trials, unseen=unseen,
                                targets={n: targets[n] for n in snr_trials}, bj_summaries=bj_summ, config=config,
-                               seed=_seed_for(seed, 30), engine=engine, checkpoint=checkpoint)
+                               seed=derived_seed(seed, 30), engine=engine, checkpoint=checkpoint)
             result.snr = snr.to_dict()
         except (sf.SteerfeelError, ArithmeticError) as exc:
             result.snr = {"error": f"SNR re-identification failed: {str(exc).splitlines()[0]}"}
@@ -738,27 +704,30 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
     return result
 
 
-def _per_trial(n, target, record, single, config, seed, engine, progress, ckpt, driver, bj_summ):
+def _per_trial(ctx: FitContext, n, *, target, record, single, bj_summ):
+    """Trial ``n``'s own set, from the single set ``single`` (step 6)."""
+    ckpt, config = ctx.checkpoint, ctx.config
     stage = f"trial{n}"
-    scaling = _scale_W(f"{stage}_W", [target], single, config, ckpt)
+    scaling = _scale_W(ctx, f"{stage}_W", targets=[target], params=single)
     start = single.replace(W=scaling["W"])
     candidates = tuple(x for x in sf.IDENTIFIED if x not in PER_TRIAL_FIXED)
     saved = ckpt.load(f"{stage}_visible")
     if saved is None:
         try:
-            unseen, crb = _crb_unseen([target], start, candidates, config, engine)
+            unseen, crb = _crb_unseen(ctx, targets=[target], params=start, candidates=candidates)
         except ArithmeticError:
             unseen, crb = [], {}
         saved = {"unseen": unseen, "crb": crb}
         ckpt.save(f"{stage}_visible", saved)
     unseen = saved["unseen"]
     free = tuple(x for x in candidates if x not in unseen)
-    params, summ = _run_step(f"{stage}_fit", free, start, [target], config, _seed_for(seed, 20 + n), engine,
-                             start.identified(), config.later_n_gen, progress, ckpt, driver)
-    unc = _uncertainty(f"{stage}_uncertainty", [target], params, free, config, ckpt, engine)
+    params, summ = _run_step(ctx, f"{stage}_fit", free=free, base=start, targets=[target], seed_key=20 + n,
+                             initial=start.identified(), n_gen=config.later_n_gen)
+    unc = _uncertainty(ctx, f"{stage}_uncertainty", targets=[target], params=params, free=free)
     se = {x: float("nan") for x in sf.IDENTIFIED}
     se.update(unc["se"])
-    se["W"] = _W_uncertainty(f"{stage}_uncertainty_W", [target], params, scaling, unc, config, ckpt)["se"]
+    se["W"] = _W_uncertainty(ctx, f"{stage}_uncertainty_W", targets=[target], params=params, scaling=scaling,
+                             unc=unc)["se"]
     flags = {"unseen": unseen + [x for x in unc["unseen"] if x not in unseen], "fixed": list(PER_TRIAL_FIXED),
              "at_bound": unc["at_bound"], "W_scaling": scaling["message"]}
     return {"params": params, "se": se, "crb": {**saved["crb"], **unc["crb"]}, "flags": flags,

@@ -38,13 +38,15 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.io import LOCK_NAME, atomic_write_text, check_lock, loads_json, output_lock, remove_temporary_files
+from steerfeel.files import (LOCK_NAME, atomic_write_json, atomic_write_text, check_lock, loads_json, output_lock,
+                             remove_temporary_files, write_csv)
 from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
 from identification.fit.config import FitConfig
 from identification.fit.data import AVERAGED, average_driver, check_driver_records, load_data
 from identification.engine.parallel import SerialEngine, make_engine
-from identification.fit.procedure import IdentificationResult, _atomic_json, _versions, effective_config, identify
+from identification.fit.checkpoint import software_versions
+from identification.fit.procedure import IdentificationResult, effective_config, identify
 
 __all__ = ["CohortFit", "fit_cohort", "summary_rows"]
 
@@ -100,7 +102,7 @@ def _fit_manifest(data, config, seed, drivers, notes, out_dir):
                       for d, recs in data.records.items()},
             "files_relative_to": "the results directory (the directory of this fit.json)",
             "logs": {d: {str(n): _relative(f, out_dir) for n, f in sorted(v.items())} for d, v in data.logs.items()},
-            "notes": list(notes), "versions": _versions()}
+            "notes": list(notes), "versions": software_versions()}
 
 
 class _DriverTask:
@@ -167,14 +169,10 @@ def summary_rows(results: dict) -> list:
 
 def _write_summary(out_dir, results, failed):
     rows = summary_rows(results)
-    _atomic_json(out_dir / "summary.json", {"drivers": rows, "failed": failed})
+    atomic_write_json(out_dir / "summary.json", {"drivers": rows, "failed": failed}, parents=True)
     if rows:
         cols = list(dict.fromkeys(k for r in rows for k in r))
-        lines = [",".join(cols)]
-        for r in rows:
-            lines.append(",".join("" if r.get(c) is None else (repr(r[c]) if isinstance(r.get(c), float) else
-                                                                str(r[c])) for c in cols))
-        atomic_write_text(out_dir / "summary.csv", "\n".join(lines) + "\n")
+        write_csv(out_dir / "summary.csv", cols, ([r.get(c) for c in cols] for r in rows))
 
 
 def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int = 0, workers: int = 1,
@@ -250,7 +248,7 @@ def _fit_cohort(data, out_dir, *, config, experiment, seed, workers, scheduler, 
             _check_out_dir(out_dir, resume, manifest, exp, what)
             if resume:
                 remove_temporary_files(out_dir, what=what)
-            _atomic_json(out_dir / "fit.json", manifest)
+            atomic_write_json(out_dir / "fit.json", manifest, parents=True)
             results, failed, resumed = _fit_drivers(out_dir, records, averaged, drivers, config=config, seed=seed,
                                                     exp=exp, engine=engine, resume=resume, progress=progress,
                                                     blas_threads=blas_threads)

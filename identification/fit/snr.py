@@ -101,11 +101,14 @@ import scipy.linalg
 import scipy.optimize
 
 import steerfeel as sf
+from steerfeel.files import json_default
 
+from identification.fit.checkpoint import Checkpoint, derived_seed, fingerprint
 from identification.fit.noise import noise_balance, sample_variance_se
 from identification.fit.objective import PredictionError, TrialTarget, identification_window
 from identification.engine.optimize import FitResult, minimize
 from identification.engine.problem import Problem
+from identification.fit.validation import validation_table
 
 __all__ = ["SNR_NAMES", "STD_NAMES", "CHANNELS", "SNR_BOUNDS", "SNRSolution", "snr_fixed_point", "implied_snr",
            "snr_limits", "snr_bounds", "SNRPredictionError", "snr_problem", "scale_snr_W", "SNRResult",
@@ -161,28 +164,15 @@ class _Point:
 def _unit_variances(model):
     """(4, 4) array: stationary variance of each channel per unit variance of each noise source.
 
-    One discrete Lyapunov equation ``X_j = A X_j A' + b_j b_j'`` per source,
-    solved by the bilinear route of ``scipy.linalg.solve_discrete_lyapunov``
-    with one real Schur decomposition shared by the four sources.
+    Column ``j`` is the diagonal of
+    :meth:`steerfeel.DriverModel.stationary_covariance` for source ``j``
+    alone, per unit variance (one discrete Lyapunov equation per source,
+    Smith's doubling).
     """
-    A, B, C, D = model.matrices()
-    rows = [sf.CLOSED_LOOP_OUTPUTS.index(c) for c in CHANNELS]
-    cols = [sf.CLOSED_LOOP_INPUTS.index(nm) for nm in _NOISE_INPUTS]
-    n = A.shape[0]
-    eye = np.eye(n)
-    Ai = np.linalg.inv(A + eye)
-    T, U = scipy.linalg.schur(Ai @ (A - eye), output="real")
-    trsyl, = scipy.linalg.get_lapack_funcs(("trsyl",), (T,))
-    G = U.T @ (Ai @ B[:, cols])
-    CU = C[rows] @ U
-    out = np.empty((len(rows), len(cols)))
-    for j in range(len(cols)):
-        F = -2.0 * np.outer(G[:, j], G[:, j])
-        Y, scale, info = trsyl(T, T, F, trana="N", tranb="T")
-        if info < 0:
-            raise ArithmeticError(f"Lyapunov solve failed (trsyl info {info})")
-        Y = Y / scale
-        out[:, j] = np.einsum("ij,jk,ik->i", CU, Y, CU) + D[rows, cols[j]] ** 2
+    out = np.empty((len(CHANNELS), len(_NOISE_INPUTS)))
+    for j, source in enumerate(_NOISE_INPUTS):
+        cov = model.stationary_covariance(outputs=CHANNELS, component=source, per_unit_variance=True)
+        out[:, j] = np.diag(cov.matrix)
     return out
 
 
@@ -945,7 +935,7 @@ class SNRResult:
         Per trial, ``RMS(T_a)`` [N m], ``RMS(e)`` [m], ``RMS(psi)`` [rad],
         ``RMS(theta_a)`` [rad] over the identification window.
     vaf : dict of int to dict
-        Per trial, :func:`identification.fit.procedure.validation_table`'s row.
+        Per trial, :func:`identification.fit.validation.validation_table`'s row.
     se, crb : dict
         Standard error and Cramér-Rao bound of the free parameters (SNR_W:
         from its noise equation when scaled).
@@ -985,14 +975,12 @@ class SNRResult:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (trial keys as strings, params as dicts of every field)."""
-        from identification.fit.procedure import _json_default
-
         out = {k: getattr(self, k) for k in ("snr", "se", "crb", "fit", "flags", "start", "trials", "cost",
                                               "config", "seed")}
         out["params"] = {str(n): p.as_dict() for n, p in self.params.items()}
         for k in ("implied_snr", "rms", "vaf", "fixed_point"):
             out[k] = {str(n): v for n, v in getattr(self, k).items()}
-        return json.loads(json.dumps(out, default=_json_default))
+        return json.loads(json.dumps(out, default=json_default))
 
     @classmethod
     def from_dict(cls, d) -> "SNRResult":
@@ -1080,7 +1068,6 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
     import time
 
     from identification.fit.config import PROFILES
-    from identification.fit.procedure import _Checkpoint, _fingerprint, _seed_for, validation_table
     from identification.fit.uncertainty import assess_uncertainty
 
     config = PROFILES["paper"] if config is None else config
@@ -1148,11 +1135,11 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
         sol = snr_fixed_point(params, tg, start, tol=1e-9)
         starts.append(sol.stds if sol.converged else None)
 
-    h = hashlib.sha256(_fingerprint(records, config, seed).encode())
+    h = hashlib.sha256(fingerprint(records, config, seed).encode())
     h.update(json.dumps({"params": params.as_dict(), "trials": trials, "unseen": list(unseen), "fixed": fixed_names,
                          "snr_W": snr_W, "uncertainty": bool(uncertainty),
                          "innovation": [tg.innovation_variance for tg in tlist]}, sort_keys=True).encode())
-    ckpt = _Checkpoint(checkpoint, h.hexdigest())
+    ckpt = Checkpoint(checkpoint, h.hexdigest())
 
     # the fit
     if free:
@@ -1174,7 +1161,7 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
             xi.update({k: min(max(implied[n][k], bounds[k][0]), bounds[k][1]) for k in snr_free})
             if xi != x0:
                 initial.append(xi)
-        fit = minimize(problem, seed=_seed_for(seed, 30), config=config.optimizer, n_gen=config.later_n_gen,
+        fit = minimize(problem, seed=derived_seed(seed, 30), config=config.optimizer, n_gen=config.later_n_gen,
                        initial=initial, engine=engine)
         ckpt.save("snr_fit", fit.to_dict())
     if progress and fit is not None:

@@ -16,7 +16,7 @@ Methods
     lane and wind; the criterion is 1 - the mean of the MEs of the control
     error and theta_sw (000 section 4).  An unstable candidate is simply a
     bad fit (its simulated error grows); only a simulation that diverges
-    numerically (|theta_sw| > 1e12 rad) gets the optimiser's finite penalty.
+    numerically (``|theta_sw| > 1e12`` rad) gets the optimiser's finite penalty.
     Nothing else steers the search away from unstable loops.
 
 Both scan the driver delay d_r over a range and keep the delay with the best
@@ -58,6 +58,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from steerfeel.errors import DataError, ParameterError, SteerfeelError
+from steerfeel.files import to_jsonable
 from steerfeel.io import LaneChangeRecord
 from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_stability, open_loop
 from steerfeel.lanechange.forcing import trim_start
@@ -67,7 +68,7 @@ from identification.engine.optimize import refine_least_squares
 from identification.engine.problem import Problem
 
 __all__ = ["LaneChangeConfig", "LaneChangeData", "LaneChangeFit", "CrossValidation", "METHODS",
-           "prepare", "fit_lanechange", "evaluate", "cross_validate"]
+           "prepare", "fit_lanechange", "evaluate", "cross_validate", "simulate_segment"]
 
 METHODS = ("direct", "indirect")
 """tuple of str: identification methods."""
@@ -210,7 +211,32 @@ def _me_pair(data, segment, sim):
     return me_e, me_t
 
 
-def _simulate(model, params, delay, data, segment, loop, check_stability=True):
+def simulate_segment(model, params, delay, data, segment, loop, *, check_stability=True):
+    """A model's response on one segment of a prepared record, open or closed loop.
+
+    Parameters
+    ----------
+    model : steerfeel.lanechange model
+        The driver model (:func:`steerfeel.lanechange.get_model`).
+    params : dict
+        Its parameters [their units].
+    delay : int
+        Its delay [samples].
+    data : LaneChangeData
+        The prepared record (:func:`prepare`).
+    segment : tuple of int
+        ``(start, stop)`` sample indices.
+    loop : {"open", "closed"}
+        Open loop: the handwheel angle from the measured error; closed loop:
+        error and handwheel angle with the plant.
+    check_stability : bool
+        Closed loop only: refuse an unstable loop.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``theta_sw`` [rad] (and, closed loop, ``error`` [m]) over the segment.
+    """
     poly = model.polynomials(params, delay)
     a, b = segment
     if loop == "open":
@@ -238,9 +264,10 @@ class _Criterion:
         a, b = self.segment
         with np.errstate(all="ignore"):  # an unstable candidate filter: non-finite -> rejected / penalised
             if self.method == "direct":
-                sim = _simulate(model, values, self.delay, self.data, self.segment, "open")
+                sim = simulate_segment(model, values, self.delay, self.data, self.segment, "open")
                 return (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(self._sst_t)
-            sim = _simulate(model, values, self.delay, self.data, self.segment, "closed", check_stability=False)
+            sim = simulate_segment(model, values, self.delay, self.data, self.segment, "closed",
+                                   check_stability=False)
             if sim["diverged"]:
                 raise Diverged("closed loop diverged")
             return np.concatenate([(sim["error"] - self.data.error[a:b]) / math.sqrt(2.0 * self._sst_e),
@@ -390,21 +417,7 @@ class LaneChangeFit:
                                            "at_delay_bound")}
         d["segment"] = list(self.segment)
         d["scan"] = {str(k): v for k, v in self.scan.items()}
-        return _jsonable(d)
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
+        return to_jsonable(d, nonfinite="null")
 
 
 def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=None) -> LaneChangeFit:
@@ -523,12 +536,12 @@ def evaluate(model, params, delay, data: LaneChangeData, segment, *, loops=("clo
     if "open" in loops:
         a, b = segment
         with np.errstate(all="ignore"):
-            sim = _simulate(m, params, delay, data, segment, "open")
+            sim = simulate_segment(m, params, delay, data, segment, "open")
             me_t = model_efficiency(data.theta_sw[a:b], sim["theta_sw"])
         me_t = me_t if math.isfinite(me_t) else None  # the model's own filter diverged
         out["open"] = {"theta_sw": me_t, "mean": me_t}
     if "closed" in loops:
-        sim = _simulate(m, params, delay, data, segment, "closed")
+        sim = simulate_segment(m, params, delay, data, segment, "closed")
         unstable = (not sim["stable"]) or sim["diverged"]
         with np.errstate(over="ignore", invalid="ignore"):
             finite = np.isfinite(sim["error"]) & np.isfinite(sim["theta_sw"])
@@ -574,8 +587,9 @@ class CrossValidation:
     n_unstable: int
 
     def to_dict(self):
-        return _jsonable({"model": self.model, "method": self.method, "fits": [f.to_dict() for f in self.fits],
-                          "validation": self.validation, "me": self.me, "n_unstable": self.n_unstable})
+        return to_jsonable({"model": self.model, "method": self.method, "fits": [f.to_dict() for f in self.fits],
+                            "validation": self.validation, "me": self.me, "n_unstable": self.n_unstable},
+                           nonfinite="null")
 
 
 def cross_validate(data: LaneChangeData, *, model, method, config=None) -> CrossValidation:

@@ -34,13 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from steerfeel.errors import ParameterError
-from steerfeel.io import LOCK_NAME, check_lock, output_lock, remove_temporary_files
+from steerfeel.files import (LOCK_NAME, atomic_write_json, atomic_write_text, check_lock, output_lock,
+                             remove_temporary_files)
 from steerfeel.lanechange.virtual import FAMILIES, draw_virtual_drivers, simulate_lanechange
 
 from identification.engine.parallel import SerialEngine
-from identification.lanechange.fit import LaneChangeConfig, cross_validate, prepare
-from identification.fit.procedure import _atomic_json
-from identification.report.results import _write_text
+from identification.lanechange.fit import LaneChangeConfig, cross_validate, prepare, simulate_segment
 
 __all__ = ["DESIGNS", "StudySpec", "run_study", "summarize", "summary_markdown", "summary_latex", "task_name",
            "record_for", "write_report"]
@@ -161,7 +160,7 @@ class _Task:
 
 def _write_json(path, obj):
     """Atomic, and refusing NaN (task results map non-finite values to None)."""
-    _atomic_json(Path(path), obj, allow_nan=False)
+    atomic_write_json(path, obj, allow_nan=False, parents=True)
 
 
 def run_study(spec: StudySpec, out, *, engine=None, resume=False, progress=None) -> dict:
@@ -301,16 +300,14 @@ def _validation_traces(spec, result, fold):
     """Measured and predicted signals of one task on the validation fold of fold ``fold``'s model."""
     from steerfeel.lanechange import get_model
 
-    from identification.lanechange.fit import _simulate
-
     _, rec = record_for(spec, result["driver_index"], result["scenario"])
     data = prepare(rec)
     fit = result["fits"][fold]
     seg = tuple(data.folds[1 - fold])
     m = get_model(result["model"])
     with np.errstate(all="ignore"):
-        cl = _simulate(m, fit["params"], fit["delay_steps"], data, seg, "closed")
-        ol = _simulate(m, fit["params"], fit["delay_steps"], data, seg, "open")
+        cl = simulate_segment(m, fit["params"], fit["delay_steps"], data, seg, "closed")
+        ol = simulate_segment(m, fit["params"], fit["delay_steps"], data, seg, "open")
     a, b = seg
     t = rec.time[a:b]
     return t, {"error": data.error[a:b], "theta_sw": data.theta_sw[a:b]}, cl, ol
@@ -333,7 +330,7 @@ def write_report(out, *, time_history_drivers=1) -> list:
     written = []
     for name, text in (("summary.md", summary_markdown(summary)), ("summary.tex", summary_latex(summary))):
         p = out / name
-        _write_text(p, text)
+        atomic_write_text(p, text)
         written.append(p)
     _write_json(out / "summary.json", summary)
     figdir = out / "figures"

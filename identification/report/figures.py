@@ -37,6 +37,8 @@ from steerfeel.errors import DataError, ParameterError
 from steerfeel.plots.time_history import SIGNAL_LABELS
 from steerfeel.signals import SIGNAL_UNITS
 
+from identification import metrics
+
 __all__ = ["AVERAGED_DRIVER", "SNR_PARAMETERS", "plot_fit_time_history", "plot_parameter_sets", "plot_signal_noise",
            "plot_snr_parameters", "plot_validation_vaf", "plot_vaf", "validation_vaf"]
 
@@ -377,12 +379,11 @@ def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
 
 
 def _vaf_percent(measured, simulated) -> float:
-    """VAF [%] of eq. (4) of [1]_ over the finite samples."""
-    keep = np.isfinite(measured) & np.isfinite(simulated)
-    den = float(np.sum(measured[keep] ** 2))
-    if not keep.any() or den == 0.0:
+    """VAF [%] of eq. (4) of [1]_ (:func:`identification.metrics.vaf`), NaN where it is undefined."""
+    try:
+        return metrics.vaf(measured, simulated)
+    except DataError:  # no measured energy: the legend then shows no VAF
         return float("nan")
-    return 100.0 * (1.0 - float(np.sum((simulated[keep] - measured[keep]) ** 2)) / den)
 
 
 def plot_fit_time_history(time, measured, simulated, *, window=None, title=None, fig=None,

@@ -59,7 +59,8 @@ from steerfeel.plots.time_history import save_figure
 
 from identification.fit.data import average_driver
 from identification.fit.procedure import IdentificationResult, profile_interval_text
-from identification.report.results import MAX_TIME_HISTORY_DRIVERS, _safe_name, _time_history, _trials_of, time_history_drivers
+from identification.report.results import (MAX_TIME_HISTORY_DRIVERS, fitted_trials, safe_name, time_history_drivers,
+                                           time_history_figure)
 
 __all__ = ["REPORT_PAGE", "REPORT_MARKER", "FIGURE_FORMATS", "write_report", "load_fit_records",
            "markdown_table_html"]
@@ -527,10 +528,10 @@ def _frequency_section(results, figures, workers=1):
         info["driver"] = [band]
         return plot_frequency_responses(band, title=f"{driver}: the driver alone (visual loops cut), trial {n}")
 
-    stem = f"frequency_closed_loop_{_safe_name(driver)}"
+    stem = f"frequency_closed_loop_{safe_name(driver)}"
     with make_engine(workers=workers) as engine:
         png = figures.attempt(stem, closed_loop)
-        png_driver = figures.attempt(f"frequency_driver_{_safe_name(driver)}", driver_alone)
+        png_driver = figures.attempt(f"frequency_driver_{safe_name(driver)}", driver_alone)
     caption = (f"Closed-loop frequency responses of the identified single parameter set of {_e(driver)}: handwheel "
                "angle to the input each trial excites (column torque disturbance in trial 1, target path in "
                f"the others), nominal response and {100 * FREQUENCY_LEVEL:.0f} % band from the parameter "
@@ -543,7 +544,7 @@ def _frequency_section(results, figures, workers=1):
             parts.append(f"<p class='note'>No Box-Jenkins model stored for trial(s) {_e(', '.join(map(str, no_bj)))}"
                          ": model band only.</p>")
         parts += [f"<p class='note'>{_e(t)}</p>" for t in _band_notes(bands)]
-    stem = f"frequency_driver_{_safe_name(driver)}"
+    stem = f"frequency_driver_{safe_name(driver)}"
     png = png_driver
     parts.append(figures.html(stem, png, f"driver-alone frequency responses of {driver}",
                               f"The driver alone (visual loops cut): handwheel angle per perceived path error and "
@@ -650,7 +651,7 @@ def _sensitivity_section(sensitivity_dir, figures):
                          "</div>")
             notes.append(f"{path}: unreadable sensitivity result ({_one_line(exc)})")
             continue
-        stem = f"sensitivity_{_safe_name(label)}_{kind}"
+        stem = f"sensitivity_{safe_name(label)}_{kind}"
         png = figures.attempt(stem, lambda d=d, plot=plot: plot(d))
         what = {"sobol": "Sobol' first-order (S1) and total (ST) indices with their intervals",
                 "morris": "Morris screening, mu* against sigma (dashed: sigma = mu*)",
@@ -865,9 +866,9 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
     chosen = time_history_drivers(dicts, records)
     parts = []
     for d in chosen:
-        for n in _trials_of(dicts[d], records[d]):
-            stem = f"timehistory_{_safe_name(d)}_trial{n}"
-            png = figs.attempt(stem, lambda d=d, rec=records[d][n]: _time_history(d, dicts[d], rec))
+        for n in fitted_trials(dicts[d], records[d]):
+            stem = f"timehistory_{safe_name(d)}_trial{n}"
+            png = figs.attempt(stem, lambda d=d, rec=records[d][n]: time_history_figure(d, dicts[d], rec))
             parts.append(figs.html(stem, png, f"time history {d} trial {n}",
                                    f"Handwheel angle of {_e(d)} in trial {n}, measured and simulated with the "
                                    f"single parameter set over the validation window (Figure 11 of {_PAPER})."))

@@ -29,14 +29,15 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.io import atomic_write_text
+from steerfeel.files import atomic_write_text
 from identification.report.figures import AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf
 from steerfeel.plots.time_history import save_figure
 
 from identification.fit.objective import identification_window, record_inputs, trial_for_record
 
-__all__ = ["FIGURES_DIR", "MAX_TIME_HISTORY_DRIVERS", "write_fit_figures", "time_history_drivers",
-           "parameter_rows", "result_frame", "latex_table", "round_to_se"]
+__all__ = ["FIGURES_DIR", "MAX_TIME_HISTORY_DRIVERS", "LATEX_NAMES", "write_fit_figures", "time_history_drivers",
+           "fitted_trials", "time_history_figure", "safe_name", "parameter_rows", "result_frame", "latex_table",
+           "round_to_se"]
 
 FIGURES_DIR = "figures"
 """str: sub-directory of a fit directory holding its figures."""
@@ -47,12 +48,13 @@ the averaged driver and the first driver do."""
 
 _STATUS_TEXT = {"identified": "identified", "unseen": "unseen", "at_bound": "at bound"}
 
-_LATEX_NAMES = {
+LATEX_NAMES = {
     "c_a": r"$c_\mathrm{a}$", "I_arm": r"$I_\mathrm{arm}$", "k_r": r"$k_\mathrm{r}$", "W": r"$W$",
     "V_e": r"$V_\mathrm{e}$", "V_psi": r"$V_\psi$", "V_theta_a": r"$V_{\theta\mathrm{a}}$",
     "q_e": r"$q_\mathrm{e}$", "t_s": r"$t_\mathrm{s}$", "tau_vi": r"$\tau_\mathrm{vi}$",
     "tau_theta_a": r"$\tau_{\theta\mathrm{a}}$",
 }
+"""dict of str to str: the LaTeX symbol of each identified parameter, for tables."""
 
 
 # -- tables -------------------------------------------------------------------------------------------------
@@ -185,7 +187,7 @@ def latex_table(result, *, names=None) -> str:
              r"Parameter & Unit & Value & Standard error & Status \\", r"\midrule"]
     for row in parameter_rows(result, names=names):
         value, se = round_to_se(row["value"], row["se"])
-        name = _LATEX_NAMES.get(row["name"], r"\texttt{" + row["name"].replace("_", r"\_") + "}")
+        name = LATEX_NAMES.get(row["name"], r"\texttt{" + row["name"].replace("_", r"\_") + "}")
         se_cell = "--" if se is None else rf"\num{{{se}}}"
         lines.append(rf"{name} & {_latex_unit(row['unit'])} & \num{{{value}}} & {se_cell} & "
                      rf"{_STATUS_TEXT[row['status']]} \\")
@@ -195,7 +197,8 @@ def latex_table(result, *, names=None) -> str:
 
 # -- figures ------------------------------------------------------------------------------------------------
 
-def _safe_name(driver: str) -> str:
+def safe_name(driver: str) -> str:
+    """``driver`` as a file-name stem: every run of characters other than letters, digits, ``_.-`` as ``_``."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", str(driver)) or "driver"
 
 
@@ -213,7 +216,8 @@ def time_history_drivers(results, records) -> list:
     return individual[:1] + ([AVERAGED_DRIVER] if AVERAGED_DRIVER in have else [])
 
 
-def _trials_of(result, driver_records) -> list:
+def fitted_trials(result, driver_records) -> list:
+    """The trials of ``driver_records`` (``trial -> record``) that the result dict's ``vaf`` covers (all if none)."""
     fitted = set()
     for k in (result.get("vaf") or {}):
         try:
@@ -224,8 +228,27 @@ def _trials_of(result, driver_records) -> list:
     return [n for n in trials if n in fitted] if fitted else trials
 
 
-def _time_history(driver, result, record):
-    """(figure) measured vs simulated theta_sw of one record with the result's single set."""
+def time_history_figure(driver, result, record):
+    """Measured against simulated handwheel angle [rad] of one record, with the result's single set.
+
+    Parameters
+    ----------
+    driver : str
+        Driver id (the title).
+    result : dict
+        The result (:meth:`IdentificationResult.to_dict`; its ``params``).
+    record : steerfeel.TrialData
+        The prepared record; its validation window is shown when it has one.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    steerfeel.UnstableClosedLoop
+        The closed loop of the set is unstable in the record's trial.
+    """
     params = sf.DriverParams(**result["params"])
     trial = trial_for_record(record)
     model = sf.DriverModel(params, trial)
@@ -243,9 +266,6 @@ def _time_history(driver, result, record):
         what = f"validation window, {float(start):g} to {float(end):g} s"
     title = f"{driver}, trial {record.metadata.get('trial')}: handwheel angle, measured and simulated ({what})"
     return plot_fit_time_history(record.time[k0:k1], record.theta_sw[k0:k1], sim[k0:k1], title=title)
-
-
-_write_text = atomic_write_text  # the tables, the lane-change study and the figures' error file
 
 
 def write_fit_figures(fit_dir, results, records=None) -> list:
@@ -293,14 +313,14 @@ def write_fit_figures(fit_dir, results, records=None) -> list:
         attempt("vaf.png", lambda: plot_vaf(dicts))
         attempt("parameters.png", lambda: plot_parameter_sets(dicts))
     for driver in time_history_drivers(dicts, records):
-        for n in _trials_of(dicts[driver], records[driver]):
+        for n in fitted_trials(dicts[driver], records[driver]):
             record = records[driver][n]
-            attempt(f"timehistory_{_safe_name(driver)}_trial{n}.png",
-                    lambda d=driver, rec=record: _time_history(d, dicts[d], rec))
+            attempt(f"timehistory_{safe_name(driver)}_trial{n}.png",
+                    lambda d=driver, rec=record: time_history_figure(d, dicts[d], rec))
     err = fig_dir / "error.txt"
     if errors:
         text = "\n".join(e[0] for e in errors) + "\n\n" + "\n".join(e[1] for e in errors)
-        _write_text(err, text)
+        atomic_write_text(err, text)
     elif err.exists():
         err.unlink()
     return written

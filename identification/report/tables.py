@@ -48,10 +48,11 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
+from steerfeel.files import atomic_write_text, csv_text
 
 from identification.fit.data import AVERAGED
 from identification.fit.procedure import IdentificationResult
-from identification.report.results import _LATEX_NAMES, _write_text, parameter_rows, round_to_se
+from identification.report.results import LATEX_NAMES, parameter_rows, round_to_se
 
 __all__ = ["FORMATS", "KINDS", "SETS", "LITERATURE_COLUMNS", "SNR_PARAMETERS", "load_results", "load_literature",
            "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables", "experiment_line",
@@ -323,7 +324,7 @@ def _unit_cell(unit):
 
 
 def _name_cell(name):
-    latex = _SNR_LATEX.get(name) or _LATEX_NAMES.get(name) or r"\texttt{" + _tex(name) + "}"
+    latex = _SNR_LATEX.get(name) or LATEX_NAMES.get(name) or r"\texttt{" + _tex(name) + "}"
     return latex, f"`{name}`"
 
 
@@ -385,13 +386,8 @@ def _render(fmt, header, rows, notes, align, *, units=None):
 
 
 def _csv_text(columns, rows) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(columns)
-    for row in rows:
-        writer.writerow(["" if v is None else (repr(float(v)) if isinstance(v, (float, np.floating)) else v)
-                         for v in (row.get(c) for c in columns)])
-    return buf.getvalue()
+    """The CSV of row dicts over ``columns`` (:func:`steerfeel.files.csv_text`: floats round-trip exact)."""
+    return csv_text(columns, ([row.get(c) for c in columns] for row in rows))
 
 
 def _note(latex, markdown=None):
@@ -896,6 +892,6 @@ def write_tables(results, out_dir, *, literature=None) -> list:
     for stem, make in makers:
         for fmt in FORMATS:
             path = out / f"{stem}{_EXTENSIONS[fmt]}"
-            _write_text(path, make(fmt))
+            atomic_write_text(path, make(fmt))
             written.append(path)
     return written

@@ -111,6 +111,7 @@ References
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import warnings
@@ -120,7 +121,7 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.io import atomic_open, atomic_write_json
+from steerfeel.files import atomic_write_bytes, atomic_write_json, to_jsonable, write_csv
 
 from identification.engine.parallel import SerialEngine
 from identification.fit.objective import PredictionError, TrialTarget
@@ -164,7 +165,6 @@ MIN_MORRIS_TRAJECTORIES = 10
 MAX_CONF = 0.1
 """float: largest acceptable half-width of a Sobol' index interval before a warning."""
 
-_NOISE_INPUTS = ("w", "v_e", "v_psi", "v_theta_a")
 _DELAYS = ("tau_vi", "tau_theta_a")
 _TINY = 1e-300
 
@@ -178,30 +178,14 @@ class SensitivityWarning(UserWarning):
 # ----------------------------------------------------------------------------
 
 
-def _dlyap(A, Q, *, max_iter=64):
-    """Solve ``S = A S A' + Q`` for a stable ``A`` by Smith's doubling [8]_.
-
-    ``S_{k+1} = S_k + A_k S_k A_k'``, ``A_{k+1} = A_k^2`` sums ``2^k``
-    terms of ``sum_j A^j Q A'^j`` per step; more accurate than
-    ``scipy.linalg.solve_discrete_lyapunov`` when poles are near the unit
-    circle (its bilinear route loses ~1e-9 relative at a spectral radius of
-    0.9999), and about four times faster at the closed loop's size.
-    """
-    S = np.array(Q, float)
-    Ak = np.array(A, float)
-    for _ in range(max_iter):
-        dS = Ak @ S @ Ak.T
-        S = S + dS
-        if not np.all(np.isfinite(S)):
-            break
-        Ak = Ak @ Ak
-        if np.max(np.abs(dS)) <= 1e-17 * max(np.max(np.abs(S)), _TINY) and np.max(np.abs(Ak)) < 0.5:
-            return 0.5 * (S + S.T)
-    raise ArithmeticError("stationary covariance: the Lyapunov doubling did not converge (loop near instability)")
-
 
 def stationary_rms(model, *, outputs=("e", "theta_sw", "T_a"), component="total") -> dict:
     """Exact stationary RMS of closed-loop outputs in the model's trial.
+
+    The square roots of the diagonal of
+    :meth:`steerfeel.DriverModel.stationary_covariance` (``"forced"`` is its
+    ``"disturbance"`` component), solved by Smith's doubling
+    (``method="doubling"``), as the sensitivity studies always have been.
 
     Parameters
     ----------
@@ -229,44 +213,10 @@ def stationary_rms(model, *, outputs=("e", "theta_sw", "T_a"), component="total"
         raise sf.ParameterError(f"component must be 'total', 'forced' or 'noise', got {component!r}")
     if not model.is_stable:
         raise sf.UnstableClosedLoop(f"trial {model.trial.number}: {model.reason}", model.spectral_radius)
-    rows = []
-    for name in outputs:
-        if name not in sf.CLOSED_LOOP_OUTPUTS:
-            raise sf.ParameterError(f"unknown output '{name}' (known: {', '.join(sf.CLOSED_LOOP_OUTPUTS)})")
-        rows.append(sf.CLOSED_LOOP_OUTPUTS.index(name))
-    A, B, C, D = model.matrices()
-    p = model.params
-    n = A.shape[0]
-    filters = model.trial.discrete_filters() if component != "noise" else []
-    nf = sum(f["A"].shape[0] for f in filters)
-    Aa = np.zeros((n + nf, n + nf))
-    Aa[:n, :n] = A
-    Ca = np.zeros((len(rows), n + nf))
-    Ca[:, :n] = C[rows]
-    G = []
-    j = n
-    for f in filters:
-        k = f["A"].shape[0]
-        col = sf.CLOSED_LOOP_INPUTS.index(f["input"])
-        Aa[:n, j:j + k] = f["std"] * np.outer(B[:, col], f["C"][0])
-        Aa[j:j + k, j:j + k] = f["A"]
-        Ca[:, j:j + k] = f["std"] * np.outer(D[rows, col], f["C"][0])
-        g = np.zeros((n + nf, 1))
-        g[j:j + k] = f["B"]
-        G.append(g)
-        j += k
-    feed = np.zeros(len(rows))
-    if component != "forced":
-        cols = [sf.CLOSED_LOOP_INPUTS.index(nm) for nm in _NOISE_INPUTS]
-        sd = np.array([p.W, p.V_e, p.V_psi, p.V_theta_a])
-        g = np.zeros((n + nf, len(cols)))
-        g[:n] = B[:, cols] * sd
-        G.append(g)
-        feed = np.sum((D[np.ix_(rows, cols)] * sd) ** 2, axis=1)
-    G = np.hstack(G)
-    S = _dlyap(Aa, G @ G.T)
-    var = np.einsum("ij,jk,ik->i", Ca, S, Ca) + feed
-    return {name: float(math.sqrt(max(v, 0.0))) for name, v in zip(outputs, var)}
+    cov = model.stationary_covariance(outputs=tuple(outputs),
+                                      component="disturbance" if component == "forced" else component,
+                                      method="doubling")
+    return {name: float(math.sqrt(max(cov.var(name), 0.0))) for name in outputs}
 
 
 # ----------------------------------------------------------------------------
@@ -598,31 +548,6 @@ def _derived_seed(seed, k):
     return int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0]) + 1
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    return x
-
-
-def _atomic_bytes(path: Path, write):
-    with atomic_open(path, binary=True) as fh:
-        write(fh)
-
-
-def _atomic_json(path: Path, obj):
-    atomic_write_json(path, _jsonable(obj), allow_nan=False)
-
-
 def _salib_version():
     try:
         from importlib.metadata import version
@@ -663,7 +588,7 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
                 old = json.loads(spec_path.read_text())
             except (OSError, ValueError):
                 raise sf.DataError(f"{spec_path}: not readable JSON") from None
-            new = _jsonable(spec)
+            new = to_jsonable(spec, nonfinite="null")
             if old != new:
                 diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
                 raise sf.ParameterError(f"{ck}: the checkpoint is of a different analysis (differs in: "
@@ -673,7 +598,7 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
                 ck.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise sf.SteerfeelError(f"{ck}: cannot create the checkpoint directory ({exc.strerror})") from None
-            _atomic_json(spec_path, spec)
+            atomic_write_json(spec_path, to_jsonable(spec, nonfinite="null"), allow_nan=False)
         for i, (s, e) in enumerate(blocks):
             path = ck / f"block_{i:05d}.npz"
             if not path.exists():
@@ -701,7 +626,9 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
         Y[s:e] = y
         if ck is not None:
             block = {"U": U[s:e], "Y": y, "start": np.int64(s)}
-            _atomic_bytes(ck / f"block_{i:05d}.npz", lambda fh, b=block: np.savez(fh, **b))
+            buf = io.BytesIO()
+            np.savez(buf, **block)
+            atomic_write_bytes(ck / f"block_{i:05d}.npz", buf.getvalue())
         n_done += e - s
         if progress:
             progress(n_done, n_rows)
@@ -850,14 +777,15 @@ class GlobalSensitivity:
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict (non-finite numbers as None)."""
-        return _jsonable({"method": self.method, "names": list(self.names), "ranges": self.ranges,
-                          "scales": self.scales, "outputs": list(self.outputs), "units": self.units, "n": self.n,
-                          "n_evaluations": self.n_evaluations, "seed": self.seed, "indices": self.indices,
-                          "unstable": self.unstable, "warnings": list(self.warnings), "settings": self.settings})
+        return to_jsonable({"method": self.method, "names": list(self.names), "ranges": self.ranges,
+                            "scales": self.scales, "outputs": list(self.outputs), "units": self.units, "n": self.n,
+                            "n_evaluations": self.n_evaluations, "seed": self.seed, "indices": self.indices,
+                            "unstable": self.unstable, "warnings": list(self.warnings), "settings": self.settings},
+                           nonfinite="null")
 
     def write_json(self, path) -> None:
         """Write :meth:`to_dict` as JSON, atomically."""
-        _atomic_json(Path(path), self.to_dict())
+        atomic_write_json(path, to_jsonable(self.to_dict(), nonfinite="null"), allow_nan=False)
 
     def _columns(self):
         if self.method == "sobol":
@@ -876,14 +804,8 @@ class GlobalSensitivity:
 
     def write_csv(self, path) -> None:
         """Write :meth:`csv_rows` as CSV, atomically (empty fields for undefined values)."""
-        def fmt(v):
-            if isinstance(v, str):
-                return v
-            v = float(v)
-            return repr(v) if math.isfinite(v) else ""
-
-        text = "\n".join(",".join(fmt(v) for v in r) for r in self.csv_rows()) + "\n"
-        _atomic_bytes(Path(path), lambda fh: fh.write(text.encode()))
+        rows = [[v if isinstance(v, str) else float(v) for v in r] for r in self.csv_rows()]
+        write_csv(path, rows[0], rows[1:], nonfinite="")
 
     def table(self, *, with_warnings: bool = True) -> str:
         """Short plain-text table of the indices per output, with the unstable count and rule (and the warnings)."""
@@ -1252,27 +1174,24 @@ class LocalSensitivity:
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict."""
-        return _jsonable({"names": list(self.names), "outputs": list(self.outputs), "values": self.values,
-                          "output_values": self.output_values, "normalisation": self.normalisation,
-                          "units": self.units, "sensitivity": self.sensitivity, "coarse": self.coarse,
-                          "fine": self.fine, "agreement": self.agreement, "steps": self.steps,
-                          "stencil": self.stencil, "significant": self.significant,
-                          "max_disagreement": self.max_disagreement})
+        return to_jsonable({"names": list(self.names), "outputs": list(self.outputs), "values": self.values,
+                            "output_values": self.output_values, "normalisation": self.normalisation,
+                            "units": self.units, "sensitivity": self.sensitivity, "coarse": self.coarse,
+                            "fine": self.fine, "agreement": self.agreement, "steps": self.steps,
+                            "stencil": self.stencil, "significant": self.significant,
+                            "max_disagreement": self.max_disagreement}, nonfinite="null")
 
     def write_json(self, path) -> None:
-        _atomic_json(Path(path), self.to_dict())
+        atomic_write_json(path, to_jsonable(self.to_dict(), nonfinite="null"), allow_nan=False)
 
     def write_csv(self, path) -> None:
         """Long CSV: parameter, normalisation, output, sensitivity, coarse, fine, agreement, h."""
-        lines = ["parameter,normalisation,output,sensitivity,coarse,fine,agreement,step"]
-        for i, n in enumerate(self.names):
-            for k, o in enumerate(self.outputs):
-                vals = (self.sensitivity[i, k], self.coarse[i, k], self.fine[i, k], self.agreement[i, k],
-                        self.steps[n][0])
-                lines.append(f"{n},{self.normalisation[n]},{o}," + ",".join(
-                    repr(float(v)) if math.isfinite(v) else "" for v in vals))
-        text = "\n".join(lines) + "\n"
-        _atomic_bytes(Path(path), lambda fh: fh.write(text.encode()))
+        header = ["parameter", "normalisation", "output", "sensitivity", "coarse", "fine", "agreement", "step"]
+        rows = [[n, self.normalisation[n], o, *(float(v) for v in (self.sensitivity[i, k], self.coarse[i, k],
+                                                                   self.fine[i, k], self.agreement[i, k],
+                                                                   self.steps[n][0]))]
+                for i, n in enumerate(self.names) for k, o in enumerate(self.outputs)]
+        write_csv(path, header, rows, nonfinite="")
 
     def table(self) -> str:
         """Plain-text table: sensitivities per parameter and output (agreement in brackets)."""
@@ -1537,12 +1456,13 @@ class Identifiability:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return _jsonable({"names": list(self.names), "values": self.values, "normalisation": self.normalisation,
-                          "fisher": self.fisher, "eigenvalues": self.eigenvalues, "eigenvectors": self.eigenvectors,
-                          "crb": self.crb, "condition_number": self.condition_number, "ranking": self.ranking()})
+        return to_jsonable({"names": list(self.names), "values": self.values, "normalisation": self.normalisation,
+                            "fisher": self.fisher, "eigenvalues": self.eigenvalues, "eigenvectors": self.eigenvectors,
+                            "crb": self.crb, "condition_number": self.condition_number, "ranking": self.ranking()},
+                           nonfinite="null")
 
     def write_json(self, path) -> None:
-        _atomic_json(Path(path), self.to_dict())
+        atomic_write_json(path, to_jsonable(self.to_dict(), nonfinite="null"), allow_nan=False)
 
 
 def identifiability(objective_or_targets, params, *, names=None, bounds=None, step=1e-4,

@@ -5,7 +5,7 @@ Conditions") and 001 ("Comparison of Direct and Indirect Identification of a
 Human Driver Model").  Identification lives in :mod:`identification.lanechange.fit`.
 """
 
-from steerfeel.lanechange.models import MODELS, DriverModel, DriverPolynomials, get_model
+from steerfeel.lanechange.models import MODELS, LaneChangeModel, DriverPolynomials, get_model
 from steerfeel.lanechange.plant import D_S, K_S, U, LaneChangePlant
 from steerfeel.lanechange.forcing import LaneSequence, lane_sequence, trim_start
 from steerfeel.lanechange.virtual import (
@@ -27,7 +27,7 @@ from steerfeel.lanechange.simulation import (
 )
 
 __all__ = [
-    "MODELS", "DriverModel", "DriverPolynomials", "get_model",
+    "MODELS", "LaneChangeModel", "DriverPolynomials", "get_model",
     "D_S", "K_S", "U", "LaneChangePlant",
     "LoopStability", "closed_loop", "closed_loop_polynomials", "loop_stability", "open_loop",
     "LaneSequence", "lane_sequence", "trim_start",

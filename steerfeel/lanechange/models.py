@@ -16,7 +16,7 @@ which is the form the simulators of :mod:`steerfeel.lanechange.simulation` use.
 ``donges``  (first-order multiloop model, 000 Fig. 7)
     theta_sw = z^-d_r [ b_lat / (z - a_lat) error - K_psi psi ]
 
-Continuous-time equivalents (:meth:`DriverModel.continuous`):
+Continuous-time equivalents (:meth:`LaneChangeModel.continuous`):
 
 * ``mcruer``: K_R s / (T_R^2 s^2 + 2 zeta T_R s + 1) e^(-tau s) (000 eq. 2).
   Its exact ZOH equivalent is K_R c1 (1 - z^-1) z^-1 / (1 - a1 z^-1 - a2 z^-2):
@@ -51,7 +51,7 @@ import numpy as np
 
 from steerfeel.errors import ParameterError
 
-__all__ = ["DriverModel", "MODELS", "get_model", "DriverPolynomials"]
+__all__ = ["LaneChangeModel", "MODELS", "get_model", "DriverPolynomials"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ class DriverPolynomials:
 
 
 @dataclass(frozen=True)
-class DriverModel:
+class LaneChangeModel:
     """One driver-model structure.
 
     Attributes
@@ -265,23 +265,23 @@ def _mcruer_zoh_gain(T_R, zeta, Ts):
 
 
 MODELS = {
-    "mcruer": DriverModel(
+    "mcruer": LaneChangeModel(
         "mcruer", ("b1", "a1", "a2"), ("error",),
         {"b1": (-5.0, 5.0), "a1": (-2.0, 2.0), "a2": (-1.0, 1.0)},
         "2nd-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1 - a2 z^-2) z^-d_r (001 eq. 3)"),
-    "mcruer1": DriverModel(
+    "mcruer1": LaneChangeModel(
         "mcruer1", ("b1", "a1"), ("error",),
         {"b1": (-5.0, 5.0), "a1": (-1.0, 1.0)},
         "1st-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1) z^-d_r (000 section 5)"),
-    "donges": DriverModel(
+    "donges": LaneChangeModel(
         "donges", ("a_lat", "b_lat", "K_psi"), ("error", "psi"),
         {"a_lat": (-1.0, 1.0), "b_lat": (-1.0, 1.0), "K_psi": (-10.0, 10.0)},
         "first-order Donges model z^-d_r [b_lat / (z - a_lat) error - K_psi psi] (000 Fig. 7)"),
 }
-"""dict of str to DriverModel: the fitted lane-change driver models."""
+"""dict of str to LaneChangeModel: the fitted lane-change driver models."""
 
 
-def get_model(name) -> DriverModel:
+def get_model(name) -> LaneChangeModel:
     """The driver model called ``name`` (``mcruer``, ``mcruer1``, ``donges``)."""
     try:
         return MODELS[name]

@@ -33,17 +33,19 @@ z = 1 that theta_sw does not see).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal
 
 from steerfeel.errors import DataError, ParameterError
-from steerfeel.lanechange.models import DriverPolynomials
+from steerfeel.contract import register_driver_model
+from steerfeel.lanechange.models import MODELS, DriverPolynomials, get_model
 from steerfeel.lanechange.plant import LaneChangePlant
 
 __all__ = ["closed_loop", "open_loop", "closed_loop_polynomials", "loop_stability", "LoopStability",
-           "STABILITY_TOL"]
+           "STABILITY_TOL", "LaneChangeDriver"]
 
 STABILITY_TOL = 1e-9
 """float: a closed loop is unstable when its spectral radius exceeds 1 + STABILITY_TOL [-]."""
@@ -106,7 +108,7 @@ class LoopStability:
     stable : bool
         Spectral radius <= 1 + STABILITY_TOL.
     spectral_radius : float
-        Largest |pole| of the closed loop (theta_sw's poles) [-].
+        Largest ``|pole|`` of the closed loop (theta_sw's poles) [-].
     position_unit_pole : bool
         The lateral position keeps a pole at z = 1 (McRuer's washout): it is
         marginally stable, an offset is never corrected.
@@ -184,7 +186,7 @@ def open_loop(poly: DriverPolynomials, *, error, theta_sw, psi=None, start, stop
     Parameters
     ----------
     poly : DriverPolynomials
-        The model (``DriverModel.polynomials(params, delay)``).
+        The model (``LaneChangeModel.polynomials(params, delay)``).
     error : array_like
         Measured control error lane - y [m] over the whole record.
     theta_sw : array_like
@@ -365,3 +367,83 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
             "psi": h_seg / U, "stable": None if stab is None else stab.stable,
             "spectral_radius": None if stab is None else stab.spectral_radius,
             "diverged": diverged}
+
+
+class LaneChangeDriver:
+    """A lane-change driver filter (McRuer or Donges) under the driver-model contract.
+
+    The adapter of :class:`steerfeel.lanechange.models.LaneChangeModel` to
+    :class:`steerfeel.contract.DriverModelProtocol`: the driver alone, its
+    output ``theta_sw`` from rest (:func:`open_loop` with no past) for the
+    signals it feeds back.  Registered as ``"mcruer"``, ``"mcruer1"`` and
+    ``"donges"``.
+
+    Parameters
+    ----------
+    model : str
+        ``"mcruer"``, ``"mcruer1"`` or ``"donges"``.
+    params : dict of str to float
+        The model's discrete coefficients (:attr:`LaneChangeModel.param_names`)
+        plus ``"delay"``, the driver delay [samples].
+    trial : object, optional
+        The conditions (e.g. the sample period [s]); kept, unused: the
+        discrete coefficients already carry the sample period.
+
+    Attributes
+    ----------
+    input_names : tuple of str
+        ``("error",)``, plus ``"psi"`` for Donges: control error [m], heading [rad].
+    output_names : tuple of str
+        ``("theta_sw",)``: steering-wheel angle [rad].
+    is_stable : bool
+        Whether the driver's own filter poles lie inside the unit circle.
+    polynomials : DriverPolynomials
+        The model's difference equation.
+    """
+
+    output_names = ("theta_sw",)
+
+    def __init__(self, model, params, trial=None):
+        self.structure = get_model(model)
+        coefficients = dict(params)
+        if "delay" not in coefficients:
+            raise ParameterError(f"{self.structure.name}: params need 'delay' [samples] besides the coefficients")
+        delay = coefficients.pop("delay")
+        self.params = self.structure.check_params(coefficients)
+        self.delay = delay
+        self.trial = trial
+        self.polynomials = self.structure.polynomials(self.params, delay)
+        self.input_names = tuple(self.structure.inputs)
+        self.is_stable = bool(np.all(np.abs(self.structure.poles(self.params)) < 1.0))
+
+    def predict(self, *, outputs=("theta_sw",), **inputs) -> dict:
+        """The steering-wheel angle from rest for the fed-back signals.
+
+        Parameters
+        ----------
+        outputs : sequence of str, optional
+            Only ``("theta_sw",)`` (or ``None``, the same).
+        **inputs : ndarray
+            ``error`` [m] (and ``psi`` [rad] for Donges), one value per sample.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``{"theta_sw": ...}`` [rad].
+        """
+        unknown = sorted(set(inputs) - set(self.input_names))
+        if unknown:
+            raise ParameterError(f"{self.structure.name}: unknown input '{unknown[0]}' "
+                                 f"(known: {', '.join(self.input_names)})")
+        if outputs is not None and tuple(outputs) != self.output_names:
+            raise ParameterError(f"{self.structure.name}: the only output is theta_sw, got {outputs!r}")
+        error = np.asarray(inputs.get("error"), float)
+        n = error.size
+        theta = open_loop(self.polynomials, error=error, theta_sw=np.zeros(n),
+                          psi=None if inputs.get("psi") is None else np.asarray(inputs["psi"], float),
+                          start=0, stop=n)
+        return {"theta_sw": theta}
+
+
+for _name in MODELS:
+    register_driver_model(_name, functools.partial(LaneChangeDriver, _name))

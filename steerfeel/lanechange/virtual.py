@@ -109,8 +109,9 @@ import control
 import numpy as np
 import scipy.signal
 
-from steerfeel.cohort import atomic_directory, driver_id as _driver_id, trial_file_name
+from steerfeel.cohort import driver_id as _driver_id, trial_file_name
 from steerfeel.errors import ParameterError, SteerfeelError, UnstableClosedLoop
+from steerfeel.files import atomic_directory
 from steerfeel.io import LaneChangeRecord
 from steerfeel.lanechange.forcing import lane_sequence, trim_start
 from steerfeel.lanechange.models import DriverPolynomials
@@ -492,7 +493,7 @@ class DriverAssessment:
     phase_margin : float
         Smallest phase margin over the gain crossovers [deg] (NaN if none).
     gain_margin : float
-        Smallest 1 / |L| at a phase crossover above the crossover [-] (inf if
+        Smallest ``1 / |L|`` at a phase crossover above the crossover [-] (inf if
         none).
     overshoot : float
         Peak lateral position beyond the new lane, fraction of the step [-].
@@ -501,7 +502,7 @@ class DriverAssessment:
     settling_time : float
         Time after which the position stays within 10 % of the step [s].
     peak_theta_sw : float
-        Largest |theta_sw| per metre of step [rad/m].
+        Largest ``|theta_sw|`` per metre of step [rad/m].
     theta_sw_energy : float
         Integral of theta_sw^2 over the step response per m^2 of step
         [rad^2 s / m^2].

@@ -15,7 +15,6 @@ canvas (no display, no pyplot state); save it with
 from __future__ import annotations
 
 import csv
-import io
 import math
 
 import numpy as np
@@ -23,7 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from steerfeel.errors import DataError
-from steerfeel.io import atomic_open
+from steerfeel.files import atomic_write_text, csv_text
 from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = ["CSV_COLUMNS", "plot_sweep", "read_sweep_csv", "sweep_csv_text", "write_sweep_csv"]
@@ -36,19 +35,10 @@ _LABELS = {"e": "RMS path error", "theta_sw": "RMS handwheel angle", "T_a": "RMS
 _COLOURS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:purple", 5: "tab:brown"}
 
 
-def _fmt(value):
-    return repr(float(value)) if isinstance(value, float) else str(value)
-
-
 def sweep_csv_text(result) -> str:
     """The CSV text of a :class:`steerfeel.sweep.SweepResult` (floats written exactly, ``nan`` where unstable)."""
     rows = result.rows()
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(list(rows[0]))
-    for row in rows:
-        writer.writerow([_fmt(v) for v in row.values()])
-    return buf.getvalue()
+    return csv_text(list(rows[0]), (list(row.values()) for row in rows))
 
 
 def write_sweep_csv(result, path) -> None:
@@ -66,9 +56,7 @@ def write_sweep_csv(result, path) -> None:
     DataError
         The file cannot be written (one line naming it).
     """
-    text = sweep_csv_text(result)
-    with atomic_open(path) as fh:
-        fh.write(text)
+    atomic_write_text(path, sweep_csv_text(result))
 
 
 def read_sweep_csv(path) -> list:

@@ -25,7 +25,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from steerfeel.errors import DataError, ParameterError, SteerfeelError
-from steerfeel.io import atomic_open
+from steerfeel.files import atomic_open
 from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = ["DEFAULT_SIGNALS", "FIGURE_FORMATS", "SIGNAL_LABELS", "plot_time_histories", "record_label",
