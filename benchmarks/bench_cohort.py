@@ -48,10 +48,14 @@ def main(argv=None):
         fit_cohort(cohort_dir, out, config=cfg, seed=args.seed, workers=w)
         wall = time.perf_counter() - t0
         rows.append((w, wall))
-        params[w] = {d.name: json.loads((d / "result.json").read_text())["params"]
-                     for d in sorted(out.iterdir()) if (d / "result.json").exists()}
-        print(f"workers {w}: {wall:.0f} s ({wall / (args.drivers + 1):.1f} s per driver incl. the averaged)",
-              flush=True)
+        params[w] = {
+            d.name: json.loads((d / "result.json").read_text())["params"]
+            for d in sorted(out.iterdir())
+            if (d / "result.json").exists()
+        }
+        print(
+            f"workers {w}: {wall:.0f} s ({wall / (args.drivers + 1):.1f} s per driver incl. the averaged)", flush=True
+        )
     ref = rows[0][1]
     print(f"\n{args.drivers} drivers + averaged, profile {args.profile}\n")
     print("| workers | wall time [s] | per driver [s] | speed-up |")

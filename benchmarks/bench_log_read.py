@@ -99,14 +99,25 @@ def write_log(path, rows):
         for k0 in range(0, rows, chunk):
             k = np.arange(k0, min(rows, k0 + chunk))
             t = k * 1e-3
-            cols = np.column_stack([t, 20 * np.sin(0.7 * t) + 0.3 * rng.standard_normal(k.size),
-                                    np.sin(0.05 * t), 2 * rng.standard_normal(k.size), np.full(k.size, 16.7)])
+            cols = np.column_stack(
+                [
+                    t,
+                    20 * np.sin(0.7 * t) + 0.3 * rng.standard_normal(k.size),
+                    np.sin(0.05 * t),
+                    2 * rng.standard_normal(k.size),
+                    np.full(k.size, 16.7),
+                ]
+            )
             np.savetxt(fh, cols, delimiter=",", fmt=["%.3f", "%.6g", "%.6g", "%.6g", "%.4g"])
 
 
 def run(route, log, exp_path, out):
-    res = subprocess.run([sys.executable, "-c", _CHILD, route, str(log), str(exp_path), str(out)],
-                         capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        [sys.executable, "-c", _CHILD, route, str(log), str(exp_path), str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
@@ -128,8 +139,11 @@ def main(argv=None):
             routes = ("steerfeel", "straightforward") if rows == args.baseline_rows else ("steerfeel",)
             for route in routes:
                 results[(route, rows)] = run(route, log, exp_path, tmp / f"{route}_{rows}.npy")
-                print(f"{rows:>9} rows ({size:6.0f} MiB) {route:>15}: {results[(route, rows)]['seconds']:7.2f} s, "
-                      f"peak memory {results[(route, rows)]['maxrss_mb']:7.0f} MiB", flush=True)
+                print(
+                    f"{rows:>9} rows ({size:6.0f} MiB) {route:>15}: {results[(route, rows)]['seconds']:7.2f} s, "
+                    f"peak memory {results[(route, rows)]['maxrss_mb']:7.0f} MiB",
+                    flush=True,
+                )
             if len(routes) == 2:
                 a = np.load(tmp / f"steerfeel_{rows}.npy")
                 b = np.load(tmp / f"straightforward_{rows}.npy")
@@ -140,8 +154,10 @@ def main(argv=None):
                 ratio = results[("straightforward", rows)]["seconds"] / results[("steerfeel", rows)]["seconds"]
                 mem = results[("straightforward", rows)]["maxrss_mb"] / results[("steerfeel", rows)]["maxrss_mb"]
                 print(f"  same theta_sw to {rel:.2g} relative; steerfeel {ratio:.1f}x faster, {mem:.1f}x less memory")
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, numpy {np.__version__}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}, numpy {np.__version__}"
+    )
 
 
 if __name__ == "__main__":

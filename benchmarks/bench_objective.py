@@ -19,10 +19,10 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification.fit.objective import PredictionError, TrialTarget  # noqa: E402
 from identification.fit.checkpoint import RestoredNoiseModel  # noqa: E402
-from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins  # noqa: E402
 from identification.fit.config import PROFILES  # noqa: E402
+from identification.fit.objective import PredictionError, TrialTarget  # noqa: E402
+from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins  # noqa: E402
 from identification.fit.snr import SNRPredictionError, implied_snr  # noqa: E402
 
 

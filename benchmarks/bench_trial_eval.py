@@ -41,8 +41,9 @@ def straightforward(params, trial, r, T_d):
     model = sf.DriverModel(params, trial, solver="scipy")
     A, B, C, D = model.matrices()
     row = sf.CLOSED_LOOP_OUTPUTS.index("theta_sw")
-    _, y, _ = scipy.signal.dlsim((A, B[:, :2], C[row:row + 1], D[row:row + 1, :2], trial.dt),
-                                 np.column_stack([r, T_d]))
+    _, y, _ = scipy.signal.dlsim(
+        (A, B[:, :2], C[row : row + 1], D[row : row + 1, :2], trial.dt), np.column_stack([r, T_d])
+    )
     return y[:, 0]
 
 
@@ -61,18 +62,22 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         from threadpoolctl import threadpool_info
+
         blas = ", ".join(f"{i['internal_api']} {i.get('num_threads')} thr" for i in threadpool_info())
     except ImportError:
         blas = "threadpoolctl not installed; OPENBLAS_NUM_THREADS=" + os.environ["OPENBLAS_NUM_THREADS"]
-    print(f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
-          f"{platform.machine()}, {os.cpu_count()} cpus; BLAS: {blas}")
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
+        f"{platform.machine()}, {os.cpu_count()} cpus; BLAS: {blas}"
+    )
     rng = np.random.default_rng(0)
     cases = []
     for n in (1, 2, 3):
         cases.append((f"trial {n}, defaults", sf.DriverParams(), sf.trial(n)))
     # a parameter vector with long delays (largest augmented model in the box)
-    cases.append(("trial 3, tau_vi=0.45, tau_theta_a=0.14",
-                  sf.DriverParams(tau_vi=0.45, tau_theta_a=0.14), sf.trial(3)))
+    cases.append(
+        ("trial 3, tau_vi=0.45, tau_theta_a=0.14", sf.DriverParams(tau_vi=0.45, tau_theta_a=0.14), sf.trial(3))
+    )
     print(f"{'case':42s} {'states':>6s} {'fast [ms]':>10s} {'scipy [ms]':>11s} {'ratio':>6s} {'max rel diff':>12s}")
     for label, params, trial in cases:
         dist = trial.disturbance_signals(int(rng.integers(1 << 30)))

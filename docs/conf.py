@@ -2,7 +2,7 @@
 
 Build (warnings are errors, as in .ci/run)::
 
-    python -m sphinx -W --keep-going -b html docs /tmp/docs_html
+    python -m sphinx -W --keep-going -b html docs OUTDIR
 
 The pages are the Markdown files of docs/ (through myst-parser); the API
 reference (docs/api/) is generated from the numpydoc docstrings by autosummary,

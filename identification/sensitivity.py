@@ -1,4 +1,4 @@
-"""Former module path of :mod:`identification.studies.sensitivity` (documented in the README), kept as an alias of it."""
+"""Former module path of :mod:`identification.studies.sensitivity` (in the README), kept as an alias of it."""
 
 import sys
 

@@ -188,8 +188,7 @@ def _resolve_spread(spread):
         raise ParameterError(f"spread must be a dict of parameter name to number, got {type(spread).__name__}")
     for name, value in spread.items():
         if name not in DEFAULT_SPREAD:
-            raise ParameterError(f"spread: '{name}' is not an identified parameter "
-                                 f"(known: {', '.join(IDENTIFIED)})")
+            raise ParameterError(f"spread: '{name}' is not an identified parameter (known: {', '.join(IDENTIFIED)})")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ParameterError(f"spread: '{name}' must be a finite number >= 0, got {value!r}")
         out[name] = float(value)
@@ -232,9 +231,17 @@ def _experiment_and_base(experiment, base):
     return exp, base
 
 
-def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = None, spread: dict | None = None,
-                    trials=None, bounds: dict | None = None, max_redraws: int = 200,
-                    experiment=None) -> Population:
+def draw_population(
+    n_drivers: int,
+    *,
+    seed: int,
+    base: DriverParams | None = None,
+    spread: dict | None = None,
+    trials=None,
+    bounds: dict | None = None,
+    max_redraws: int = 200,
+    experiment=None,
+) -> Population:
     """Draw a population of drivers, each with a stable closed loop in every trial.
 
     Parameters
@@ -298,13 +305,20 @@ def draw_population(n_drivers: int, *, seed: int, base: DriverParams | None = No
                 break
             reasons.append(f"{did} draw {attempt}: {why}")
             if len(reasons) > max_redraws:
-                raise SteerfeelError(f"gave up after {len(reasons)} unstable draws (max_redraws={max_redraws}); "
-                                     f"last: {reasons[-1]}")
+                raise SteerfeelError(
+                    f"gave up after {len(reasons)} unstable draws (max_redraws={max_redraws}); last: {reasons[-1]}"
+                )
         drivers.append(did)
         params.append(candidate)
-    return Population(drivers=tuple(drivers), params=tuple(params), redraws=len(reasons),
-                      redraw_reasons=tuple(reasons), seed=seed, trials=trials, spread=spread)
-
+    return Population(
+        drivers=tuple(drivers),
+        params=tuple(params),
+        redraws=len(reasons),
+        redraw_reasons=tuple(reasons),
+        seed=seed,
+        trials=trials,
+        spread=spread,
+    )
 
 
 # ----------------------------------------------------------------------------
@@ -385,9 +399,19 @@ def rms_summary(rms: dict) -> dict:
     return out
 
 
-def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noise: bool = True,
-                base: DriverParams | None = None, spread: dict | None = None, overwrite: bool = False,
-                progress=None, experiment=None) -> Cohort:
+def make_cohort(
+    out_dir,
+    *,
+    n_drivers: int = 13,
+    seed: int = 0,
+    trials=None,
+    noise: bool = True,
+    base: DriverParams | None = None,
+    spread: dict | None = None,
+    overwrite: bool = False,
+    progress=None,
+    experiment=None,
+) -> Cohort:
     """Simulate a synthetic cohort and write it to a directory.
 
     Writes, into ``out_dir``:
@@ -486,7 +510,7 @@ def make_cohort(out_dir, *, n_drivers: int = 13, seed: int = 0, trials=None, noi
                 "distribution": dict(DISTRIBUTION),
                 "spread": dict(pop.spread),
                 "spread_meaning": "coefficient of variation [-] for lognormal (median = base), std [s] for normal; "
-                                  "values clipped into the experiment's search bounds",
+                "values clipped into the experiment's search bounds",
             },
             "experiment": exp.header(),
             "redraws": pop.redraws,

@@ -28,8 +28,7 @@ __all__ = ["FractionalDelay", "fractional_delay", "catmull_rom_coefficients"]
 def catmull_rom_coefficients(f):
     """The four Catmull-Rom weights ``(c0, c1, c2, c3)`` at fraction ``f`` in [0, 1)."""
     f2, f3 = f * f, f * f * f
-    return np.array([(-f + 2 * f2 - f3) / 2, (2 - 5 * f2 + 3 * f3) / 2,
-                     (f + 4 * f2 - 3 * f3) / 2, (f3 - f2) / 2])
+    return np.array([(-f + 2 * f2 - f3) / 2, (2 - 5 * f2 + 3 * f3) / 2, (f + 4 * f2 - 3 * f3) / 2, (f3 - f2) / 2])
 
 
 @dataclass(frozen=True)
@@ -62,7 +61,7 @@ class FractionalDelay:
     def tap_weights(self) -> np.ndarray:
         """Weights over the tap line ``z(k-1) ... z(k-n-2)`` (length ``n_taps``)."""
         w = np.zeros(self.n_taps)
-        w[self.n - 2:self.n + 2] = self.coefficients
+        w[self.n - 2 : self.n + 2] = self.coefficients
         return w
 
 

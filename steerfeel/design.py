@@ -50,9 +50,25 @@ from steerfeel.logs import LogFormat, read_log
 from steerfeel.parameters import FIXED, IDENTIFIED, DriverParams, default_bounds, parameter_info
 from steerfeel.trials import DISTURBANCE_INPUTS, RECORD_STD, TRIALS, Disturbance, Trial
 
-__all__ = ["Experiment", "ExperimentError", "EXPERIMENTS", "DEFAULT_EXPERIMENT", "WINDOW_NAMES", "experiment",
-           "experiment_from_header", "record_experiment", "read_record", "check_data", "resolve_experiment", "default_cutoff", "understeer_gradient",
-           "steady_state_yaw_rate_gain", "critical_speed", "steering_modes", "check_params_apparatus"]
+__all__ = [
+    "Experiment",
+    "ExperimentError",
+    "EXPERIMENTS",
+    "DEFAULT_EXPERIMENT",
+    "WINDOW_NAMES",
+    "experiment",
+    "experiment_from_header",
+    "record_experiment",
+    "read_record",
+    "check_data",
+    "resolve_experiment",
+    "default_cutoff",
+    "understeer_gradient",
+    "steady_state_yaw_rate_gain",
+    "critical_speed",
+    "steering_modes",
+    "check_params_apparatus",
+]
 
 DEFAULT_EXPERIMENT = "niu_cole_2024"
 """str: name of the experiment used where none is given (the paper's, [1]_)."""
@@ -77,8 +93,14 @@ class ExperimentError(ParameterError):
         self.problems = list(problems)
         first = self.problems[0]
         more = len(self.problems) - 1
-        super().__init__(first + (f" (and {more} more problem{'s' if more > 1 else ''}: 'steerfeel experiment "
-                                  f"check' lists them)" if more else ""))
+        super().__init__(
+            first
+            + (
+                f" (and {more} more problem{'s' if more > 1 else ''}: 'steerfeel experiment check' lists them)"
+                if more
+                else ""
+            )
+        )
 
 
 # ----------------------------------------------------------------------------
@@ -98,7 +120,7 @@ def understeer_gradient(params) -> float:
 
 def steady_state_yaw_rate_gain(params) -> float:
     """Steady-state yaw rate per road-wheel angle ``U / (L + K U^2)`` [1/s] [2]_."""
-    return params.U / (params.a + params.b + understeer_gradient(params) * params.U ** 2)
+    return params.U / (params.a + params.b + understeer_gradient(params) * params.U**2)
 
 
 def critical_speed(params) -> float:
@@ -211,18 +233,24 @@ class Experiment:
         trials = {}
         for n, t in sorted(self.trials.items()):
             trials[str(n)] = {
-                "name": t.name, "trail": t.d, "duration": t.duration,
+                "name": t.name,
+                "trail": t.d,
+                "duration": t.duration,
                 "windows": {w: list(t.windows[w]) for w in WINDOW_NAMES if w in t.windows},
-                "disturbances": [{"input": d.input, "num": list(d.num), "den": list(d.den), "std": d.std}
-                                 for d in t.disturbances],
+                "disturbances": [
+                    {"input": d.input, "num": list(d.num), "den": list(d.den), "std": d.std} for d in t.disturbances
+                ],
             }
         return {
             "name": self.name,
             "dt": self.dt,
             "apparatus": dict(self.apparatus),
             "bounds": {k: list(v) for k, v in sorted(self.bounds.items())},
-            "fit": {"trials": list(self.fit_trials), "snr_trials": list(self.snr_trials),
-                    "cutoff": {str(n): f for n, f in sorted(self.cutoff.items())}},
+            "fit": {
+                "trials": list(self.fit_trials),
+                "snr_trials": list(self.snr_trials),
+                "cutoff": {str(n): f for n, f in sorted(self.cutoff.items())},
+            },
             "logs": None if self.logs is None else self.logs.to_dict(),
             "trials": trials,
         }
@@ -247,8 +275,7 @@ class Experiment:
         return hash(self.hash)
 
     def __repr__(self):
-        return (f"Experiment(name={self.name!r}, trials={sorted(self.trials)}, dt={self.dt!r}, "
-                f"hash={self.short_hash!r})")
+        return f"Experiment(name={self.name!r}, trials={sorted(self.trials)}, dt={self.dt!r}, hash={self.short_hash!r})"
 
     # -- access -----------------------------------------------------------------
 
@@ -267,8 +294,9 @@ class Experiment:
         """
         key = n if isinstance(n, (int, np.integer)) and not isinstance(n, bool) else None
         if key is None or int(key) not in self.trials:
-            raise ParameterError(f"experiment {self.name!r} has no trial {n!r} (trials: "
-                                 f"{', '.join(map(str, sorted(self.trials)))})")
+            raise ParameterError(
+                f"experiment {self.name!r} has no trial {n!r} (trials: {', '.join(map(str, sorted(self.trials)))})"
+            )
         return self.trials[int(key)]
 
     def params(self, **identified) -> DriverParams:
@@ -282,8 +310,10 @@ class Experiment:
         """
         fixed = sorted(set(identified) & set(FIXED))
         if fixed:
-            raise ParameterError(f"'{fixed[0]}' is part of the apparatus of experiment {self.name!r} "
-                                 f"({_fmt(self.apparatus[fixed[0]])}), not an identified parameter")
+            raise ParameterError(
+                f"'{fixed[0]}' is part of the apparatus of experiment {self.name!r} "
+                f"({_fmt(self.apparatus[fixed[0]])}), not an identified parameter"
+            )
         return DriverParams(**self.apparatus).replace(**identified)
 
     def search_bounds(self, **overrides) -> dict:
@@ -298,15 +328,21 @@ class Experiment:
         Every apparatus field is written with its unit and meaning, the
         default bounds as comments: the output is a template to edit.
         """
-        lines = ["# steerfeel experiment: every key is described in docs/experiment.md (SI units, angles in rad)",
-                 f"name = {_toml_str(self.name)}",
-                 f"dt = {self.dt!r}                 # analysis sample period [s], shared by every trial", "",
-                 "[apparatus]               # fixed DriverParams fields [SI]; omitted ones keep their defaults"]
+        lines = [
+            "# steerfeel experiment: every key is described in docs/experiment.md (SI units, angles in rad)",
+            f"name = {_toml_str(self.name)}",
+            f"dt = {self.dt!r}                 # analysis sample period [s], shared by every trial",
+            "",
+            "[apparatus]               # fixed DriverParams fields [SI]; omitted ones keep their defaults",
+        ]
         for n in FIXED:
             info = parameter_info(n)
             lines.append(f"{n} = {self.apparatus[n]!r}".ljust(26) + f"# [{info['unit']}] {info['description']}")
-        lines += ["", "[bounds]                  # identified-parameter search bounds [low, high]; omitted ones keep "
-                      "steerfeel.default_bounds()"]
+        lines += [
+            "",
+            "[bounds]                  # identified-parameter search bounds [low, high]; omitted ones keep "
+            "steerfeel.default_bounds()",
+        ]
         defaults = default_bounds()
         for n in IDENTIFIED:
             if n in self.bounds:
@@ -316,18 +352,25 @@ class Experiment:
                 lo, hi = defaults[n]
                 lines.append(f"# {n} = [{lo!r}, {hi!r}]".ljust(34) + f"# [{parameter_info(n)['unit']}] default")
         cut = ", ".join(f"{n} = {f!r}" for n, f in sorted(self.cutoff.items()))
-        lines += ["", "[fit]                     # which trials the fit uses, by role",
-                  f"trials = {_toml_list(self.fit_trials)}",
-                  f"snr_trials = {_toml_list(self.snr_trials)}" + ("  # none: the SNR stage is skipped"
-                                                                   if not self.snr_trials else ""),
-                  f"cutoff = {{ {cut} }}     # low-pass f_c [Hz] per trial", ""]
+        lines += [
+            "",
+            "[fit]                     # which trials the fit uses, by role",
+            f"trials = {_toml_list(self.fit_trials)}",
+            f"snr_trials = {_toml_list(self.snr_trials)}"
+            + ("  # none: the SNR stage is skipped" if not self.snr_trials else ""),
+            f"cutoff = {{ {cut} }}     # low-pass f_c [Hz] per trial",
+            "",
+        ]
         if self.logs is None:
-            lines += ["# [logs]                  # how raw logs are read (default: steerfeel's own record format)",
-                      "# time = { column = \"Time\", unit = \"s\" }",
-                      "# theta_sw = { column = \"SWA\", unit = \"deg\" }",
-                      "# r = { column = \"TargetY\", unit = \"m\" }",
-                      "# T_d = { column = \"DistTorque\", unit = \"N m\" }",
-                      "# offsets = [\"theta_sw\"]", ""]
+            lines += [
+                "# [logs]                  # how raw logs are read (default: steerfeel's own record format)",
+                '# time = { column = "Time", unit = "s" }',
+                '# theta_sw = { column = "SWA", unit = "deg" }',
+                '# r = { column = "TargetY", unit = "m" }',
+                '# T_d = { column = "DistTorque", unit = "N m" }',
+                '# offsets = ["theta_sw"]',
+                "",
+            ]
         else:
             lines.append("[logs]                    # how raw logs are read")
             d = self.logs.to_dict()
@@ -340,16 +383,25 @@ class Experiment:
             lines.append(f"data_row = {d['data_row']}")
             lines.append("")
         for n, t in sorted(self.trials.items()):
-            lines += [f"[trials.{n}]", f"name = {_toml_str(t.name)}",
-                      f"trail = {t.d!r}".ljust(26) + "# d [m]",
-                      f"duration = {t.duration!r}".ljust(26) + "# [s]",
-                      "windows = { " + ", ".join(f"{w} = [{t.windows[w][0]!r}, {t.windows[w][1]!r}]"
-                                                 for w in WINDOW_NAMES if w in t.windows) + " }"]
+            lines += [
+                f"[trials.{n}]",
+                f"name = {_toml_str(t.name)}",
+                f"trail = {t.d!r}".ljust(26) + "# d [m]",
+                f"duration = {t.duration!r}".ljust(26) + "# [s]",
+                "windows = { "
+                + ", ".join(f"{w} = [{t.windows[w][0]!r}, {t.windows[w][1]!r}]" for w in WINDOW_NAMES if w in t.windows)
+                + " }",
+            ]
             for d in t.disturbances:
-                lines += ["", f"[[trials.{n}.disturbances]]", f"input = {_toml_str(d.input)}",
-                          f"num = {_toml_list(d.num)}", f"den = {_toml_list(d.den)}",
-                          f"std = {_toml_str(d.std) if d.from_record else repr(d.std)}".ljust(26)
-                          + "# per-sample white-noise std [unit of the input]"]
+                lines += [
+                    "",
+                    f"[[trials.{n}.disturbances]]",
+                    f"input = {_toml_str(d.input)}",
+                    f"num = {_toml_list(d.num)}",
+                    f"den = {_toml_list(d.den)}",
+                    f"std = {_toml_str(d.std) if d.from_record else repr(d.std)}".ljust(26)
+                    + "# per-sample white-noise std [unit of the input]",
+                ]
             lines.append("")
         text = "\n".join(lines).rstrip("\n") + "\n"
         if path is not None:
@@ -359,7 +411,7 @@ class Experiment:
         return text
 
     @classmethod
-    def from_toml(cls, source) -> "Experiment":
+    def from_toml(cls, source) -> Experiment:
         """Read an experiment from a TOML file, or from TOML text.
 
         Parameters
@@ -390,7 +442,7 @@ class Experiment:
         return cls.from_text(text, source=where)
 
     @classmethod
-    def from_text(cls, text: str, *, source: str = "<experiment>") -> "Experiment":
+    def from_text(cls, text: str, *, source: str = "<experiment>") -> Experiment:
         """Read an experiment from TOML text; ``source`` names it in messages."""
         try:
             data = tomllib.loads(text)
@@ -413,14 +465,18 @@ class Experiment:
         t = self.trial(trial.number)
         where = f"trial {trial.number}"
         if not _close(trial.d, t.d):
-            raise ParameterError(f"{where}: trail d = {_fmt(trial.d)} m, but experiment {self.name!r} has "
-                                 f"d = {_fmt(t.d)} m")
+            raise ParameterError(
+                f"{where}: trail d = {_fmt(trial.d)} m, but experiment {self.name!r} has d = {_fmt(t.d)} m"
+            )
         if not _close(trial.dt, t.dt):
-            raise ParameterError(f"{where}: dt = {_fmt(trial.dt)} s, but experiment {self.name!r} has "
-                                 f"dt = {_fmt(t.dt)} s")
+            raise ParameterError(
+                f"{where}: dt = {_fmt(trial.dt)} s, but experiment {self.name!r} has dt = {_fmt(t.dt)} s"
+            )
         if trial.disturbances != t.disturbances:
-            raise ParameterError(f"{where}: its disturbances differ from trial {t.number} of experiment "
-                                 f"{self.name!r} (inputs, filters or stds)")
+            raise ParameterError(
+                f"{where}: its disturbances differ from trial {t.number} of experiment "
+                f"{self.name!r} (inputs, filters or stds)"
+            )
         return t
 
     # -- records ------------------------------------------------------------------
@@ -448,39 +504,56 @@ class Experiment:
         if n is None:
             raise DataError(f"{src}: the record has no trial number")
         if int(n) not in self.trials:
-            raise DataError(f"{src}: trial {n} is not a trial of experiment {self.name!r} (trials: "
-                            f"{', '.join(map(str, sorted(self.trials)))})")
+            raise DataError(
+                f"{src}: trial {n} is not a trial of experiment {self.name!r} (trials: "
+                f"{', '.join(map(str, sorted(self.trials)))})"
+            )
         t = self.trials[int(n)]
         if record.dt is None or not abs(float(record.dt) - t.dt) <= 1e-6 * t.dt:
-            raise DataError(f"{src}: dt = {_fmt(record.dt)} s, but experiment {self.name!r} analyses at dt = "
-                            f"{_fmt(t.dt)} s (raw logs are brought to dt by [logs]; resample the record)")
+            raise DataError(
+                f"{src}: dt = {_fmt(record.dt)} s, but experiment {self.name!r} analyses at dt = "
+                f"{_fmt(t.dt)} s (raw logs are brought to dt by [logs]; resample the record)"
+            )
         if meta.get("d") is not None and not _close(meta["d"], t.d):
-            raise DataError(f"{src}: header says trail d = {_fmt(meta['d'])} m, but trial {n} of experiment "
-                            f"{self.name!r} has d = {_fmt(t.d)} m")
+            raise DataError(
+                f"{src}: header says trail d = {_fmt(meta['d'])} m, but trial {n} of experiment "
+                f"{self.name!r} has d = {_fmt(t.d)} m"
+            )
         app = meta.get("apparatus")
         if isinstance(app, dict):
             for key, value in app.items():
                 if key in self.apparatus and isinstance(value, (int, float)) and not _close(value, self.apparatus[key]):
                     unit = parameter_info(key)["unit"]
-                    raise DataError(f"{src}: header apparatus {key} = {_fmt(value)} {unit}, but experiment "
-                                    f"{self.name!r} has {key} = {_fmt(self.apparatus[key])} {unit}")
+                    raise DataError(
+                        f"{src}: header apparatus {key} = {_fmt(value)} {unit}, but experiment "
+                        f"{self.name!r} has {key} = {_fmt(self.apparatus[key])} {unit}"
+                    )
         dists = meta.get("disturbances")
         if isinstance(dists, list):
             stated = {d.get("input"): d for d in dists if isinstance(d, dict)}
             if set(stated) != set(t.excited_inputs):
-                raise DataError(f"{src}: header disturbances excite {', '.join(sorted(map(str, stated))) or 'none'}, "
-                                f"but trial {n} of experiment {self.name!r} excites {', '.join(t.excited_inputs)}")
+                raise DataError(
+                    f"{src}: header disturbances excite {', '.join(sorted(map(str, stated))) or 'none'}, "
+                    f"but trial {n} of experiment {self.name!r} excites {', '.join(t.excited_inputs)}"
+                )
             for d in t.disturbances:
                 s = stated[d.input]
                 for key in ("num", "den"):
                     got = s.get(key)
-                    if not (isinstance(got, list) and len(got) == len(getattr(d, key))
-                            and all(_close(a, b) for a, b in zip(got, getattr(d, key)))):
-                        raise DataError(f"{src}: header disturbance {d.input} filter {key} = {got!r}, but trial {n} "
-                                        f"of experiment {self.name!r} has {list(getattr(d, key))!r}")
+                    if not (
+                        isinstance(got, list)
+                        and len(got) == len(getattr(d, key))
+                        and all(_close(a, b) for a, b in zip(got, getattr(d, key)))
+                    ):
+                        raise DataError(
+                            f"{src}: header disturbance {d.input} filter {key} = {got!r}, but trial {n} "
+                            f"of experiment {self.name!r} has {list(getattr(d, key))!r}"
+                        )
                 if not d.from_record and isinstance(s.get("std"), (int, float)) and not _close(s["std"], d.std):
-                    raise DataError(f"{src}: header disturbance {d.input} std = {_fmt(s['std'])}, but trial {n} of "
-                                    f"experiment {self.name!r} has std = {_fmt(d.std)}")
+                    raise DataError(
+                        f"{src}: header disturbance {d.input} std = {_fmt(s['std'])}, but trial {n} of "
+                        f"experiment {self.name!r} has std = {_fmt(d.std)}"
+                    )
         for inp in t.excited_inputs:
             if inp not in record:
                 raise DataError(f"{src}: column {inp!r} missing: trial {n} of experiment {self.name!r} excites it")
@@ -502,8 +575,10 @@ class Experiment:
             end = max(span[1] for span in t.windows.values())
             if record.duration < end - 0.5 * t.dt:
                 src = meta.get("file") or "<record>"
-                raise DataError(f"{src}: record too short for the windows of trial {t.number} of experiment "
-                                f"{self.name!r}: {end:g} s needed, found {record.duration:g} s")
+                raise DataError(
+                    f"{src}: record too short for the windows of trial {t.number} of experiment "
+                    f"{self.name!r}: {end:g} s needed, found {record.duration:g} s"
+                )
             meta["windows"] = {w: list(span) for w, span in t.windows.items()}
         return type(record)(record.time, dict(record.signals), meta)
 
@@ -538,11 +613,13 @@ class Experiment:
         for d in t.disturbances:
             if d.from_record:
                 x = np.asarray(record[d.input], float)[k]
-                rms = float(np.sqrt(np.mean(x ** 2)))
+                rms = float(np.sqrt(np.mean(x**2)))
                 if not rms > 0:
                     src = record.metadata.get("file") or "<record>"
-                    raise DataError(f"{src}: column {d.input!r} is zero over the identification window: its "
-                                    f"std = 'record' cannot be estimated")
+                    raise DataError(
+                        f"{src}: column {d.input!r} is zero over the identification window: its "
+                        f"std = 'record' cannot be estimated"
+                    )
                 out[d.input] = rms / d.unit_rms(t.dt)
         return out
 
@@ -572,12 +649,29 @@ class Experiment:
             t = self.trial(trial)
         except ParameterError as exc:
             raise DataError(f"{src}: {exc}") from None
-        time, signals, report = read_log(path, self.logs, dt=t.dt, duration=t.duration, excited=t.excited_inputs,
-                                         windows=t.windows, sampling=sampling)
-        meta = {"trial": t.number, "driver": str(driver), "dt": t.dt, "duration": float(time.size * t.dt),
-                "windows": {w: list(s) for w, s in t.windows.items()}, "d": t.d, "source": "raw log",
-                "log": report.to_dict(), "offsets": dict(report.offsets), "apparatus": dict(self.apparatus),
-                "experiment": self.header(), "file": src}
+        time, signals, report = read_log(
+            path,
+            self.logs,
+            dt=t.dt,
+            duration=t.duration,
+            excited=t.excited_inputs,
+            windows=t.windows,
+            sampling=sampling,
+        )
+        meta = {
+            "trial": t.number,
+            "driver": str(driver),
+            "dt": t.dt,
+            "duration": float(time.size * t.dt),
+            "windows": {w: list(s) for w, s in t.windows.items()},
+            "d": t.d,
+            "source": "raw log",
+            "log": report.to_dict(),
+            "offsets": dict(report.offsets),
+            "apparatus": dict(self.apparatus),
+            "experiment": self.header(),
+            "file": src,
+        }
         return TrialData.from_arrays(time, metadata=meta, **signals)
 
     # -- what it implies ------------------------------------------------------------
@@ -601,18 +695,33 @@ class Experiment:
         p = self.params()
         K = understeer_gradient(p)
         L = p.a + p.b
-        out = {"yaw_rate_gain": steady_state_yaw_rate_gain(p),
-               "yaw_rate_gain_handwheel": steady_state_yaw_rate_gain(p) / p.G,
-               "understeer_gradient": K, "steering_modes": steering_modes(p), "trials": {}}
+        out = {
+            "yaw_rate_gain": steady_state_yaw_rate_gain(p),
+            "yaw_rate_gain_handwheel": steady_state_yaw_rate_gain(p) / p.G,
+            "understeer_gradient": K,
+            "steering_modes": steering_modes(p),
+            "trials": {},
+        }
         if K > 0:
             out["characteristic_speed"] = math.sqrt(L / K)
         elif K < 0:
             out["critical_speed"] = critical_speed(p)
         for n, t in sorted(self.trials.items()):
-            dists = [{"input": d.input, "design_rms": None if d.from_record else float(d.std * d.unit_rms(t.dt)),
-                      "std": d.std, "band": d.bandwidth()} for d in t.disturbances]
-            entry = {"disturbances": dists, "cutoff": self.cutoff[n], "fit": n in self.fit_trials,
-                     "snr": n in self.snr_trials}
+            dists = [
+                {
+                    "input": d.input,
+                    "design_rms": None if d.from_record else float(d.std * d.unit_rms(t.dt)),
+                    "std": d.std,
+                    "band": d.bandwidth(),
+                }
+                for d in t.disturbances
+            ]
+            entry = {
+                "disturbances": dists,
+                "cutoff": self.cutoff[n],
+                "fit": n in self.fit_trials,
+                "snr": n in self.snr_trials,
+            }
             if any(d.from_record for d in t.disturbances):
                 # the internal model needs a number: the check uses the design std 1 per sample
                 t = t.with_stds({d.input: 1.0 for d in t.disturbances if d.from_record})
@@ -644,20 +753,28 @@ def _validate(e) -> list:
     apparatus_ok = True
     for key, value in raw.items():
         if key in IDENTIFIED:
-            problems.append(f"[apparatus] {key}: is an identified parameter, not part of the apparatus "
-                            f"(set its search range in [bounds])")
+            problems.append(
+                f"[apparatus] {key}: is an identified parameter, not part of the apparatus "
+                f"(set its search range in [bounds])"
+            )
             apparatus_ok = False
         elif key not in FIXED:
             problems.append(f"[apparatus]: unknown key {key!r} (known: {', '.join(FIXED)})")
             apparatus_ok = False
-        elif isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(value):
-            problems.append(f"[apparatus] {key}: expected a finite number [{parameter_info(key)['unit']}], "
-                            f"got {value!r}")
+        elif (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(value)
+        ):
+            problems.append(
+                f"[apparatus] {key}: expected a finite number [{parameter_info(key)['unit']}], got {value!r}"
+            )
             apparatus_ok = False
         elif value <= 0:
-            problems.append(f"[apparatus] {key} = {value!r} {parameter_info(key)['unit']}: must be > 0 "
-                            f"({parameter_info(key)['description']})")
+            problems.append(
+                f"[apparatus] {key} = {value!r} {parameter_info(key)['unit']}: must be > 0 "
+                f"({parameter_info(key)['description']})"
+            )
             apparatus_ok = False
         else:
             app[key] = float(value)
@@ -668,9 +785,11 @@ def _validate(e) -> list:
         params = DriverParams(**full)
         Ucrit = critical_speed(params)
         if params.U >= Ucrit:
-            problems.append(f"[apparatus]: the car oversteers (understeer gradient "
-                            f"{understeer_gradient(params):.4g} rad/(m/s^2)) and U = {_fmt(params.U)} m/s is beyond "
-                            f"its critical speed {_fmt(Ucrit)} m/s: the vehicle alone is unstable")
+            problems.append(
+                f"[apparatus]: the car oversteers (understeer gradient "
+                f"{understeer_gradient(params):.4g} rad/(m/s^2)) and U = {_fmt(params.U)} m/s is beyond "
+                f"its critical speed {_fmt(Ucrit)} m/s: the vehicle alone is unstable"
+            )
     # trials
     trials = {}
     if not isinstance(e.trials, dict) or not e.trials:
@@ -690,8 +809,10 @@ def _validate(e) -> list:
     object.__setattr__(e, "trials", dict(sorted(trials.items())))
     dts = sorted({t.dt for t in trials.values()})
     if len(dts) > 1:
-        problems.append(f"trials: every trial must share one dt (the driver's noise stds are per sample), got "
-                        f"{', '.join(map(_fmt, dts))} s")
+        problems.append(
+            f"trials: every trial must share one dt (the driver's noise stds are per sample), got "
+            f"{', '.join(map(_fmt, dts))} s"
+        )
     for n, t in trials.items():
         if not t.disturbances:
             problems.append(f"[trials.{n}]: excites no input (declare at least one [[trials.{n}.disturbances]])")
@@ -736,8 +857,10 @@ def _validate(e) -> list:
         for name in ("tau_vi", "tau_theta_a"):
             lo, hi = eff[name]
             if hi < 2 * dt:
-                problems.append(f"[bounds] {name} = [{_fmt(lo)}, {_fmt(hi)}] s lies below 2 dt = {_fmt(2 * dt)} s, "
-                                f"the shortest delay the model represents: widen it or lower dt")
+                problems.append(
+                    f"[bounds] {name} = [{_fmt(lo)}, {_fmt(hi)}] s lies below 2 dt = {_fmt(2 * dt)} s, "
+                    f"the shortest delay the model represents: widen it or lower dt"
+                )
     # fit roles
     declared = tuple(trials)
     fit_trials = declared if e.fit_trials is None else _trial_list(e.fit_trials, "[fit] trials", declared, problems)
@@ -751,8 +874,9 @@ def _validate(e) -> list:
         snr = _trial_list(e.snr_trials, "[fit] snr_trials", declared, problems)
         for n in snr:
             if n not in fit_trials:
-                problems.append(f"[fit] snr_trials: trial {n} is not among the fit trials "
-                                f"({', '.join(map(str, fit_trials))})")
+                problems.append(
+                    f"[fit] snr_trials: trial {n} is not among the fit trials ({', '.join(map(str, fit_trials))})"
+                )
     object.__setattr__(e, "snr_trials", tuple(snr))
     cutoff = {}
     given = {} if e.cutoff is None else e.cutoff
@@ -778,8 +902,10 @@ def _validate(e) -> list:
         if n not in cutoff and t.disturbances:
             cutoff[n] = default_cutoff(t)
         if n in cutoff and not cutoff[n] < 0.5 / t.dt:
-            problems.append(f"[fit] cutoff {n} = {_fmt(cutoff[n])} Hz is not below the Nyquist frequency "
-                            f"{_fmt(0.5 / t.dt)} Hz of dt = {_fmt(t.dt)} s")
+            problems.append(
+                f"[fit] cutoff {n} = {_fmt(cutoff[n])} Hz is not below the Nyquist frequency "
+                f"{_fmt(0.5 / t.dt)} Hz of dt = {_fmt(t.dt)} s"
+            )
     object.__setattr__(e, "cutoff", dict(sorted(cutoff.items())))
     # logs
     if e.logs is not None:
@@ -789,8 +915,10 @@ def _validate(e) -> list:
             for n, t in trials.items():
                 for inp in t.excited_inputs:
                     if inp not in e.logs.channels:
-                        problems.append(f"[logs]: trial {n} excites {inp!r} but no column is mapped to it "
-                                        f"(add {inp} = {{ column = ..., unit = ... }})")
+                        problems.append(
+                            f"[logs]: trial {n} excites {inp!r} but no column is mapped to it "
+                            f"(add {inp} = {{ column = ..., unit = ... }})"
+                        )
                 if e.logs.offsets and "discard" not in t.windows:
                     problems.append(f"[logs] offsets: trial {n} has no discard window to measure them over")
     return problems
@@ -860,7 +988,7 @@ def _from_mapping(data, source) -> Experiment:
     _unknown(data, _TOP_KEYS, at("top level"), problems)
     name = data.get("name")
     if name is None:
-        problems.append(at("name: missing (name = \"my study\")"))
+        problems.append(at('name: missing (name = "my study")'))
         name = "?"
     elif not isinstance(name, str) or not name.strip():
         problems.append(at(f"name: expected a non-empty string, got {name!r}"))
@@ -924,16 +1052,21 @@ def _from_mapping(data, source) -> Experiment:
                 if w not in WINDOW_NAMES:
                     problems.append(at(f"{where} windows: unknown window {w!r} (known: {', '.join(WINDOW_NAMES)})"))
                     continue
-                ok = (isinstance(span, list) and len(span) == 2 and all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in span)
-                    and 0 <= span[0] < span[1])
+                ok = (
+                    isinstance(span, list)
+                    and len(span) == 2
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in span)
+                    and 0 <= span[0] < span[1]
+                )
                 if not ok:
-                    problems.append(at(f"{where} windows {w}: expected [start, end] in s with 0 <= start < end, got "
-                                       f"{span!r}"))
+                    problems.append(
+                        at(f"{where} windows {w}: expected [start, end] in s with 0 <= start < end, got {span!r}")
+                    )
                     continue
                 if duration is not None and span[1] > duration + 1e-9:
-                    problems.append(at(f"{where} windows {w}: ends at {span[1]!r} s, after the duration "
-                                       f"{duration!r} s"))
+                    problems.append(
+                        at(f"{where} windows {w}: ends at {span[1]!r} s, after the duration {duration!r} s")
+                    )
                     continue
                 windows[w] = (float(span[0]), float(span[1]))
             if "identification" not in wspec:
@@ -955,15 +1088,21 @@ def _from_mapping(data, source) -> Experiment:
                 continue
             std = ds["std"]
             if isinstance(std, str) and std != RECORD_STD:
-                problems.append(at(f"{dwhere} std: expected a number or \"record\", got {std!r}"))
+                problems.append(at(f'{dwhere} std: expected a number or "record", got {std!r}'))
                 continue
             inp = ds["input"]
             if inp not in DISTURBANCE_INPUTS:
                 problems.append(at(f"{dwhere} input: {inp!r} is not one of {', '.join(DISTURBANCE_INPUTS)}"))
                 continue
             try:
-                dists.append(Disturbance(inp, std, tuple(ds["num"]) if isinstance(ds["num"], list) else ds["num"],
-                                         tuple(ds["den"]) if isinstance(ds["den"], list) else ds["den"]))
+                dists.append(
+                    Disturbance(
+                        inp,
+                        std,
+                        tuple(ds["num"]) if isinstance(ds["num"], list) else ds["num"],
+                        tuple(ds["den"]) if isinstance(ds["den"], list) else ds["den"],
+                    )
+                )
             except ParameterError as exc:
                 problems.append(at(f"{dwhere}: {exc}"))
         if len(problems) > before:
@@ -972,8 +1111,16 @@ def _from_mapping(data, source) -> Experiment:
             trials[n] = Trial(n, tname, d, tuple(dists), dt=dt, duration=duration, windows=windows)
         except ParameterError as exc:
             problems.append(at(f"{where}: {exc}"))
-    fields = dict(name=name, trials=trials, apparatus=apparatus, bounds=bounds, fit_trials=fit.get("trials"),
-                  snr_trials=fit.get("snr_trials"), cutoff=fit.get("cutoff"), logs=logs)
+    fields = dict(
+        name=name,
+        trials=trials,
+        apparatus=apparatus,
+        bounds=bounds,
+        fit_trials=fit.get("trials"),
+        snr_trials=fit.get("snr_trials"),
+        cutoff=fit.get("cutoff"),
+        logs=logs,
+    )
     # the experiment-level checks run on what parsed, so that every problem is reported at once
     parsed_all = len(trials) == len(raw_trials) and bool(raw_trials)
     for p in _validate(types.SimpleNamespace(**fields)):
@@ -991,8 +1138,13 @@ def _from_mapping(data, source) -> Experiment:
 
 def _paper_experiment() -> Experiment:
     base = DriverParams()
-    return Experiment(name=DEFAULT_EXPERIMENT, trials=dict(TRIALS), apparatus={n: getattr(base, n) for n in FIXED},
-                      fit_trials=(1, 2, 3), snr_trials=(2, 3))
+    return Experiment(
+        name=DEFAULT_EXPERIMENT,
+        trials=dict(TRIALS),
+        apparatus={n: getattr(base, n) for n in FIXED},
+        fit_trials=(1, 2, 3),
+        snr_trials=(2, 3),
+    )
 
 
 EXPERIMENTS = {DEFAULT_EXPERIMENT: _paper_experiment()}
@@ -1022,8 +1174,9 @@ def experiment(name_or_path) -> Experiment:
         return EXPERIMENTS[name_or_path]
     path = os.fspath(name_or_path)
     if not path.lower().endswith(".toml") and not os.path.exists(path):
-        raise ParameterError(f"--experiment: unknown experiment {path!r} (known: {', '.join(EXPERIMENTS)}; or a "
-                             f"FILE.toml)")
+        raise ParameterError(
+            f"--experiment: unknown experiment {path!r} (known: {', '.join(EXPERIMENTS)}; or a FILE.toml)"
+        )
     return Experiment.from_toml(Path(path))
 
 
@@ -1061,15 +1214,16 @@ def experiment_from_header(head, *, source="<record>"):
     else:
         raise DataError(f"{source}: header experiment {name!r} is not a known experiment and carries no TOML text")
     if digest is not None and digest != exp.hash:
-        raise DataError(f"{source}: header experiment {exp.name!r}: hash {str(digest)[:12]} does not match its "
-                        f"definition ({exp.short_hash}); the header was edited")
+        raise DataError(
+            f"{source}: header experiment {exp.name!r}: hash {str(digest)[:12]} does not match its "
+            f"definition ({exp.short_hash}); the header was edited"
+        )
     return exp
 
 
 def record_experiment(record):
     """The experiment a record's header carries, or None (see :func:`experiment_from_header`)."""
-    return experiment_from_header(record.metadata.get("experiment"),
-                                  source=record.metadata.get("file") or "<record>")
+    return experiment_from_header(record.metadata.get("experiment"), source=record.metadata.get("file") or "<record>")
 
 
 def resolve_experiment(records, *, experiment=None) -> Experiment:
@@ -1107,8 +1261,10 @@ def resolve_experiment(records, *, experiment=None) -> Experiment:
             elif own != exp:
                 src = rec.metadata.get("file") or "<record>"
                 src0 = first.metadata.get("file") or "<record>"
-                raise DataError(f"{src}: carries experiment {own.name!r} ({own.short_hash}), but {src0} carries "
-                                f"{exp.name!r} ({exp.short_hash}): fit them separately, or give one --experiment")
+                raise DataError(
+                    f"{src}: carries experiment {own.name!r} ({own.short_hash}), but {src0} carries "
+                    f"{exp.name!r} ({exp.short_hash}): fit them separately, or give one --experiment"
+                )
         exp = exp or EXPERIMENTS[DEFAULT_EXPERIMENT]
     for rec in records:
         exp.check_record(rec)
@@ -1127,9 +1283,11 @@ def check_params_apparatus(params, exp, *, source="parameters") -> None:
         a, b = getattr(params, n), exp.apparatus[n]
         if not _close(a, b):
             unit = parameter_info(n)["unit"]
-            raise ParameterError(f"{source}: fixed parameter {n} = {_fmt(a)} {unit} differs from the apparatus of "
-                                 f"experiment {exp.name!r} ({_fmt(b)} {unit}); leave it out, or declare the apparatus "
-                                 f"in an experiment file (steerfeel experiment show > mine.toml)")
+            raise ParameterError(
+                f"{source}: fixed parameter {n} = {_fmt(a)} {unit} differs from the apparatus of "
+                f"experiment {exp.name!r} ({_fmt(b)} {unit}); leave it out, or declare the apparatus "
+                f"in an experiment file (steerfeel experiment show > mine.toml)"
+            )
 
 
 def read_record(path, *, driver=None, trial=None, experiment=None, raw=False, sampling=None, require_ids=False):
@@ -1217,8 +1375,16 @@ def check_data(experiment, directory, *, sampling=None) -> list:
     raw = manifest.kind == "csv" and exp.logs is not None
     out = []
     for e in manifest.entries:
-        row = {"file": str(e.path), "driver": e.driver, "trial": e.trial, "problem": None, "log": None, "rms": {},
-               "design_rms": {}, "record_stds": {}}
+        row = {
+            "file": str(e.path),
+            "driver": e.driver,
+            "trial": e.trial,
+            "problem": None,
+            "log": None,
+            "rms": {},
+            "design_rms": {},
+            "record_stds": {},
+        }
         try:
             rec = read_record(e.path, driver=e.driver, trial=e.trial, experiment=exp, raw=raw, sampling=sampling)
             t = exp.trial(e.trial)
@@ -1236,8 +1402,17 @@ def check_data(experiment, directory, *, sampling=None) -> list:
     for driver in dict.fromkeys(e.driver for e in manifest.entries):
         missing = [n for n in exp.fit_trials if n not in {e.trial for e in manifest.entries if e.driver == driver}]
         if missing:
-            out.append({"file": None, "driver": driver, "trial": missing[0], "problem":
-                        f"{manifest.path}: driver {driver} has no trial {missing[0]}, which experiment "
-                        f"{exp.name!r} fits ([fit] trials: {', '.join(map(str, exp.fit_trials))})",
-                        "log": None, "rms": {}, "design_rms": {}, "record_stds": {}})
+            out.append(
+                {
+                    "file": None,
+                    "driver": driver,
+                    "trial": missing[0],
+                    "problem": f"{manifest.path}: driver {driver} has no trial {missing[0]}, which experiment "
+                    f"{exp.name!r} fits ([fit] trials: {', '.join(map(str, exp.fit_trials))})",
+                    "log": None,
+                    "rms": {},
+                    "design_rms": {},
+                    "record_stds": {},
+                }
+            )
     return out

@@ -44,8 +44,16 @@ from steerfeel.lifted import lifted_response
 from steerfeel.plant import INPUTS, OUTPUTS, STATES, discrete_plant, internal_model_matrices
 from steerfeel.riccati import RiccatiError, kalman_filter_gain, lqr_gain
 
-__all__ = ["DriverModel", "OutputCovariance", "CLOSED_LOOP_INPUTS", "CLOSED_LOOP_OUTPUTS",
-           "MEASURED_CHANNELS", "STATIONARY_COMPONENTS", "LYAPUNOV_METHODS", "discrete_lyapunov"]
+__all__ = [
+    "DriverModel",
+    "OutputCovariance",
+    "CLOSED_LOOP_INPUTS",
+    "CLOSED_LOOP_OUTPUTS",
+    "MEASURED_CHANNELS",
+    "STATIONARY_COMPONENTS",
+    "LYAPUNOV_METHODS",
+    "discrete_lyapunov",
+]
 
 CLOSED_LOOP_INPUTS = ("r", "T_d", "w", "v_e", "v_psi", "v_theta_a", "F_y", "M_z")
 """tuple of str: inputs of the closed loop (physical units: m, N m, N m, m, rad, rad, N, N m)."""
@@ -268,9 +276,9 @@ class DriverModel:
         j = 0
         for ci, c in enumerate(MEASURED_CHANNELS):
             k = sizes[ci]
-            S[j + 1:j + k, j:j + k - 1] = np.eye(k - 1)
+            S[j + 1 : j + k, j : j + k - 1] = np.eye(k - 1)
             Gam[j, ci] = 1.0
-            Mw[ci, j:j + k] = self.delays[c].tap_weights()
+            Mw[ci, j : j + k] = self.delays[c].tap_weights()
             j += k
         self._S, self._Gam, self._M = S, Gam, Mw
 
@@ -295,8 +303,9 @@ class DriverModel:
         self.status = "stable"
         self.reason = ""
         if not all(np.isfinite(M).all() for M in (Ap, Bp, Cp, Dp, Aa, Ga, Rv)):
-            self._refuse("invalid", "non-finite plant or internal-model matrices (parameter values at the edge of "
-                                    "their range)")
+            self._refuse(
+                "invalid", "non-finite plant or internal-model matrices (parameter values at the edge of their range)"
+            )
             return
         try:
             c_ts = Ci[out_idx["e_ts"]][None, :]
@@ -374,11 +383,11 @@ class DriverModel:
 
         C = np.zeros((len(CLOSED_LOOP_OUTPUTS), n))
         D = np.zeros((len(CLOSED_LOOP_OUTPUTS), nin))
-        C[:len(OUTPUTS), ip] = Cp
-        D[:len(OUTPUTS), jr] = Dp[:, INPUTS.index("r")]
-        D[:len(OUTPUTS), jT] = Dp[:, INPUTS.index("T_d")]
-        D[:len(OUTPUTS), jF] = Dp[:, INPUTS.index("F_y")]
-        D[:len(OUTPUTS), jM] = Dp[:, INPUTS.index("M_z")]
+        C[: len(OUTPUTS), ip] = Cp
+        D[: len(OUTPUTS), jr] = Dp[:, INPUTS.index("r")]
+        D[: len(OUTPUTS), jT] = Dp[:, INPUTS.index("T_d")]
+        D[: len(OUTPUTS), jF] = Dp[:, INPUTS.index("F_y")]
+        D[: len(OUTPUTS), jM] = Dp[:, INPUTS.index("M_z")]
         ia = len(OUTPUTS)
         C[ia] = a_x[0]
         D[ia, jv] = a_v[0]
@@ -419,9 +428,11 @@ class DriverModel:
         self.is_stable = bool(self.spectral_radius < 1.0)
         if not self.is_stable:
             self.status = "unstable"
-            self.reason = (f"closed loop unstable: spectral radius {self.spectral_radius:.6f} >= 1 "
-                           f"(largest error/reflex pole {np.max(np.abs(self._poles_error)):.6f}, "
-                           f"largest controlled-plant pole {np.max(np.abs(self._poles_control)):.6f})")
+            self.reason = (
+                f"closed loop unstable: spectral radius {self.spectral_radius:.6f} >= 1 "
+                f"(largest error/reflex pole {np.max(np.abs(self._poles_error)):.6f}, "
+                f"largest controlled-plant pole {np.max(np.abs(self._poles_control)):.6f})"
+            )
 
     def _refuse(self, status, reason):
         """Mark the model as not usable: no closed loop, not stable, infinite spectral radius."""
@@ -458,14 +469,24 @@ class DriverModel:
         :data:`CLOSED_LOOP_OUTPUTS`.  Available for unstable loops too.
         """
         self._require_built()
-        states = ([f"plant.{s}" for s in STATES]
-                  + [f"tap.{c}[{j + 1}]" for c in MEASURED_CHANNELS for j in range(self.delays[c].n_taps)]
-                  + [f"prior.{s}" for s in self._im["states"]]
-                  + [f"prior.tap.{c}[{j + 1}]" for c in MEASURED_CHANNELS for j in range(self.delays[c].n_taps)]
-                  + [f"reflex[{q + 1}]" for q in range(self.n_reflex)])
-        return control.ss(self._A, self._B, self._C, self._D, self.trial.dt,
-                          inputs=list(CLOSED_LOOP_INPUTS), outputs=list(CLOSED_LOOP_OUTPUTS),
-                          states=states, name="closed_loop")
+        states = (
+            [f"plant.{s}" for s in STATES]
+            + [f"tap.{c}[{j + 1}]" for c in MEASURED_CHANNELS for j in range(self.delays[c].n_taps)]
+            + [f"prior.{s}" for s in self._im["states"]]
+            + [f"prior.tap.{c}[{j + 1}]" for c in MEASURED_CHANNELS for j in range(self.delays[c].n_taps)]
+            + [f"reflex[{q + 1}]" for q in range(self.n_reflex)]
+        )
+        return control.ss(
+            self._A,
+            self._B,
+            self._C,
+            self._D,
+            self.trial.dt,
+            inputs=list(CLOSED_LOOP_INPUTS),
+            outputs=list(CLOSED_LOOP_OUTPUTS),
+            states=states,
+            name="closed_loop",
+        )
 
     def matrices(self):
         """Closed-loop (A, B, C, D) arrays (inputs/outputs as :meth:`closed_loop`)."""
@@ -552,8 +573,9 @@ class DriverModel:
         """
         return self.stationary_covariance(outputs=outputs, component="noise")
 
-    def stationary_covariance(self, *, outputs=None, component: str = "total", per_unit_variance: bool = False,
-                              method: str = "bilinear") -> OutputCovariance:
+    def stationary_covariance(
+        self, *, outputs=None, component: str = "total", per_unit_variance: bool = False, method: str = "bilinear"
+    ) -> OutputCovariance:
         """Exact stationary covariance of closed-loop outputs in the model's trial.
 
         The closed loop ``X(k+1) = A X + B u`` is augmented with the trial's
@@ -561,10 +583,12 @@ class DriverModel:
         ``std C_f x_f`` (docs/model.md section 2), all white noises
         independent with unit variance (``w_f``) or the driver's per-sample
         variances (``W^2, V_e^2, V_psi^2, V_theta_a^2``); the augmented
-        Lyapunov equation is solved by :func:`discrete_lyapunov` (``method``).  This is the one computation of a stationary variance of
-        the loop: :meth:`noise_covariance`, the stationary RMS of
-        :func:`steerfeel.sweep.rms_metrics` and of the sensitivity studies,
-        and the unit variances of the SNR fixed point all use it.
+        Lyapunov equation is solved by :func:`discrete_lyapunov` (``method``).
+        This is the one computation of a stationary variance of the loop:
+        :meth:`noise_covariance`, the stationary RMS of
+        :func:`steerfeel.sweep.rms_metrics` and of the sensitivity studies
+        (``method="doubling"``), and the unit variances of the SNR fixed
+        point all use it.
 
         Parameters
         ----------
@@ -603,8 +627,9 @@ class DriverModel:
         if component not in STATIONARY_COMPONENTS:
             raise ParameterError(f"component must be one of {', '.join(STATIONARY_COMPONENTS)}, got {component!r}")
         if per_unit_variance and component not in _NOISE_INPUTS:
-            raise ParameterError(f"per_unit_variance needs one driver noise as component "
-                                 f"({', '.join(_NOISE_INPUTS)}), got {component!r}")
+            raise ParameterError(
+                f"per_unit_variance needs one driver noise as component ({', '.join(_NOISE_INPUTS)}), got {component!r}"
+            )
         self._require_stable()
         names, rows = self._output_rows(outputs)
         A, B, C, D = self._A, self._B, self._C, self._D
@@ -620,11 +645,11 @@ class DriverModel:
         for f in filters:
             k = f["A"].shape[0]
             col = CLOSED_LOOP_INPUTS.index(f["input"])
-            Aa[:n, j:j + k] = f["std"] * np.outer(B[:, col], f["C"][0])
-            Aa[j:j + k, j:j + k] = f["A"]
-            Ca[:, j:j + k] = f["std"] * np.outer(D[rows, col], f["C"][0])
+            Aa[:n, j : j + k] = f["std"] * np.outer(B[:, col], f["C"][0])
+            Aa[j : j + k, j : j + k] = f["A"]
+            Ca[:, j : j + k] = f["std"] * np.outer(D[rows, col], f["C"][0])
             g = np.zeros((n + nf, 1))
-            g[j:j + k] = f["B"]
+            g[j : j + k] = f["B"]
             G.append(g)
             j += k
         if component == "disturbance":
@@ -635,8 +660,9 @@ class DriverModel:
             noises = (component,)
         cols = [CLOSED_LOOP_INPUTS.index(nm) for nm in noises]
         p = self.params
-        sd = np.array([1.0 if per_unit_variance else getattr(p, _NOISE_STDS[_NOISE_INPUTS.index(nm)])
-                       for nm in noises], float)
+        sd = np.array(
+            [1.0 if per_unit_variance else getattr(p, _NOISE_STDS[_NOISE_INPUTS.index(nm)]) for nm in noises], float
+        )
         g = np.zeros((n + nf, len(cols)))
         g[:n] = B[:, cols] * sd
         G.append(g)
@@ -644,12 +670,15 @@ class DriverModel:
         G = np.hstack(G)
         S = discrete_lyapunov(Aa, G @ G.T, method=method)
         cov = Ca @ S @ Ca.T + Dn @ Dn.T
-        return OutputCovariance(names=names, matrix=0.5 * (cov + cov.T), component=component,
-                                per_unit_variance=bool(per_unit_variance))
+        return OutputCovariance(
+            names=names, matrix=0.5 * (cov + cov.T), component=component, per_unit_variance=bool(per_unit_variance)
+        )
 
     def __repr__(self):
-        return (f"DriverModel(trial={self.trial.number}, status={self.status!r}, "
-                f"spectral_radius={self.spectral_radius:.6f}, n_states={0 if self._A is None else self._A.shape[0]})")
+        return (
+            f"DriverModel(trial={self.trial.number}, status={self.status!r}, "
+            f"spectral_radius={self.spectral_radius:.6f}, n_states={0 if self._A is None else self._A.shape[0]})"
+        )
 
 
 register_driver_model("lqg", DriverModel)

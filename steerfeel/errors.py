@@ -5,8 +5,7 @@ message is a single line that names the file, column, row or option at fault.
 The command-line interface prints that line and exits with status 2.
 """
 
-__all__ = ["SteerfeelError", "DataError", "ParameterError", "UnstableClosedLoop", "SteerfeelWarning",
-           "CleanupWarning"]
+__all__ = ["SteerfeelError", "DataError", "ParameterError", "UnstableClosedLoop", "SteerfeelWarning", "CleanupWarning"]
 
 
 class SteerfeelError(Exception):

@@ -33,6 +33,7 @@ import io
 import json
 import math
 import os
+import pathlib
 import re
 import shutil
 import uuid
@@ -45,6 +46,7 @@ import numpy as np
 from steerfeel.errors import CleanupWarning, DataError, ParameterError, SteerfeelError
 
 __all__ = [
+    "make_output_directory",
     "TMP_PATTERN",
     "LOCK_NAME",
     "JSON_MAX_DEPTH",
@@ -309,9 +311,7 @@ def atomic_open(path, *, binary: bool = False):
     try:
         fd = os.open(tmp, flags, 0o666)
     except FileNotFoundError as exc:
-        raise DataError(
-            f"{src}: cannot write file (directory {directory!r} does not exist)"
-        ) from exc
+        raise DataError(f"{src}: cannot write file (directory {directory!r} does not exist)") from exc
     except OSError as exc:
         raise DataError(f"{src}: cannot write file ({os_reason(exc)})") from exc
     try:
@@ -578,8 +578,11 @@ def output_lock(path, *, what: str):
             except FileNotFoundError:
                 continue
             if stale is not None:
-                warnings.warn(f"{what}: removed the stale lock of a run that is gone (process {stale})",
-                              CleanupWarning, stacklevel=3)
+                warnings.warn(
+                    f"{what}: removed the stale lock of a run that is gone (process {stale})",
+                    CleanupWarning,
+                    stacklevel=3,
+                )
             continue
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(json.dumps(me))
@@ -617,8 +620,9 @@ def remove_temporary_files(directory, *, what: str) -> int:
                 except OSError:
                     pass
     if removed:
-        warnings.warn(f"{what}: removed {removed} temporary file(s) an interrupted run left", CleanupWarning,
-                      stacklevel=2)
+        warnings.warn(
+            f"{what}: removed {removed} temporary file(s) an interrupted run left", CleanupWarning, stacklevel=2
+        )
     return removed
 
 
@@ -636,8 +640,11 @@ def _is_empty_dir(path: Path) -> bool:
         return next(it, None) is None
 
 
-MARKER_KINDS = {"manifest.json": "steerfeel synthetic cohort", "demo.json": "steerfeel demo",
-                "report.json": "steerfeel report"}
+MARKER_KINDS = {
+    "manifest.json": "steerfeel synthetic cohort",
+    "demo.json": "steerfeel demo",
+    "report.json": "steerfeel report",
+}
 """dict of str to str: the marker file steerfeel writes into each kind of output directory, and its kind."""
 
 
@@ -665,24 +672,32 @@ def _check_target(out_dir: Path, overwrite: bool, marker: str | None):
         if not isinstance(info, dict):
             raise ValueError
     except FileNotFoundError:
-        raise SteerfeelError(f"{out_dir}: not a steerfeel output directory (no {marker}); "
-                             f"refusing to replace it, choose another --out") from None
+        raise SteerfeelError(
+            f"{out_dir}: not a steerfeel output directory (no {marker}); refusing to replace it, choose another --out"
+        ) from None
     except (OSError, ValueError, RecursionError):
-        raise SteerfeelError(f"{out_dir}: its {marker} is not steerfeel's; refusing to replace it, choose another "
-                             f"--out") from None
+        raise SteerfeelError(
+            f"{out_dir}: its {marker} is not steerfeel's; refusing to replace it, choose another --out"
+        ) from None
     if kind is not None and info.get("kind") != kind:
-        raise SteerfeelError(f"{out_dir}: its {marker} is not that of a {kind} (kind {info.get('kind')!r}); refusing "
-                             f"to replace it, choose another --out")
+        raise SteerfeelError(
+            f"{out_dir}: its {marker} is not that of a {kind} (kind {info.get('kind')!r}); refusing "
+            f"to replace it, choose another --out"
+        )
     inventory = info.get("inventory")
     if not isinstance(inventory, list):
-        raise SteerfeelError(f"{out_dir}: its {marker} lists no inventory of what steerfeel wrote (an older or "
-                             f"hand-made directory); refusing to replace it: remove it yourself, or choose another "
-                             f"--out")
+        raise SteerfeelError(
+            f"{out_dir}: its {marker} lists no inventory of what steerfeel wrote (an older or "
+            f"hand-made directory); refusing to replace it: remove it yourself, or choose another "
+            f"--out"
+        )
     known = set(map(str, inventory)) | {marker}
     extra = sorted(p.name for p in out_dir.iterdir() if p.name not in known)
     if extra:
-        raise SteerfeelError(f"{out_dir}: holds {extra[0]!r}, which steerfeel did not write there; refusing to "
-                             f"replace the directory, choose another --out")
+        raise SteerfeelError(
+            f"{out_dir}: holds {extra[0]!r}, which steerfeel did not write there; refusing to "
+            f"replace the directory, choose another --out"
+        )
 
 
 def check_output_directory(out_dir, *, overwrite: bool = False, marker: str | None = DEFAULT_MARKER) -> None:
@@ -709,8 +724,9 @@ def _remove_stale(parent: Path, name: str):
     for p in parent.iterdir() if parent.is_dir() else ():
         if stale.match(p.name) and p.is_dir() and not p.is_symlink():
             shutil.rmtree(p, ignore_errors=True)
-            warnings.warn(f"{parent / name}: removed {p.name}, left by an interrupted run", CleanupWarning,
-                          stacklevel=3)
+            warnings.warn(
+                f"{parent / name}: removed {p.name}, left by an interrupted run", CleanupWarning, stacklevel=3
+            )
 
 
 @contextmanager
@@ -768,8 +784,7 @@ def atomic_directory(out_dir, *, overwrite: bool = False, marker: str | None = D
         try:
             tmp.mkdir()
         except OSError as exc:
-            raise SteerfeelError(f"{out_dir}: cannot create directory ({exc.strerror or type(exc).__name__})") \
-                from None
+            raise SteerfeelError(f"{out_dir}: cannot create directory ({exc.strerror or type(exc).__name__})") from None
         try:
             yield tmp
             if marker is not None:
@@ -793,8 +808,30 @@ def atomic_directory(out_dir, *, overwrite: bool = False, marker: str | None = D
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
         except OSError as exc:
-            raise SteerfeelError(f"{out_dir}: cannot write directory ({exc.strerror or type(exc).__name__})") \
-                from None
+            raise SteerfeelError(f"{out_dir}: cannot write directory ({exc.strerror or type(exc).__name__})") from None
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
+
+
+def make_output_directory(path, *, option="--out"):
+    """Create the output directory ``path`` and its parents (an existing one is kept).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The directory.
+    option : str
+        Name of ``path`` in messages.
+
+    Raises
+    ------
+    SteerfeelError
+        The directory cannot be created.
+    """
+    try:
+        pathlib.Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SteerfeelError(
+            f"{option} {path}: cannot create directory ({exc.strerror or type(exc).__name__})"
+        ) from None

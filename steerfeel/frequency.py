@@ -65,9 +65,21 @@ from steerfeel.driver import CLOSED_LOOP_INPUTS, CLOSED_LOOP_OUTPUTS, DriverMode
 from steerfeel.errors import ParameterError, UnstableClosedLoop
 from steerfeel.signals import SIGNAL_UNITS
 
-__all__ = ["FrequencyResponse", "FrequencyBand", "BandValues", "LoopMargins", "VISUAL_CHANNELS",
-           "closed_loop_response", "driver_response", "open_visual_loop", "path_loop_margins",
-           "loop_transfer", "evaluate_ss", "frequency_grid", "transfer_unit"]
+__all__ = [
+    "FrequencyResponse",
+    "FrequencyBand",
+    "BandValues",
+    "LoopMargins",
+    "VISUAL_CHANNELS",
+    "closed_loop_response",
+    "driver_response",
+    "open_visual_loop",
+    "path_loop_margins",
+    "loop_transfer",
+    "evaluate_ss",
+    "frequency_grid",
+    "transfer_unit",
+]
 
 VISUAL_CHANNELS = ("e", "psi")
 """tuple of str: the driver's visual channels, the loop cuts of :func:`open_visual_loop`."""
@@ -172,17 +184,32 @@ class FrequencyResponse:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (``real`` and ``imag`` lists per key)."""
-        return {"omega": self.omega.tolist(), "outputs": list(self.outputs), "inputs": list(self.inputs),
-                "real": self.values.real.tolist(), "imag": self.values.imag.tolist(), "dt": self.dt,
-                "system": self.system, "trial": self.trial, "n_unstable_poles": self.n_unstable_poles}
+        return {
+            "omega": self.omega.tolist(),
+            "outputs": list(self.outputs),
+            "inputs": list(self.inputs),
+            "real": self.values.real.tolist(),
+            "imag": self.values.imag.tolist(),
+            "dt": self.dt,
+            "system": self.system,
+            "trial": self.trial,
+            "n_unstable_poles": self.n_unstable_poles,
+        }
 
     @classmethod
-    def from_dict(cls, d) -> "FrequencyResponse":
+    def from_dict(cls, d) -> FrequencyResponse:
         """Inverse of :meth:`to_dict`."""
         values = np.asarray(d["real"], float) + 1j * np.asarray(d["imag"], float)
-        return cls(omega=np.asarray(d["omega"], float), outputs=tuple(d["outputs"]), inputs=tuple(d["inputs"]),
-                   values=values, dt=float(d["dt"]), system=d.get("system", ""), trial=d.get("trial"),
-                   n_unstable_poles=int(d.get("n_unstable_poles", 0)))
+        return cls(
+            omega=np.asarray(d["omega"], float),
+            outputs=tuple(d["outputs"]),
+            inputs=tuple(d["inputs"]),
+            values=values,
+            dt=float(d["dt"]),
+            system=d.get("system", ""),
+            trial=d.get("trial"),
+            n_unstable_poles=int(d.get("n_unstable_poles", 0)),
+        )
 
 
 class BandValues(NamedTuple):
@@ -259,26 +286,44 @@ class FrequencyBand:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict."""
+
         def bv(b):
             return {"median": b.median.tolist(), "lower": b.lower.tolist(), "upper": b.upper.tolist()}
 
-        return {"nominal": self.nominal.to_dict(), "magnitude": {k: bv(v) for k, v in self.magnitude.items()},
-                "phase": {k: bv(v) for k, v in self.phase.items()}, "level": self.level, "method": self.method,
-                "n_draws": self.n_draws, "n_unstable": self.n_unstable, "n_invalid": self.n_invalid,
-                "seed": self.seed, "names": list(self.names), "notes": list(self.notes)}
+        return {
+            "nominal": self.nominal.to_dict(),
+            "magnitude": {k: bv(v) for k, v in self.magnitude.items()},
+            "phase": {k: bv(v) for k, v in self.phase.items()},
+            "level": self.level,
+            "method": self.method,
+            "n_draws": self.n_draws,
+            "n_unstable": self.n_unstable,
+            "n_invalid": self.n_invalid,
+            "seed": self.seed,
+            "names": list(self.names),
+            "notes": list(self.notes),
+        }
 
     @classmethod
-    def from_dict(cls, d) -> "FrequencyBand":
+    def from_dict(cls, d) -> FrequencyBand:
         """Inverse of :meth:`to_dict`."""
+
         def bv(x):
             return BandValues(*(np.asarray(x[k], float) for k in ("median", "lower", "upper")))
 
-        return cls(nominal=FrequencyResponse.from_dict(d["nominal"]),
-                   magnitude={k: bv(v) for k, v in d["magnitude"].items()},
-                   phase={k: bv(v) for k, v in d["phase"].items()}, level=float(d["level"]), method=d["method"],
-                   n_draws=int(d.get("n_draws", 0)), n_unstable=int(d.get("n_unstable", 0)),
-                   n_invalid=int(d.get("n_invalid", 0)), seed=d.get("seed"), names=tuple(d.get("names", ())),
-                   notes=tuple(d.get("notes", ())))
+        return cls(
+            nominal=FrequencyResponse.from_dict(d["nominal"]),
+            magnitude={k: bv(v) for k, v in d["magnitude"].items()},
+            phase={k: bv(v) for k, v in d["phase"].items()},
+            level=float(d["level"]),
+            method=d["method"],
+            n_draws=int(d.get("n_draws", 0)),
+            n_unstable=int(d.get("n_unstable", 0)),
+            n_invalid=int(d.get("n_invalid", 0)),
+            seed=d.get("seed"),
+            names=tuple(d.get("names", ())),
+            notes=tuple(d.get("notes", ())),
+        )
 
 
 @dataclass(frozen=True)
@@ -391,8 +436,7 @@ def _check_omega(omega, dt) -> np.ndarray:
         raise ParameterError("omega must be finite")
     nyq = math.pi / dt
     if np.any(w <= 0.0) or np.any(w > nyq * (1 + 1e-12)):
-        raise ParameterError(f"omega must lie in (0, pi/dt] = (0, {nyq:.6g}] rad/s, got [{w.min():.6g}, "
-                             f"{w.max():.6g}]")
+        raise ParameterError(f"omega must lie in (0, pi/dt] = (0, {nyq:.6g}] rad/s, got [{w.min():.6g}, {w.max():.6g}]")
     return w
 
 
@@ -449,9 +493,27 @@ class _Evaluator:
         for i in range(n - 1, -1, -1):
             acc = np.repeat(self.Bt[i][:, None], z.size, axis=1)
             if i + 1 < n:
-                acc += np.tensordot(T[i, i + 1:], X[i + 1:], axes=(0, 0))
+                acc += np.tensordot(T[i, i + 1 :], X[i + 1 :], axes=(0, 0))
             X[i] = acc / (z - T[i, i])
         return out + np.tensordot(self.Ct, X, axes=(1, 0))
+
+
+def _response(A, B, C, D, omega, trial, *, outputs, inputs, system, n_unstable_poles) -> FrequencyResponse:
+    """The :class:`FrequencyResponse` of the state-space model ``(A, B, C, D)`` of ``trial`` at ``omega`` [rad/s].
+
+    ``B``, ``C``, ``D`` are those of the ``inputs`` and ``outputs`` alone;
+    ``system`` and ``n_unstable_poles`` describe the model.
+    """
+    return FrequencyResponse(
+        omega=omega,
+        outputs=outputs,
+        inputs=inputs,
+        values=evaluate_ss(A, B, C, D, omega, trial.dt),
+        dt=trial.dt,
+        system=system,
+        trial=trial.number,
+        n_unstable_poles=n_unstable_poles,
+    )
 
 
 def _model(params, trial, model):
@@ -485,8 +547,9 @@ def _names(values, known, what):
     return values
 
 
-def closed_loop_response(params, trial, *, omega, outputs=("theta_sw",), inputs=("r", "T_d"),
-                         model: DriverModel | None = None) -> FrequencyResponse:
+def closed_loop_response(
+    params, trial, *, omega, outputs=("theta_sw",), inputs=("r", "T_d"), model: DriverModel | None = None
+) -> FrequencyResponse:
     """Frequency responses of the closed loop: ``theta_sw/r`` and ``theta_sw/T_d``.
 
     The discrete closed loop of :meth:`steerfeel.DriverModel.closed_loop`
@@ -535,13 +598,13 @@ def closed_loop_response(params, trial, *, omega, outputs=("theta_sw",), inputs=
     A, B, C, D = model.matrices()
     rows = [CLOSED_LOOP_OUTPUTS.index(o) for o in outputs]
     cols = [CLOSED_LOOP_INPUTS.index(i) for i in inputs]
-    G = evaluate_ss(A, B[:, cols], C[rows], D[np.ix_(rows, cols)], w, trial.dt)
-    return FrequencyResponse(omega=w, outputs=outputs, inputs=inputs, values=G, dt=trial.dt,
-                             system="closed loop", trial=trial.number, n_unstable_poles=0)
+    B, C, D = B[:, cols], C[rows], D[np.ix_(rows, cols)]
+    return _response(A, B, C, D, w, trial, outputs=outputs, inputs=inputs, system="closed loop", n_unstable_poles=0)
 
 
-def open_visual_loop(params, trial, *, channels=VISUAL_CHANNELS, model: DriverModel | None = None
-                     ) -> control.StateSpace:
+def open_visual_loop(
+    params, trial, *, channels=VISUAL_CHANNELS, model: DriverModel | None = None
+) -> control.StateSpace:
     """The closed loop with the driver's visual input(s) cut.
 
     For each channel ``c`` in ``channels`` (``e``, ``psi``) the first tap of
@@ -595,13 +658,22 @@ def open_visual_loop(params, trial, *, channels=VISUAL_CHANNELS, model: DriverMo
         B[tap] = 0.0
         Bin[tap, j] = 1.0
     Dfull = np.hstack([np.zeros((C.shape[0], len(channels))), D])
-    return control.ss(A, np.hstack([Bin, B]), C, Dfull, trial.dt,
-                      inputs=[f"{c}_in" for c in channels] + list(CLOSED_LOOP_INPUTS),
-                      outputs=list(CLOSED_LOOP_OUTPUTS), states=states, name="open_visual_loop")
+    return control.ss(
+        A,
+        np.hstack([Bin, B]),
+        C,
+        Dfull,
+        trial.dt,
+        inputs=[f"{c}_in" for c in channels] + list(CLOSED_LOOP_INPUTS),
+        outputs=list(CLOSED_LOOP_OUTPUTS),
+        states=states,
+        name="open_visual_loop",
+    )
 
 
-def driver_response(params, trial, *, omega, outputs=("theta_sw", "u"), model: DriverModel | None = None
-                    ) -> FrequencyResponse:
+def driver_response(
+    params, trial, *, omega, outputs=("theta_sw", "u"), model: DriverModel | None = None
+) -> FrequencyResponse:
     """Frequency response of the driver alone, from perceived path error and heading.
 
     The transfer from the driver's visual inputs -- the path error
@@ -654,15 +726,17 @@ def driver_response(params, trial, *, omega, outputs=("theta_sw", "u"), model: D
     w = _check_omega(omega, trial.dt)
     rows = [CLOSED_LOOP_OUTPUTS.index(o) for o in outputs]
     A = np.asarray(sys.A)
-    G = evaluate_ss(A, np.asarray(sys.B)[:, :2], np.asarray(sys.C)[rows], np.asarray(sys.D)[rows, :2], w,
-                    trial.dt)
-    return FrequencyResponse(omega=w, outputs=outputs, inputs=VISUAL_CHANNELS, values=G, dt=trial.dt,
-                             system="driver alone (visual loops cut at e, psi)", trial=trial.number,
-                             n_unstable_poles=_n_unstable(A))
+    B, C, D = np.asarray(sys.B)[:, :2], np.asarray(sys.C)[rows], np.asarray(sys.D)[rows, :2]
+    system = "driver alone (visual loops cut at e, psi)"
+    return _response(
+        A, B, C, D, w, trial, outputs=outputs, inputs=VISUAL_CHANNELS, system=system, n_unstable_poles=_n_unstable(A)
+    )
 
 
-_CUT = ("loop broken at the driver's lateral-error input (the signal e = y - r entering the visual delay "
-        "line); L = -e/e_in with the heading, muscle-spindle, reflex and tyre-force loops closed")
+_CUT = (
+    "loop broken at the driver's lateral-error input (the signal e = y - r entering the visual delay "
+    "line); L = -e/e_in with the heading, muscle-spindle, reflex and tyre-force loops closed"
+)
 
 
 def loop_transfer(params, trial, *, model: DriverModel | None = None) -> control.StateSpace:
@@ -675,9 +749,17 @@ def loop_transfer(params, trial, *, model: DriverModel | None = None) -> control
     """
     sys = open_visual_loop(params, trial, channels=("e",), model=model)
     row = CLOSED_LOOP_OUTPUTS.index("e")
-    return control.ss(sys.A, np.asarray(sys.B)[:, :1], -np.asarray(sys.C)[row:row + 1], np.zeros((1, 1)),
-                      trial.dt, inputs=["e_in"], outputs=["y_L"], states=list(sys.state_labels),
-                      name="path_loop")
+    return control.ss(
+        sys.A,
+        np.asarray(sys.B)[:, :1],
+        -np.asarray(sys.C)[row : row + 1],
+        np.zeros((1, 1)),
+        trial.dt,
+        inputs=["e_in"],
+        outputs=["y_L"],
+        states=list(sys.state_labels),
+        name="path_loop",
+    )
 
 
 def path_loop_margins(params, trial, *, omega=None, model: DriverModel | None = None) -> LoopMargins:
@@ -751,14 +833,25 @@ def path_loop_margins(params, trial, *, omega=None, model: DriverModel | None = 
     else:
         gain_margin, w_pc = float("inf"), None
     isl = int(np.argmin(np.abs(1.0 + L)))
-    common = dict(crossovers=tuple(crossings), phase_margins=tuple(pms), gain_margin=gain_margin,
-                  phase_crossover_frequency=w_pc, stability_margin=float(np.abs(1.0 + L[isl])),
-                  stability_margin_frequency=float(w[isl]), omega_range=band, closed_loop_stable=model.is_stable,
-                  n_unstable_open_loop_poles=n_unst, n_integrators=n_int, cut=_CUT)
+    common = dict(
+        crossovers=tuple(crossings),
+        phase_margins=tuple(pms),
+        gain_margin=gain_margin,
+        phase_crossover_frequency=w_pc,
+        stability_margin=float(np.abs(1.0 + L[isl])),
+        stability_margin_frequency=float(w[isl]),
+        omega_range=band,
+        closed_loop_stable=model.is_stable,
+        n_unstable_open_loop_poles=n_unst,
+        n_integrators=n_int,
+        cut=_CUT,
+    )
     if not crossings:
         mag = np.abs(L)
         side = "above" if mag.min() > 1.0 else "below"
-        reason = (f"no crossover: |L| stays {side} 1 in [{band[0]:.4g}, {band[1]:.4g}] rad/s "
-                  f"(|L| from {mag.min():.3g} to {mag.max():.3g})")
+        reason = (
+            f"no crossover: |L| stays {side} 1 in [{band[0]:.4g}, {band[1]:.4g}] rad/s "
+            f"(|L| from {mag.min():.3g} to {mag.max():.3g})"
+        )
         return LoopMargins(None, None, reason, **common)
     return LoopMargins(crossings[-1], pms[-1], "", **common)

@@ -47,9 +47,20 @@ import numpy as np
 import scipy.io
 
 from steerfeel.errors import DataError, ParameterError, SteerfeelWarning
-from steerfeel.files import (JSON_MAX_DEPTH, LOCK_NAME, TMP_PATTERN, atomic_open, atomic_write_json,
-                             atomic_write_text, check_lock, check_output_file, dumps_json, loads_json, output_lock,
-                             remove_temporary_files)
+from steerfeel.files import (
+    JSON_MAX_DEPTH,
+    LOCK_NAME,
+    TMP_PATTERN,
+    atomic_open,
+    atomic_write_json,
+    atomic_write_text,
+    check_lock,
+    check_output_file,
+    dumps_json,
+    loads_json,
+    output_lock,
+    remove_temporary_files,
+)
 from steerfeel.files import display_path as _src
 from steerfeel.files import os_reason as _os_reason
 from steerfeel.files import shorten as _short
@@ -64,6 +75,7 @@ __all__ = [
     "check_sampling",
     "resample_uniform",
     "read_trial_data",
+    "load_mat",
     "write_trial_data",
     "atomic_open",
     "atomic_write_text",
@@ -160,18 +172,14 @@ def _normalize_sampling_option(sampling):
         return None
     if isinstance(sampling, str) and sampling in SAMPLING_OPTIONS:
         return None if sampling == "auto" else sampling
-    raise ParameterError(
-        f"--sampling: unknown value {sampling!r} (allowed: {', '.join(SAMPLING_OPTIONS)})"
-    )
+    raise ParameterError(f"--sampling: unknown value {sampling!r} (allowed: {', '.join(SAMPLING_OPTIONS)})")
 
 
 def _check_min_duration(min_duration):
     if min_duration is None:
         return None
     if not _is_real(min_duration) or not math.isfinite(min_duration) or min_duration <= 0:
-        raise ParameterError(
-            f"--min-duration: expected a positive number of seconds, got {min_duration!r}"
-        )
+        raise ParameterError(f"--min-duration: expected a positive number of seconds, got {min_duration!r}")
     return float(min_duration)
 
 
@@ -280,9 +288,7 @@ def check_sampling(time, *, sampling=None, source="<data>"):
             )
 
     n_out = n if action == "mean" else _grid_size(t[0], t[-1], dt)
-    return SamplingInfo(
-        dt=dt, jitter=jitter, action=action, n_samples=n_out, forced=forced is not None
-    )
+    return SamplingInfo(dt=dt, jitter=jitter, action=action, n_samples=n_out, forced=forced is not None)
 
 
 def resample_uniform(time, signals, dt):
@@ -318,9 +324,7 @@ def resample_uniform(time, signals, dt):
     for name, values in signals.items():
         x = np.asarray(values, dtype=float)
         if x.shape != t.shape:
-            raise DataError(
-                f"<data>: column {name!r} has {x.size} samples but 'time' has {t.size}"
-            )
+            raise DataError(f"<data>: column {name!r} has {x.size} samples but 'time' has {t.size}")
         out[name] = np.interp(grid, t, x)
     return grid, out
 
@@ -337,9 +341,7 @@ def _validate_metadata(meta, source):
     out = dict(meta)
 
     def bad(key, expected):
-        raise DataError(
-            f"{source}: metadata {key!r}: expected {expected}, got {_short(repr(out[key]))}"
-        )
+        raise DataError(f"{source}: metadata {key!r}: expected {expected}, got {_short(repr(out[key]))}")
 
     for key in out:
         if not isinstance(key, str) or not _META_KEY.match(key):
@@ -365,9 +367,7 @@ def _validate_metadata(meta, source):
                 bad(key, "a positive number of seconds or null")
     if "units" in out and out["units"] is not None:
         units = out["units"]
-        if not isinstance(units, dict) or not all(
-            isinstance(k, str) and isinstance(v, str) for k, v in units.items()
-        ):
+        if not isinstance(units, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in units.items()):
             bad("units", "an object of signal name to unit string")
         out["units"] = dict(units)
     if "windows" in out and out["windows"] is not None:
@@ -479,9 +479,7 @@ class TrialData:
                 raise DataError(f"{source}: 'time' is the time vector, not a signal")
             x = np.asarray(values, dtype=float)
             if x.ndim != 1 or x.size != t.size:
-                raise DataError(
-                    f"{source}: column {name!r} has shape {x.shape} but 'time' has {t.size} samples"
-                )
+                raise DataError(f"{source}: column {name!r} has shape {x.shape} but 'time' has {t.size} samples")
             sigs[name] = x
         missing = [c for c in self.required_columns if c != "time" and c not in sigs]
         if missing:
@@ -517,9 +515,7 @@ class TrialData:
         try:
             return self.signals[name]
         except KeyError:
-            raise KeyError(
-                f"no signal {name!r} (signals: {', '.join(self.signals)})"
-            ) from None
+            raise KeyError(f"no signal {name!r} (signals: {', '.join(self.signals)})") from None
 
     def __contains__(self, name):
         return name == "time" or name in self.signals
@@ -593,8 +589,10 @@ class TrialData:
         dt = self.dt or 0.0
         eps = 1e-6 * dt
         source = self.metadata.get("file") or "<data>"
-        if self.n_samples == 0 or start < self.time[0] - eps - 1e-3 * dt or (
-            end > self.time[-1] + dt + eps + 1e-3 * dt
+        if (
+            self.n_samples == 0
+            or start < self.time[0] - eps - 1e-3 * dt
+            or (end > self.time[-1] + dt + eps + 1e-3 * dt)
         ):
             t0 = self.time[0] if self.n_samples else float("nan")
             t1 = self.time[-1] + dt if self.n_samples else float("nan")
@@ -639,26 +637,19 @@ class TrialData:
     @classmethod
     def from_csv(cls, path, *, sampling=None, min_duration=None, require_ids=False):
         """Read and validate a ``.csv`` trial file (see :func:`read_trial_data`)."""
-        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
-                         record_type=cls)
+        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids, record_type=cls)
 
     @classmethod
     def from_mat(cls, path, *, sampling=None, min_duration=None, require_ids=False):
         """Read and validate a ``.mat`` trial file (see :func:`read_trial_data`)."""
-        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
-                         record_type=cls)
+        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids, record_type=cls)
 
     # -- writing --------------------------------------------------------------
 
     def _columns(self, source):
         cols = ["time", *self.signals]
         for name in cols:
-            if (
-                "," in name
-                or name != name.strip()
-                or name.startswith("#")
-                or any(c in name for c in "\r\n\"'")
-            ):
+            if "," in name or name != name.strip() or name.startswith("#") or any(c in name for c in "\r\n\"'"):
                 raise DataError(f"{source}: signal name {name!r} cannot be a CSV column name")
         return cols
 
@@ -710,9 +701,7 @@ class TrialData:
         variables = {"time": self.time.reshape(-1, 1)}
         for name, values in self.signals.items():
             if not _MAT_NAME.match(name) or name == "metadata":
-                raise DataError(
-                    f"{source}: signal name {name!r} cannot be a MATLAB variable name"
-                )
+                raise DataError(f"{source}: signal name {name!r} cannot be a MATLAB variable name")
             variables[name] = values.reshape(-1, 1)
         variables["metadata"] = _json_dumps(self.metadata, source)
         with atomic_open(path, binary=True) as fh:
@@ -751,9 +740,11 @@ def _missing_columns_error(src, columns, required=REQUIRED_TRIAL_COLUMNS):
         hint = ""
         if len(columns) == 1 and any(d in columns[0] for d in ";\t|"):
             sep = next(d for d in ";\t|" if d in columns[0])
-            hint = (f"; the header looks {sep!r}-separated, but steerfeel's record files are comma-separated "
-                    f"(a raw log with its own separator is read through an experiment's [logs] table, "
-                    f"docs/experiment.md)")
+            hint = (
+                f"; the header looks {sep!r}-separated, but steerfeel's record files are comma-separated "
+                f"(a raw log with its own separator is read through an experiment's [logs] table, "
+                f"docs/experiment.md)"
+            )
         raise DataError(
             f"{src}: missing required column{plural} {', '.join(repr(c) for c in missing)} "
             f"(columns found: {', '.join(columns) if columns else 'none'}){hint}"
@@ -812,8 +803,7 @@ def _read_csv_header(fh, src):
         m = _META_LINE.match(line.rstrip())
         if m is None:
             raise DataError(
-                f"{src}: line {i}: malformed metadata line (expected '# key: <JSON value>'): "
-                f"{_short(repr(line))}"
+                f"{src}: line {i}: malformed metadata line (expected '# key: <JSON value>'): {_short(repr(line))}"
             )
         key, raw = m.group(1), m.group(2)
         if key in meta:
@@ -831,10 +821,7 @@ def _read_csv_header(fh, src):
     columns = [c.strip() for c in line.split(",")]
     for pos, name in enumerate(columns, start=1):
         if not name:
-            raise DataError(
-                f"{src}: line {i}: malformed column header row: empty column name "
-                f"at position {pos}"
-            )
+            raise DataError(f"{src}: line {i}: malformed column header row: empty column name at position {pos}")
         try:
             float(name)
         except ValueError:
@@ -896,10 +883,7 @@ def _scan_csv_rows(fh, src, columns):
             continue
         cells = line.split(",")
         if len(cells) != ncol:
-            raise DataError(
-                f"{src}: row {k}: {len(cells)} values but {ncol} columns "
-                f"({', '.join(columns)})"
-            )
+            raise DataError(f"{src}: row {k}: {len(cells)} values but {ncol} columns ({', '.join(columns)})")
         for name, cell in zip(columns, cells):
             try:
                 if "_" in cell:  # Python's float() reads 1_000; a data file should not
@@ -909,9 +893,40 @@ def _scan_csv_rows(fh, src, columns):
                 if not cell.strip():
                     raise DataError(f"{src}: column {name!r}, row {k}: value is empty") from None
                 raise DataError(
-                    f"{src}: column {name!r}, row {k}: value {_short(repr(cell.strip()))} is not "
-                    f"a number"
+                    f"{src}: column {name!r}, row {k}: value {_short(repr(cell.strip()))} is not a number"
                 ) from None
+
+
+def load_mat(source) -> dict:
+    """The variables of a MATLAB ``.mat`` file (v4 to v7), as :func:`scipy.io.loadmat` reads them.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    dict
+        ``name -> ndarray`` (not squeezed; char arrays as strings), with
+        loadmat's ``__header__``, ``__version__`` and ``__globals__`` entries.
+
+    Raises
+    ------
+    DataError
+        A missing or unreadable file, a MAT v7.3 (HDF5) file, a corrupt file.
+    """
+    try:
+        with open(source, "rb") as fh:
+            return scipy.io.loadmat(fh, squeeze_me=False, chars_as_strings=True)
+    except FileNotFoundError:
+        raise DataError(f"{source}: file not found") from None
+    except OSError as exc:
+        raise DataError(f"{source}: cannot read file ({_os_reason(exc)})") from exc
+    except NotImplementedError:
+        raise DataError(f"{source}: MAT v7.3 (HDF5) files are not supported; save with -v7 in MATLAB") from None
+    except Exception as exc:  # scipy raises various types on corrupt files
+        raise DataError(f"{source}: not a readable MAT file ({_short(exc)})") from None
 
 
 def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
@@ -919,25 +934,14 @@ def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
     _normalize_sampling_option(sampling)
     min_duration = _check_min_duration(min_duration)
     _check_file(src)
-    try:
-        with open(src, "rb") as fh:
-            contents = scipy.io.loadmat(fh, squeeze_me=False, chars_as_strings=True)
-    except OSError as exc:
-        raise DataError(f"{src}: cannot read file ({_os_reason(exc)})") from exc
-    except NotImplementedError:
-        raise DataError(
-            f"{src}: MAT v7.3 (HDF5) files are not supported; save with -v7 in MATLAB"
-        ) from None
-    except Exception as exc:  # scipy raises various types on corrupt files
-        raise DataError(f"{src}: not a readable MAT file ({_short(exc)})") from None
+    contents = load_mat(src)
 
     meta = {}
     if "metadata" in contents:
         raw = contents["metadata"]
         if not (isinstance(raw, np.ndarray) and raw.dtype.kind == "U" and raw.size <= 1):
             raise DataError(
-                f"{src}: variable 'metadata' must be a char row holding JSON "
-                f"(use char(jsonencode(s)) in MATLAB)"
+                f"{src}: variable 'metadata' must be a char row holding JSON (use char(jsonencode(s)) in MATLAB)"
             )
         text = str(raw.ravel()[0]) if raw.size else "{}"
         try:
@@ -945,9 +949,7 @@ def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
         except ValueError as exc:
             if isinstance(exc, DataError):
                 raise
-            raise DataError(
-                f"{src}: variable 'metadata' is not valid JSON ({getattr(exc, 'msg', exc)})"
-            ) from None
+            raise DataError(f"{src}: variable 'metadata' is not valid JSON ({getattr(exc, 'msg', exc)})") from None
         if not isinstance(meta, dict):
             raise DataError(f"{src}: variable 'metadata' must be a JSON object")
 
@@ -957,13 +959,9 @@ def _read_mat(path, *, sampling, min_duration, require_ids, record_type):
             continue
         if not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
             kind = value.dtype.kind if isinstance(value, np.ndarray) else type(value).__name__
-            raise DataError(
-                f"{src}: column {name!r}: not a real numeric vector (MATLAB data kind {kind!r})"
-            )
+            raise DataError(f"{src}: column {name!r}: not a real numeric vector (MATLAB data kind {kind!r})")
         if value.ndim > 2 or (value.ndim == 2 and min(value.shape) > 1):
-            raise DataError(
-                f"{src}: column {name!r}: not a vector (size {'x'.join(map(str, value.shape))})"
-            )
+            raise DataError(f"{src}: column {name!r}: not a vector (size {'x'.join(map(str, value.shape))})")
         columns.append(name)
         vectors.append(value.astype(float).ravel())
 
@@ -990,9 +988,7 @@ def _finish(src, columns, data, meta, sampling, min_duration, record_type):
         bad = ~np.isfinite(data)
         flat = int(np.argmax(bad.T.ravel()))  # the first row, then the leftmost column
         k, j = divmod(flat, data.shape[0])
-        raise DataError(
-            f"{src}: column {columns[j]!r}, row {k + 1}: value is {_nonfinite_name(data[j, k])}"
-        )
+        raise DataError(f"{src}: column {columns[j]!r}, row {k + 1}: value is {_nonfinite_name(data[j, k])}")
     if data.size and (data.max() > MAX_MAGNITUDE or data.min() < -MAX_MAGNITUDE):
         flat = int(np.argmax((np.abs(data) > MAX_MAGNITUDE).T.ravel()))
         k, j = divmod(flat, data.shape[0])
@@ -1100,14 +1096,14 @@ def read_trial_data(path, *, sampling=None, min_duration=None, require_ids=False
     src = _src(path)
     ext = _extension(src)
     if ext == ".csv":
-        return _read_csv(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
-                         record_type=record_type)
+        return _read_csv(
+            path, sampling=sampling, min_duration=min_duration, require_ids=require_ids, record_type=record_type
+        )
     if ext == ".mat":
-        return _read_mat(path, sampling=sampling, min_duration=min_duration, require_ids=require_ids,
-                         record_type=record_type)
-    raise DataError(
-        f"{src}: unknown file type {ext or '(no extension)'!r} (expected .csv or .mat)"
-    )
+        return _read_mat(
+            path, sampling=sampling, min_duration=min_duration, require_ids=require_ids, record_type=record_type
+        )
+    raise DataError(f"{src}: unknown file type {ext or '(no extension)'!r} (expected .csv or .mat)")
 
 
 def write_trial_data(data, path):
@@ -1133,9 +1129,7 @@ def write_trial_data(data, path):
     elif ext == ".mat":
         data.to_mat(path)
     else:
-        raise DataError(
-            f"{src}: unknown file type {ext or '(no extension)'!r} (expected .csv or .mat)"
-        )
+        raise DataError(f"{src}: unknown file type {ext or '(no extension)'!r} (expected .csv or .mat)")
 
 
 class LaneChangeRecord(TrialData):

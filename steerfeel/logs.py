@@ -27,7 +27,7 @@ The decimation filter is a Kaiser-window FIR with 80 dB stopband
 attenuation, passband edge at 0.8 and stopband edge at 1.2 times the new
 Nyquist frequency; its passband error (the deviation of the zero-phase gain
 from 1) is below :data:`PASSBAND_ERROR` up to :data:`PASSBAND_EDGE` times the
-new Nyquist frequency (tests/test_logs.py measures it).  Aliasing into that
+new Nyquist frequency (tests/model/test_logs.py measures it).  Aliasing into that
 band is attenuated by at least 80 dB.
 """
 
@@ -44,10 +44,21 @@ import scipy.io
 import scipy.signal
 
 from steerfeel.errors import DataError, ParameterError
-from steerfeel.io import SamplingWarning, check_sampling, resample_uniform
+from steerfeel.io import SamplingWarning, check_sampling, load_mat, resample_uniform
 
-__all__ = ["UNITS", "LOG_SIGNALS", "PASSBAND_EDGE", "PASSBAND_ERROR", "RATIO_RTOL", "Channel", "LogFormat",
-           "LogReport", "decimate", "decimation_filter", "read_log"]
+__all__ = [
+    "UNITS",
+    "LOG_SIGNALS",
+    "PASSBAND_EDGE",
+    "PASSBAND_ERROR",
+    "RATIO_RTOL",
+    "Channel",
+    "LogFormat",
+    "LogReport",
+    "decimate",
+    "decimation_filter",
+    "read_log",
+]
 
 UNITS = {
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6},
@@ -58,8 +69,7 @@ UNITS = {
 }
 """dict: unit name -> factor to SI, by dimension (time [s], angle [rad], length [m], torque [N m], force [N])."""
 
-LOG_SIGNALS = {"time": "time", "theta_sw": "angle", "r": "length", "T_d": "torque", "F_y": "force",
-               "M_z": "torque"}
+LOG_SIGNALS = {"time": "time", "theta_sw": "angle", "r": "length", "T_d": "torque", "F_y": "force", "M_z": "torque"}
 """dict of str to str: the signals a raw log can supply, and their dimension (see :data:`UNITS`)."""
 
 _SI = {"time": "s", "angle": "rad", "length": "m", "torque": "N m", "force": "N"}
@@ -138,8 +148,10 @@ class LogFormat:
                 raise ParameterError(f"[logs]: unknown signal {name!r} (known: {', '.join(LOG_SIGNALS)})")
             dim = LOG_SIGNALS[name]
             if ch.unit not in UNITS[dim]:
-                raise ParameterError(f"[logs] {name}: unknown unit {ch.unit!r} for a {dim} (known: "
-                                     f"{', '.join(repr(u) for u in UNITS[dim])})")
+                raise ParameterError(
+                    f"[logs] {name}: unknown unit {ch.unit!r} for a {dim} (known: "
+                    f"{', '.join(repr(u) for u in UNITS[dim])})"
+                )
             if ch.sign not in (1.0, -1.0):
                 raise ParameterError(f"[logs] {name}: sign must be 1 or -1, got {ch.sign!r}")
             if not (math.isfinite(ch.scale) and ch.scale > 0):
@@ -158,13 +170,16 @@ class LogFormat:
         offsets = tuple(self.offsets)
         for name in offsets:
             if name not in chans or name == "time":
-                raise ParameterError(f"[logs] offsets: {name!r} is not a mapped signal other than time "
-                                     f"(mapped: {', '.join(n for n in chans if n != 'time')})")
+                raise ParameterError(
+                    f"[logs] offsets: {name!r} is not a mapped signal other than time "
+                    f"(mapped: {', '.join(n for n in chans if n != 'time')})"
+                )
         if len(set(offsets)) != len(offsets):
             raise ParameterError("[logs] offsets: a channel is listed twice")
-        if not isinstance(self.delimiter, str) or len(self.delimiter) != 1 or self.delimiter in "\r\n\"#.-+0123456789eE":
-            raise ParameterError(f"[logs] delimiter: expected one character such as ',', ';' or a tab, got "
-                                 f"{self.delimiter!r}")
+        if not isinstance(self.delimiter, str) or len(self.delimiter) != 1 or self.delimiter in '\r\n"#.-+0123456789eE':
+            raise ParameterError(
+                f"[logs] delimiter: expected one character such as ',', ';' or a tab, got {self.delimiter!r}"
+            )
         for key in ("header_row", "data_row"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
@@ -184,7 +199,7 @@ class LogFormat:
         return tuple(n for n in self.channels if n != "time")
 
     @classmethod
-    def from_dict(cls, data: dict) -> "LogFormat":
+    def from_dict(cls, data: dict) -> LogFormat:
         """From the ``[logs]`` table of an experiment file (unknown keys refused).
 
         A channel is a column name (SI unit) or a table ``{column, unit, sign,
@@ -207,8 +222,9 @@ class LogFormat:
                 chans[name] = Channel(spec, si)
                 continue
             if not isinstance(spec, dict):
-                raise ParameterError(f"[logs] {name}: expected a column name or {{ column = ..., unit = ... }}, "
-                                     f"got {spec!r}")
+                raise ParameterError(
+                    f"[logs] {name}: expected a column name or {{ column = ..., unit = ... }}, got {spec!r}"
+                )
             bad = sorted(set(spec) - {"column", "unit", "sign", "scale"})
             if bad:
                 raise ParameterError(f"[logs] {name}: unknown key {bad[0]!r} (known: column, unit, sign, scale)")
@@ -230,8 +246,9 @@ class LogFormat:
         delimiter = data.get("delimiter", ",")
         header_row = data.get("header_row", 1)
         data_row = data.get("data_row", 0)
-        return cls(channels=chans, offsets=tuple(offsets), delimiter=delimiter, header_row=header_row,
-                   data_row=data_row)
+        return cls(
+            channels=chans, offsets=tuple(offsets), delimiter=delimiter, header_row=header_row, data_row=data_row
+        )
 
     def to_dict(self) -> dict:
         """The ``[logs]`` table (inverse of :meth:`from_dict`)."""
@@ -285,9 +302,16 @@ class LogReport:
     trimmed: float = 0.0
 
     def to_dict(self) -> dict:
-        return {"log_dt": self.log_dt, "jitter": self.jitter, "action": self.action, "ratio": list(self.ratio),
-                "n_log": self.n_log, "offsets": dict(self.offsets), "absent": list(self.absent),
-                "trimmed": self.trimmed}
+        return {
+            "log_dt": self.log_dt,
+            "jitter": self.jitter,
+            "action": self.action,
+            "ratio": list(self.ratio),
+            "n_log": self.n_log,
+            "offsets": dict(self.offsets),
+            "absent": list(self.absent),
+            "trimmed": self.trimmed,
+        }
 
 
 # ----------------------------------------------------------------------------
@@ -326,8 +350,10 @@ def decimate(x, up: int, down: int) -> np.ndarray:
 def _ratio(dt, log_dt, source):
     q = dt / log_dt
     if q < 1.0 - RATIO_RTOL:
-        raise DataError(f"{source}: the log is sampled every {log_dt:.6g} s, slower than the experiment's "
-                        f"analysis period dt = {dt:.6g} s; declare a larger dt or log faster")
+        raise DataError(
+            f"{source}: the log is sampled every {log_dt:.6g} s, slower than the experiment's "
+            f"analysis period dt = {dt:.6g} s; declare a larger dt or log faster"
+        )
     if abs(q - round(q)) <= RATIO_RTOL * q:
         return 1, int(round(q))
     frac = Fraction(q).limit_denominator(1000)
@@ -403,8 +429,10 @@ def _locate_bad_cell(fh, fmt, columns, index, source):
                 raise DataError(f"{source}: line {k}: empty row")
             cells = _split(line, fmt.delimiter)
             if len(cells) <= max(index):
-                raise DataError(f"{source}: line {k}: {len(cells)} values, but column {columns[max(index)]!r} is "
-                                f"number {max(index) + 1}")
+                raise DataError(
+                    f"{source}: line {k}: {len(cells)} values, but column {columns[max(index)]!r} is "
+                    f"number {max(index) + 1}"
+                )
             for j in index:
                 cell = cells[j]
                 try:
@@ -412,39 +440,34 @@ def _locate_bad_cell(fh, fmt, columns, index, source):
                         raise ValueError
                     float(cell)
                 except ValueError:
-                    raise DataError(f"{source}: line {k}, column {columns[j]!r}: {cell[:40]!r} is not a "
-                                    f"number") from None
+                    raise DataError(
+                        f"{source}: line {k}, column {columns[j]!r}: {cell[:40]!r} is not a number"
+                    ) from None
     except UnicodeDecodeError:
         raise DataError(f"{source}: not a UTF-8 text file") from None
 
 
 def _mat_contents(source):
-    try:
-        with open(source, "rb") as fh:
-            contents = scipy.io.loadmat(fh, squeeze_me=False)
-    except FileNotFoundError:
-        raise DataError(f"{source}: file not found") from None
-    except OSError as exc:
-        raise DataError(f"{source}: cannot read file ({exc.strerror or type(exc).__name__})") from None
-    except NotImplementedError:
-        raise DataError(f"{source}: MAT v7.3 (HDF5) files are not supported; save with -v7 in MATLAB") from None
-    except Exception as exc:  # scipy raises various types on corrupt files
-        raise DataError(f"{source}: not a readable MAT file ({str(exc).splitlines()[0][:60]})") from None
-    return {k: v for k, v in contents.items() if not k.startswith("__")}
+    return {k: v for k, v in load_mat(source).items() if not k.startswith("__")}
 
 
 def _mat_columns(source, contents, wanted):
     out = {}
     for c in wanted:
         v = contents[c]
-        if not isinstance(v, np.ndarray) or v.dtype.kind not in "biuf" or v.ndim > 2 or \
-                (v.ndim == 2 and min(v.shape) > 1):
+        if (
+            not isinstance(v, np.ndarray)
+            or v.dtype.kind not in "biuf"
+            or v.ndim > 2
+            or (v.ndim == 2 and min(v.shape) > 1)
+        ):
             raise DataError(f"{source}: variable {c!r} is not a real numeric vector")
         out[c] = v.astype(float).ravel()
     sizes = {a.size for a in out.values()}
     if len(sizes) > 1:
-        raise DataError(f"{source}: the variables have different lengths "
-                        f"({', '.join(f'{c} {a.size}' for c, a in out.items())})")
+        raise DataError(
+            f"{source}: the variables have different lengths ({', '.join(f'{c} {a.size}' for c, a in out.items())})"
+        )
     return out
 
 
@@ -515,8 +538,7 @@ def read_log(path, fmt: LogFormat, *, dt: float, duration: float, excited=(), wi
             raise _missing_column(source, fmt.channels[s].column, columns, header, fmt, what)
     absent = tuple(s for s in fmt.channels if s not in present)
     wanted = [fmt.channels[s].column for s in present]
-    cols = _read_csv_columns(source, fmt, columns, wanted) if ext == ".csv" else \
-        _mat_columns(source, contents, wanted)
+    cols = _read_csv_columns(source, fmt, columns, wanted) if ext == ".csv" else _mat_columns(source, contents, wanted)
     signals_wanted = present
     raw = {s: cols[fmt.channels[s].column] for s in signals_wanted}
     for s, x in raw.items():
@@ -536,9 +558,12 @@ def read_log(path, fmt: LogFormat, *, dt: float, duration: float, excited=(), wi
     up, down = _ratio(dt, info.dt, source)
     if (up, down) != (1, 1):
         if up != 1:
-            warnings.warn(f"{source}: the log's sample period {info.dt:.6g} s is not a whole fraction of dt = "
-                          f"{dt:.6g} s; resampled by {up}/{down} (rational polyphase resampling)", SamplingWarning,
-                          stacklevel=2)
+            warnings.warn(
+                f"{source}: the log's sample period {info.dt:.6g} s is not a whole fraction of dt = "
+                f"{dt:.6g} s; resampled by {up}/{down} (rational polyphase resampling)",
+                SamplingWarning,
+                stacklevel=2,
+            )
         names = list(values)
         stacked = decimate(np.column_stack([values[s] for s in names]), up, down)
         values = {s: stacked[:, j] for j, s in enumerate(names)}
@@ -547,8 +572,10 @@ def read_log(path, fmt: LogFormat, *, dt: float, duration: float, excited=(), wi
     need = max((float(end) for _, end in ends.values()), default=0.0)
     if n * dt < need - 0.5 * dt:
         last = max(ends, key=lambda w: ends[w][1])
-        raise DataError(f"{source}: log too short: {need:g} s needed (window {last!r} ends there), found "
-                        f"{n * dt:g} s at dt = {dt:g} s")
+        raise DataError(
+            f"{source}: log too short: {need:g} s needed (window {last!r} ends there), found "
+            f"{n * dt:g} s at dt = {dt:g} s"
+        )
     n_keep = min(n, int(round(float(duration) / dt)))
     trimmed = float((n - n_keep) * dt)
     values = {s: x[:n_keep] for s, x in values.items()}
@@ -569,6 +596,14 @@ def read_log(path, fmt: LogFormat, *, dt: float, duration: float, excited=(), wi
         elif s in ("r", "T_d") or s in fmt.channels:
             signals[s] = np.zeros(n_keep)
     signals["theta_sw"] = values["theta_sw"]
-    report = LogReport(log_dt=float(info.dt), jitter=float(info.jitter), action=info.action, ratio=(up, down),
-                       n_log=int(n_log), offsets=offsets, absent=absent, trimmed=trimmed)
+    report = LogReport(
+        log_dt=float(info.dt),
+        jitter=float(info.jitter),
+        action=info.action,
+        ratio=(up, down),
+        n_log=int(n_log),
+        offsets=offsets,
+        absent=absent,
+        trimmed=trimmed,
+    )
     return np.arange(n_keep) * float(dt), signals, report

@@ -29,8 +29,17 @@ from pathlib import Path
 from steerfeel.errors import DataError
 from steerfeel.files import loads_json
 
-__all__ = ["MANIFEST_JSON", "MANIFEST_CSV", "MANIFEST_HEADER", "DRIVER_ID", "ManifestEntry", "Manifest",
-           "read_manifest", "has_manifest", "check_driver_id"]
+__all__ = [
+    "MANIFEST_JSON",
+    "MANIFEST_CSV",
+    "MANIFEST_HEADER",
+    "DRIVER_ID",
+    "ManifestEntry",
+    "Manifest",
+    "read_manifest",
+    "has_manifest",
+    "check_driver_id",
+]
 
 MANIFEST_JSON = "manifest.json"
 MANIFEST_CSV = "manifest.csv"
@@ -92,8 +101,9 @@ def _inside(directory: Path, name, where):
         raise DataError(f"{where}: 'file' holds a NUL character")
     rel = Path(name)
     if rel.is_absolute() or name.startswith(("/", "\\")) or re.match(r"^[A-Za-z]:", name):
-        raise DataError(f"{where}: file {name!r} is an absolute path; manifest paths are relative to the manifest's "
-                        f"directory")
+        raise DataError(
+            f"{where}: file {name!r} is an absolute path; manifest paths are relative to the manifest's directory"
+        )
     root = directory.resolve()
     target = (directory / rel).resolve()
     if target != root and root not in target.parents:
@@ -108,8 +118,10 @@ def check_driver_id(value, where):
     if not isinstance(value, str) or not value.strip():
         raise DataError(f"{where}: 'driver' must be a non-empty string, got {value!r}")
     if not DRIVER_ID.match(value):
-        raise DataError(f"{where}: driver id {value[:80]!r} is not valid: 1 to 64 letters, digits, '.', '_' or '-', "
-                        f"starting with a letter or digit (it names the driver's results folder)")
+        raise DataError(
+            f"{where}: driver id {value[:80]!r} is not valid: 1 to 64 letters, digits, '.', '_' or '-', "
+            f"starting with a letter or digit (it names the driver's results folder)"
+        )
     return value
 
 
@@ -159,8 +171,9 @@ def _read_csv(directory: Path, path: Path) -> Manifest:
         raise DataError(f"{path}: empty; the first line must be {','.join(MANIFEST_HEADER)}")
     header = [c.strip() for c in rows[0]]
     if tuple(header) != MANIFEST_HEADER:
-        raise DataError(f"{path}: line 1: the header must be exactly {','.join(MANIFEST_HEADER)}, got "
-                        f"{','.join(header)[:80]!r}")
+        raise DataError(
+            f"{path}: line 1: the header must be exactly {','.join(MANIFEST_HEADER)}, got {','.join(header)[:80]!r}"
+        )
     out = []
     for k, row in enumerate(rows[1:], start=2):
         where = f"{path}: line {k}"
@@ -182,8 +195,10 @@ def _unique(entries, path):
     for e in entries:
         key = (e.driver, e.trial)
         if key in seen:
-            raise DataError(f"{e.where}: driver {e.driver} trial {e.trial} is listed twice (first at "
-                            f"{seen[key].rsplit(': ', 1)[-1]})")
+            raise DataError(
+                f"{e.where}: driver {e.driver} trial {e.trial} is listed twice (first at "
+                f"{seen[key].rsplit(': ', 1)[-1]})"
+            )
         seen[key] = e.where
     return tuple(entries)
 
@@ -205,5 +220,6 @@ def read_manifest(directory) -> Manifest:
         return _read_json(directory, js)
     if cs.is_file():
         return _read_csv(directory, cs)
-    raise DataError(f"{directory}: no {MANIFEST_JSON} or {MANIFEST_CSV} (a cohort directory needs one; or pass the "
-                    f"trial files)")
+    raise DataError(
+        f"{directory}: no {MANIFEST_JSON} or {MANIFEST_CSV} (a cohort directory needs one; or pass the trial files)"
+    )

@@ -69,31 +69,59 @@ class DriverParams:
     """
 
     # -- identified: neuromuscular --------------------------------------
-    c_a: float = _p(2.0, "N m s/rad", "muscle damping (Hill contractile element)", _NM,
-                    bounds=(0.1, 20.0), transform="log")
-    I_arm: float = _p(0.1, "kg m^2", "arm inertia referred to the column axis", _NM,
-                      bounds=(0.01, 0.5), transform="log")
-    k_r: float = _p(5.0, "N m/rad", "stretch-reflex gain", _NM,
-                    bounds=(0.0, 20.0), transform="log1p")
+    c_a: float = _p(
+        2.0, "N m s/rad", "muscle damping (Hill contractile element)", _NM, bounds=(0.1, 20.0), transform="log"
+    )
+    I_arm: float = _p(
+        0.1, "kg m^2", "arm inertia referred to the column axis", _NM, bounds=(0.01, 0.5), transform="log"
+    )
+    k_r: float = _p(5.0, "N m/rad", "stretch-reflex gain", _NM, bounds=(0.0, 20.0), transform="log1p")
     # -- identified: cognitive ------------------------------------------
-    W: float = _p(6.0, "N m", "process (neuromuscular) noise std per sample", _ISSUE + "; calibrated for VAF ceilings near 90 %",
-                  bounds=(1e-3, 50.0), transform="log")
-    V_e: float = _p(0.05, "m", "path-error measurement noise std per sample", _ISSUE,
-                    bounds=(1e-4, 2.0), transform="log")
-    V_psi: float = _p(0.005, "rad", "heading measurement noise std per sample", _ISSUE,
-                      bounds=(1e-5, 0.5), transform="log")
-    V_theta_a: float = _p(0.005, "rad", "muscle-length measurement noise std per sample", _ISSUE,
-                          bounds=(1e-5, 0.5), transform="log")
-    q_e: float = _p(100.0, "N^2", "LQR weight on e_ts^2 [m^2] against alpha^2 [(N m)^2]",
-                    _ISSUE + "; upper bound 1000 from [1] section 4.4",
-                    bounds=(1e-2, 1000.0), transform="log")
-    t_s: float = _p(0.5, "s", "time shift of the aim point: e_ts = e + U t_s psi", _ISSUE,
-                    bounds=(-1.0, 2.0), transform="linear")
+    W: float = _p(
+        6.0,
+        "N m",
+        "process (neuromuscular) noise std per sample",
+        _ISSUE + "; calibrated for VAF ceilings near 90 %",
+        bounds=(1e-3, 50.0),
+        transform="log",
+    )
+    V_e: float = _p(
+        0.05, "m", "path-error measurement noise std per sample", _ISSUE, bounds=(1e-4, 2.0), transform="log"
+    )
+    V_psi: float = _p(
+        0.005, "rad", "heading measurement noise std per sample", _ISSUE, bounds=(1e-5, 0.5), transform="log"
+    )
+    V_theta_a: float = _p(
+        0.005, "rad", "muscle-length measurement noise std per sample", _ISSUE, bounds=(1e-5, 0.5), transform="log"
+    )
+    q_e: float = _p(
+        100.0,
+        "N^2",
+        "LQR weight on e_ts^2 [m^2] against alpha^2 [(N m)^2]",
+        _ISSUE + "; upper bound 1000 from [1] section 4.4",
+        bounds=(1e-2, 1000.0),
+        transform="log",
+    )
+    t_s: float = _p(
+        0.5, "s", "time shift of the aim point: e_ts = e + U t_s psi", _ISSUE, bounds=(-1.0, 2.0), transform="linear"
+    )
     # -- identified: sensory delays --------------------------------------
-    tau_vi: float = _p(0.205, "s", "visual delay of e and psi", _ISSUE + " (off the dt grid on purpose)",
-                       bounds=(0.05, 0.5), transform="log")
-    tau_theta_a: float = _p(0.055, "s", "muscle-spindle delay of theta_a", _ISSUE + " (off the dt grid on purpose)",
-                            bounds=(0.02, 0.15), transform="log")
+    tau_vi: float = _p(
+        0.205,
+        "s",
+        "visual delay of e and psi",
+        _ISSUE + " (off the dt grid on purpose)",
+        bounds=(0.05, 0.5),
+        transform="log",
+    )
+    tau_theta_a: float = _p(
+        0.055,
+        "s",
+        "muscle-spindle delay of theta_a",
+        _ISSUE + " (off the dt grid on purpose)",
+        bounds=(0.02, 0.15),
+        transform="log",
+    )
     # -- fixed: vehicle ---------------------------------------------------
     m: float = _p(1564.0, "kg", "vehicle mass", _VEH)
     I_z: float = _p(2230.0, "kg m^2", "vehicle yaw moment of inertia", _VEH)
@@ -132,10 +160,12 @@ class DriverParams:
         for name, (lo, hi) in PHYSICAL_RANGES.items():
             value = getattr(self, name)
             if not lo <= value <= hi:
-                raise ParameterError(f"parameter '{name}' = {value:.6g} {_INFO[name]['unit']} is outside its "
-                                     f"valid range [{lo:g}, {hi:g}] ({_INFO[name]['description']})")
+                raise ParameterError(
+                    f"parameter '{name}' = {value:.6g} {_INFO[name]['unit']} is outside its "
+                    f"valid range [{lo:g}, {hi:g}] ({_INFO[name]['description']})"
+                )
 
-    def replace(self, **changes) -> "DriverParams":
+    def replace(self, **changes) -> DriverParams:
         """Return a copy with some fields changed (unknown names are refused)."""
         unknown = sorted(set(changes) - set(_NAMES))
         if unknown:
@@ -156,8 +186,9 @@ class DriverParams:
         rows = [("name", "value", "unit", "ident.", "meaning")]
         for n in names:
             info = _INFO[n]
-            rows.append((n, f"{getattr(self, n):.6g}", info["unit"], "yes" if n in IDENTIFIED else "",
-                         info["description"]))
+            rows.append(
+                (n, f"{getattr(self, n):.6g}", info["unit"], "yes" if n in IDENTIFIED else "", info["description"])
+            )
         widths = [max(len(r[i]) for r in rows) for i in range(4)]
         lines = []
         for j, r in enumerate(rows):
@@ -179,13 +210,35 @@ FIXED = tuple(n for n in _NAMES if n not in IDENTIFIED)
 _POSITIVE = tuple(n for n in _NAMES if n not in ("k_r", "t_s"))
 
 PHYSICAL_RANGES = {
-    "c_a": (1e-4, 1e4), "I_arm": (1e-5, 10.0), "k_r": (0.0, 1e4), "W": (1e-12, 1e15), "V_e": (1e-12, 1e15),
-    "V_psi": (1e-12, 1e15), "V_theta_a": (1e-12, 1e15), "q_e": (1e-9, 1e12), "t_s": (-10.0, 10.0),
-    "tau_vi": (1e-4, 5.0), "tau_theta_a": (1e-4, 5.0),
-    "m": (1.0, 1e6), "I_z": (0.1, 1e8), "a": (1e-3, 100.0), "b": (1e-3, 100.0), "C_f": (1.0, 1e9),
-    "C_r": (1.0, 1e9), "U": (0.01, 200.0), "G": (0.01, 1e3), "I_c": (1e-6, 100.0), "I_sw": (1e-6, 100.0),
-    "k_t": (1e-3, 1e7), "c_t": (1e-6, 1e6), "k_sw": (1e-6, 1e7), "c_sw": (1e-6, 1e6), "tau_a1": (1e-4, 10.0),
-    "tau_a2": (1e-4, 10.0), "k_a": (1e-3, 1e7), "tau_r": (1e-6, 5.0),
+    "c_a": (1e-4, 1e4),
+    "I_arm": (1e-5, 10.0),
+    "k_r": (0.0, 1e4),
+    "W": (1e-12, 1e15),
+    "V_e": (1e-12, 1e15),
+    "V_psi": (1e-12, 1e15),
+    "V_theta_a": (1e-12, 1e15),
+    "q_e": (1e-9, 1e12),
+    "t_s": (-10.0, 10.0),
+    "tau_vi": (1e-4, 5.0),
+    "tau_theta_a": (1e-4, 5.0),
+    "m": (1.0, 1e6),
+    "I_z": (0.1, 1e8),
+    "a": (1e-3, 100.0),
+    "b": (1e-3, 100.0),
+    "C_f": (1.0, 1e9),
+    "C_r": (1.0, 1e9),
+    "U": (0.01, 200.0),
+    "G": (0.01, 1e3),
+    "I_c": (1e-6, 100.0),
+    "I_sw": (1e-6, 100.0),
+    "k_t": (1e-3, 1e7),
+    "c_t": (1e-6, 1e6),
+    "k_sw": (1e-6, 1e7),
+    "c_sw": (1e-6, 1e6),
+    "tau_a1": (1e-4, 10.0),
+    "tau_a2": (1e-4, 10.0),
+    "k_a": (1e-3, 1e7),
+    "tau_r": (1e-6, 5.0),
 }
 """dict of str to (float, float): the closed valid range [low, high] of every parameter [its SI unit].
 

@@ -47,8 +47,7 @@ __all__ = [
     "internal_model",
 ]
 
-STATES = ("x_a1", "T_a", "theta_a", "theta_sw", "dtheta_sw", "theta_c", "dtheta_c",
-          "v", "r_z", "psi", "y")
+STATES = ("x_a1", "T_a", "theta_a", "theta_sw", "dtheta_sw", "theta_c", "dtheta_c", "v", "r_z", "psi", "y")
 """tuple of str: plant state names (units in ``steerfeel.signals``)."""
 
 INPUTS = ("u", "T_d", "F_y", "M_z", "r", "T_m", "T_f")
@@ -57,8 +56,29 @@ INPUTS = ("u", "T_d", "F_y", "M_z", "r", "T_m", "T_f")
 OUTPUTS = ("e", "e_ts", "y", "psi", "r_z", "a_y", "theta_sw", "theta_c", "theta_a", "T_a", "F_yf")
 """tuple of str: plant output names."""
 
-PLANT_PARAMETERS = ("c_a", "I_arm", "tau_a1", "tau_a2", "k_a", "I_sw", "I_c", "k_t", "c_t",
-                    "k_sw", "c_sw", "G", "m", "I_z", "a", "b", "C_f", "C_r", "U", "t_s", "d")
+PLANT_PARAMETERS = (
+    "c_a",
+    "I_arm",
+    "tau_a1",
+    "tau_a2",
+    "k_a",
+    "I_sw",
+    "I_c",
+    "k_t",
+    "c_t",
+    "k_sw",
+    "c_sw",
+    "G",
+    "m",
+    "I_z",
+    "a",
+    "b",
+    "C_f",
+    "C_r",
+    "U",
+    "t_s",
+    "d",
+)
 """tuple of str: the parameters the plant matrices depend on (``d`` from the trial)."""
 
 
@@ -119,16 +139,25 @@ def handwheel_acceleration(T_t, theta_sw, dtheta_sw, theta_c, dtheta_c, *, I_sw,
     return (T_t - k_t * (theta_sw - theta_c) - c_t * (dtheta_sw - dtheta_c)) / (I_sw + I_arm)
 
 
-def column_acceleration(theta_sw, dtheta_sw, theta_c, dtheta_c, F_yf, *, T_d, T_m, T_f,
-                        I_c, k_t, c_t, k_sw, c_sw, d, G):
+def column_acceleration(
+    theta_sw, dtheta_sw, theta_c, dtheta_c, F_yf, *, T_d, T_m, T_f, I_c, k_t, c_t, k_sw, c_sw, d, G
+):
     """Angular acceleration of the steering column [rad/s^2].
 
     ``I_c theta_c'' = k_t (theta_sw - theta_c) + c_t (theta_sw' - theta_c')
     - k_sw theta_c - c_sw theta_c' - (d/G) F_yf + T_d + T_m + T_f``; the
     aligning torque of the front lateral force acts through the trail ``d`` [m].
     """
-    torque = (k_t * (theta_sw - theta_c) + c_t * (dtheta_sw - dtheta_c) - k_sw * theta_c
-              - c_sw * dtheta_c - (d / G) * F_yf + T_d + T_m + T_f)
+    torque = (
+        k_t * (theta_sw - theta_c)
+        + c_t * (dtheta_sw - dtheta_c)
+        - k_sw * theta_c
+        - c_sw * dtheta_c
+        - (d / G) * F_yf
+        + T_d
+        + T_m
+        + T_f
+    )
     return torque / I_c
 
 
@@ -195,19 +224,45 @@ def symbolic_plant():
     X = {name: x[i] for i, name in enumerate(STATES)}
     I = {name: w[i] for i, name in enumerate(INPUTS)}
 
-    dx_a1, dT_a = activation_derivatives(I["u"], X["x_a1"], X["T_a"],
-                                         tau_a1=P["tau_a1"], tau_a2=P["tau_a2"])
+    dx_a1, dT_a = activation_derivatives(I["u"], X["x_a1"], X["T_a"], tau_a1=P["tau_a1"], tau_a2=P["tau_a2"])
     dtheta_a, T_t = hill_muscle_velocity(X["T_a"], X["theta_a"], X["theta_sw"], c_a=P["c_a"], k_a=P["k_a"])
-    veh = single_track_derivatives(X["theta_c"] / P["G"], X["v"], X["r_z"], X["psi"],
-                                   F_y=I["F_y"], M_z=I["M_z"], m=P["m"], I_z=P["I_z"], a=P["a"],
-                                   b=P["b"], C_f=P["C_f"], C_r=P["C_r"], U=P["U"])
-    ddtheta_sw = handwheel_acceleration(T_t, X["theta_sw"], X["dtheta_sw"], X["theta_c"], X["dtheta_c"],
-                                        I_sw=P["I_sw"], I_arm=P["I_arm"], k_t=P["k_t"], c_t=P["c_t"])
-    ddtheta_c = column_acceleration(X["theta_sw"], X["dtheta_sw"], X["theta_c"], X["dtheta_c"], veh["F_yf"],
-                                    T_d=I["T_d"], T_m=I["T_m"], T_f=I["T_f"], I_c=P["I_c"], k_t=P["k_t"],
-                                    c_t=P["c_t"], k_sw=P["k_sw"], c_sw=P["c_sw"], d=P["d"], G=P["G"])
-    rhs = ca.vertcat(dx_a1, dT_a, dtheta_a, X["dtheta_sw"], ddtheta_sw, X["dtheta_c"], ddtheta_c,
-                     veh["dv"], veh["dr_z"], veh["dpsi"], veh["dy"])
+
+    def given(*names):
+        """The plant parameters ``names`` as keyword arguments."""
+        return {name: P[name] for name in names}
+
+    veh = single_track_derivatives(
+        X["theta_c"] / P["G"],
+        X["v"],
+        X["r_z"],
+        X["psi"],
+        F_y=I["F_y"],
+        M_z=I["M_z"],
+        **given("m", "I_z", "a", "b", "C_f", "C_r", "U"),
+    )
+    column = (X["theta_sw"], X["dtheta_sw"], X["theta_c"], X["dtheta_c"])
+    ddtheta_sw = handwheel_acceleration(T_t, *column, **given("I_sw", "I_arm", "k_t", "c_t"))
+    ddtheta_c = column_acceleration(
+        *column,
+        veh["F_yf"],
+        T_d=I["T_d"],
+        T_m=I["T_m"],
+        T_f=I["T_f"],
+        **given("I_c", "k_t", "c_t", "k_sw", "c_sw", "d", "G"),
+    )
+    rhs = ca.vertcat(
+        dx_a1,
+        dT_a,
+        dtheta_a,
+        X["dtheta_sw"],
+        ddtheta_sw,
+        X["dtheta_c"],
+        ddtheta_c,
+        veh["dv"],
+        veh["dr_z"],
+        veh["dpsi"],
+        veh["dy"],
+    )
     e = X["y"] - I["r"]
     out = {
         "e": e,
@@ -233,8 +288,9 @@ def symbolic_plant():
     pnames = list(PLANT_PARAMETERS)
     funcs = {"ABCD": ca.Function("plant_ABCD", [p], [A, B, C, D], ["p"], ["A", "B", "C", "D"])}
     for name, M in zip("ABCD", (A, B, C, D)):
-        funcs[f"{name}_jac"] = ca.Function(f"plant_{name}_jac", [p], [ca.jacobian(ca.vec(M), p)],
-                                           ["p"], [f"d{name}_dp"])
+        funcs[f"{name}_jac"] = ca.Function(
+            f"plant_{name}_jac", [p], [ca.jacobian(ca.vec(M), p)], ["p"], [f"d{name}_dp"]
+        )
     funcs["parameter_names"] = tuple(pnames)
     return funcs
 
@@ -273,8 +329,7 @@ def plant(params, trial):
     ``theta_c``, ``theta_a``, ``T_a``, ``F_yf``; states :data:`STATES`.
     """
     A, B, C, D = plant_matrices(params, trial)
-    return control.ss(A, B, C, D, inputs=list(INPUTS), outputs=list(OUTPUTS), states=list(STATES),
-                      name="plant")
+    return control.ss(A, B, C, D, inputs=list(INPUTS), outputs=list(OUTPUTS), states=list(STATES), name="plant")
 
 
 def zoh(A, B, dt):
@@ -321,12 +376,12 @@ def internal_model_matrices(params, trial, *, plant_discrete=None):
     for i, f in enumerate(filt):
         k = f["A"].shape[0]
         col = INPUTS.index(f["input"])
-        A[j:j + k, j:j + k] = f["A"]
-        Bw[j:j + k, i] = f["B"][:, 0] * f["std"]
+        A[j : j + k, j : j + k] = f["A"]
+        Bw[j : j + k, i] = f["B"][:, 0] * f["std"]
         # the filter output d(k) = Cf xf(k) is held over the sample: ZOH plant input
         # (the plant's B column of r is zero: r enters the outputs e, e_ts only)
-        A[:n, j:j + k] += np.outer(Bd[:, col], f["C"][0])
-        Cm[:, j:j + k] += np.outer(D[:, col], f["C"][0])
+        A[:n, j : j + k] += np.outer(Bd[:, col], f["C"][0])
+        Cm[:, j : j + k] += np.outer(D[:, col], f["C"][0])
         states += [f"{f['name']}_{q + 1}" for q in range(k)]
         names.append(f["name"])
         j += k
@@ -349,5 +404,14 @@ def internal_model(params, trial):
     im = internal_model_matrices(params, trial)
     B = np.hstack([im["B_u"], im["B_w"]])
     D = np.zeros((im["C"].shape[0], B.shape[1]))
-    return control.ss(im["A"], B, im["C"], D, trial.dt, inputs=["u", *im["noise_inputs"]],
-                      outputs=list(OUTPUTS), states=list(im["states"]), name="internal_model")
+    return control.ss(
+        im["A"],
+        B,
+        im["C"],
+        D,
+        trial.dt,
+        inputs=["u", *im["noise_inputs"]],
+        outputs=list(OUTPUTS),
+        states=list(im["states"]),
+        name="internal_model",
+    )

@@ -12,17 +12,31 @@ import zlib
 
 import numpy as np
 
-from steerfeel.driver import DriverModel
 from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS, check_params_apparatus
 from steerfeel.design import experiment as get_experiment
+from steerfeel.driver import DriverModel
 from steerfeel.io import TrialData
 from steerfeel.parameters import FIXED
 from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = ["simulate", "driver_noise", "noise_seed_sequence"]
 
-RECORDED = ("e", "e_ts", "y", "psi", "r_z", "a_y", "theta_sw", "theta_c", "theta_a", "T_a", "F_yf",
-            "alpha", "alpha_rd", "u")
+RECORDED = (
+    "e",
+    "e_ts",
+    "y",
+    "psi",
+    "r_z",
+    "a_y",
+    "theta_sw",
+    "theta_c",
+    "theta_a",
+    "T_a",
+    "F_yf",
+    "alpha",
+    "alpha_rd",
+    "u",
+)
 """Closed-loop outputs written to a simulated record (besides time, r, T_d)."""
 
 
@@ -40,12 +54,24 @@ def driver_noise(params, n_samples: int, rng: np.random.Generator) -> dict:
         ``w`` [N m], ``v_e`` [m], ``v_psi`` [rad], ``v_theta_a`` [rad].
     """
     z = rng.standard_normal((4, n_samples))
-    return {"w": params.W * z[0], "v_e": params.V_e * z[1], "v_psi": params.V_psi * z[2],
-            "v_theta_a": params.V_theta_a * z[3]}
+    return {
+        "w": params.W * z[0],
+        "v_e": params.V_e * z[1],
+        "v_psi": params.V_psi * z[2],
+        "v_theta_a": params.V_theta_a * z[3],
+    }
 
 
-def simulate(params, trial, *, seed: int, noise: bool = True, driver: str = "default",
-             model: DriverModel | None = None, experiment=None) -> TrialData:
+def simulate(
+    params,
+    trial,
+    *,
+    seed: int,
+    noise: bool = True,
+    driver: str = "default",
+    model: DriverModel | None = None,
+    experiment=None,
+) -> TrialData:
     """Simulate one driver in one trial.
 
     Parameters
@@ -123,8 +149,9 @@ def simulate(params, trial, *, seed: int, noise: bool = True, driver: str = "def
         "units": {name: SIGNAL_UNITS[name] for name in ("time", *signals)},
         "source": "steerfeel.simulate",
         "apparatus": {n: getattr(params, n) for n in FIXED},
-        "disturbances": [{"input": d.input, "num": list(d.num), "den": list(d.den), "std": d.std}
-                         for d in trial.disturbances],
+        "disturbances": [
+            {"input": d.input, "num": list(d.num), "den": list(d.den), "std": d.std} for d in trial.disturbances
+        ],
     }
     if exp is not None:
         metadata["experiment"] = exp.header()

@@ -55,16 +55,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from steerfeel.design import experiment as get_experiment
 from steerfeel.driver import DriverModel
 from steerfeel.errors import ParameterError, UnstableClosedLoop
 from steerfeel.parameters import FIXED, IDENTIFIED, DriverParams, parameter_info
 from steerfeel.signals import SIGNAL_UNITS
 from steerfeel.simulation import RECORDED, simulate
-from steerfeel.design import experiment as get_experiment
-from steerfeel.trials import Trial, trial as get_trial
+from steerfeel.trials import Trial
+from steerfeel.trials import trial as get_trial
 
-__all__ = ["METRICS", "METHODS", "SWEEP_PARAMETERS", "TRIAL_PARAMETERS", "SweepPoint", "SweepResult",
-           "rms_metrics", "sweep", "sweep_parameter_info"]
+__all__ = [
+    "METRICS",
+    "METHODS",
+    "SWEEP_PARAMETERS",
+    "TRIAL_PARAMETERS",
+    "SweepPoint",
+    "SweepResult",
+    "rms_metrics",
+    "sweep",
+    "sweep_parameter_info",
+]
 
 METRICS = ("e", "theta_sw", "T_a", "a_y")
 """tuple of str: signals whose RMS a sweep reports by default (path error, handwheel angle, muscle
@@ -107,8 +117,11 @@ def sweep_parameter_info(name: str) -> dict:
         return {"unit": unit, "description": description, "kind": "trial"}
     if name in IDENTIFIED or name in FIXED:
         info = parameter_info(name)
-        return {"unit": info["unit"], "description": info["description"],
-                "kind": "identified" if name in IDENTIFIED else "fixed"}
+        return {
+            "unit": info["unit"],
+            "description": info["description"],
+            "kind": "identified" if name in IDENTIFIED else "fixed",
+        }
     raise ParameterError(f"unknown sweep parameter {name!r} (known: {', '.join(SWEEP_PARAMETERS)})")
 
 
@@ -157,8 +170,9 @@ def _stationary_rms(model, outputs):
     return {name: math.sqrt(max(cov.var(name), 0.0)) for name in outputs}
 
 
-def rms_metrics(params, trial, *, method: str = "simulation", seeds=(0,), outputs=METRICS,
-                model: DriverModel | None = None) -> dict:
+def rms_metrics(
+    params, trial, *, method: str = "simulation", seeds=(0,), outputs=METRICS, model: DriverModel | None = None
+) -> dict:
     """RMS of closed-loop signals of one parameter set in one trial.
 
     Parameters
@@ -311,8 +325,15 @@ class SweepResult:
         """One dict per point (the columns of :func:`steerfeel.plots.sweep.write_sweep_csv`)."""
         out = []
         for pt in self.points:
-            row = {"parameter": self.param, "unit": self.unit, "value": pt.value, "trial": pt.trial, "d": pt.d,
-                   "status": pt.status, "spectral_radius": pt.spectral_radius}
+            row = {
+                "parameter": self.param,
+                "unit": self.unit,
+                "value": pt.value,
+                "trial": pt.trial,
+                "d": pt.d,
+                "status": pt.status,
+                "spectral_radius": pt.spectral_radius,
+            }
             row.update({f"rms_{n}": pt.rms[n] for n in self.outputs})
             row.update({"method": self.method, "seeds": " ".join(map(str, self.seeds)), "reason": pt.reason})
             out.append(row)
@@ -320,10 +341,13 @@ class SweepResult:
 
     def table(self) -> str:
         """Plain-text table: one line per value and trial, unstable points marked."""
-        how = (f"simulation, seeds {self.seeds[0]}..{self.seeds[-1]}, RMS after the discard window, mean over seeds"
-               if self.method == "simulation" and len(self.seeds) > 1 else
-               f"simulation, seed {self.seeds[0]}, RMS after the discard window" if self.method == "simulation"
-               else "stationary (exact steady-state RMS)")
+        how = (
+            f"simulation, seeds {self.seeds[0]}..{self.seeds[-1]}, RMS after the discard window, mean over seeds"
+            if self.method == "simulation" and len(self.seeds) > 1
+            else f"simulation, seed {self.seeds[0]}, RMS after the discard window"
+            if self.method == "simulation"
+            else "stationary (exact steady-state RMS)"
+        )
         heads = [f"{self.param} [{self.unit}]", "trial", "status"] + [f"{n} [{SIGNAL_UNITS[n]}]" for n in self.outputs]
         rows = []
         for pt in self.points:
@@ -331,9 +355,11 @@ class SweepResult:
             cells += [f"{pt.rms[n]:.4g}" if pt.stable else "-" for n in self.outputs]
             rows.append(cells)
         widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
-        lines = [f"RMS against {self.param}: {how}",
-                 "  ".join(h.rjust(w) for h, w in zip(heads, widths)),
-                 "  ".join("-" * w for w in widths)]
+        lines = [
+            f"RMS against {self.param}: {how}",
+            "  ".join(h.rjust(w) for h, w in zip(heads, widths)),
+            "  ".join("-" * w for w in widths),
+        ]
         lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
         if self.n_unstable:
             lines.append(f"{self.n_unstable} point(s) not stable: metrics left out (NaN in the CSV)")
@@ -351,8 +377,15 @@ def _evaluate_point(item):
     except ParameterError as exc:
         raise ParameterError(f"{param} = {value:g}, trial {trial.number}: {exc}") from None
     if not model.is_stable:
-        return SweepPoint(value, trial.number, trial.d, model.status, model.reason, model.spectral_radius,
-                          {n: math.nan for n in outputs})
+        return SweepPoint(
+            value,
+            trial.number,
+            trial.d,
+            model.status,
+            model.reason,
+            model.spectral_radius,
+            {n: math.nan for n in outputs},
+        )
     rms = rms_metrics(params, trial, method=method, seeds=seeds, outputs=outputs, model=model)
     return SweepPoint(value, trial.number, trial.d, "stable", "", model.spectral_radius, rms)
 
@@ -390,9 +423,19 @@ def _check_trials(trials, exp=None):
     return tuple(objs)
 
 
-def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 2, 3),
-          method: str = "simulation", seed: int = 0, n_seeds: int = 1, outputs=METRICS,
-          map=None, experiment=None) -> SweepResult:
+def sweep(
+    param: str,
+    values,
+    *,
+    params: DriverParams | None = None,
+    trials=(1, 2, 3),
+    method: str = "simulation",
+    seed: int = 0,
+    n_seeds: int = 1,
+    outputs=METRICS,
+    map=None,
+    experiment=None,
+) -> SweepResult:
     """RMS metrics against one parameter, per trial.
 
     Parameters
@@ -469,5 +512,14 @@ def sweep(param: str, values, *, params: DriverParams | None = None, trials=(1, 
     points = tuple(mapper(_evaluate_point, items))
     if len(points) != len(items):
         raise ParameterError(f"map: returned {len(points)} results for {len(items)} points")
-    return SweepResult(param=param, unit=info["unit"], values=vals, trials=tuple(t.number for t in trial_objs),
-                       method=method, seeds=seeds, outputs=outputs, points=points, base=base)
+    return SweepResult(
+        param=param,
+        unit=info["unit"],
+        values=vals,
+        trials=tuple(t.number for t in trial_objs),
+        method=method,
+        seeds=seeds,
+        outputs=outputs,
+        points=points,
+        base=base,
+    )

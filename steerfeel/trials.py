@@ -164,10 +164,15 @@ class Disturbance:
             raise ParameterError(f"disturbance input {self.input!r} is not one of {', '.join(DISTURBANCE_INPUTS)}")
         std = self.std
         if std != RECORD_STD:
-            if isinstance(std, bool) or not isinstance(std, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(std) or std <= 0:
-                raise ParameterError(f"disturbance {self.input}: std must be a positive number or "
-                                     f"{RECORD_STD!r}, got {std!r}")
+            if (
+                isinstance(std, bool)
+                or not isinstance(std, (int, float, np.integer, np.floating))
+                or not math.isfinite(std)
+                or std <= 0
+            ):
+                raise ParameterError(
+                    f"disturbance {self.input}: std must be a positive number or {RECORD_STD!r}, got {std!r}"
+                )
             object.__setattr__(self, "std", float(std))
         num = _coefficients(self.num, f"disturbance {self.input}: num")
         den = _coefficients(self.den, f"disturbance {self.input}: den")
@@ -178,13 +183,17 @@ class Disturbance:
         if not any(num):
             raise ParameterError(f"disturbance {self.input}: num is zero")
         if len(num) >= len(den):
-            raise ParameterError(f"disturbance {self.input}: the filter is not strictly proper (num of degree "
-                                 f"{len(num) - 1}, den of degree {len(den) - 1})")
+            raise ParameterError(
+                f"disturbance {self.input}: the filter is not strictly proper (num of degree "
+                f"{len(num) - 1}, den of degree {len(den) - 1})"
+            )
         poles = np.roots(den)
         if poles.size and not np.all(poles.real < 0.0):
             worst = poles[np.argmax(poles.real)]
-            raise ParameterError(f"disturbance {self.input}: the filter is not stable (pole at "
-                                 f"{complex(worst):.6g} rad/s; every root of den needs a negative real part)")
+            raise ParameterError(
+                f"disturbance {self.input}: the filter is not stable (pole at "
+                f"{complex(worst):.6g} rad/s; every root of den needs a negative real part)"
+            )
         object.__setattr__(self, "num", num)
         object.__setattr__(self, "den", den)
 
@@ -247,9 +256,12 @@ def _half_power_band(num, den):
     if k == 0:  # the gain falls from 0 Hz: the peak is the DC gain (a low-pass)
         peak = abs(num[-1] / den[-1]) if den[-1] != 0 else g[0]
     else:  # refine the peak between the grid's neighbours
-        res = scipy.optimize.minimize_scalar(lambda x: -float(gain(math.exp(x))), method="bounded",
-                                             bounds=(math.log(w[k - 1]), math.log(w[min(k + 1, w.size - 1)])),
-                                             options={"xatol": 1e-12})
+        res = scipy.optimize.minimize_scalar(
+            lambda x: -float(gain(math.exp(x))),
+            method="bounded",
+            bounds=(math.log(w[k - 1]), math.log(w[min(k + 1, w.size - 1)])),
+            options={"xatol": 1e-12},
+        )
         peak = max(g[k], -res.fun)
     half = peak / math.sqrt(2.0)
 
@@ -352,20 +364,23 @@ class Trial:
         """
         for dist in self.disturbances:
             if dist.from_record:
-                raise ParameterError(f"trial {self.number}: disturbance {dist.input} has std = {RECORD_STD!r}, which "
-                                     f"serves fitting only (estimated from a recorded disturbance); declare a number "
-                                     f"to simulate")
+                raise ParameterError(
+                    f"trial {self.number}: disturbance {dist.input} has std = {RECORD_STD!r}, which "
+                    f"serves fitting only (estimated from a recorded disturbance); declare a number "
+                    f"to simulate"
+                )
 
-    def with_stds(self, stds: dict) -> "Trial":
+    def with_stds(self, stds: dict) -> Trial:
         """Copy with some disturbances' per-sample stds replaced (``{input: std}``, SI units)."""
         unknown = sorted(set(stds) - set(self.excited_inputs))
         if unknown:
             raise ParameterError(f"trial {self.number}: does not excite {unknown[0]!r}")
-        dists = tuple(dataclasses.replace(d, std=float(stds[d.input])) if d.input in stds else d
-                      for d in self.disturbances)
+        dists = tuple(
+            dataclasses.replace(d, std=float(stds[d.input])) if d.input in stds else d for d in self.disturbances
+        )
         return dataclasses.replace(self, disturbances=dists)
 
-    def replace(self, **changes) -> "Trial":
+    def replace(self, **changes) -> Trial:
         """Copy with some fields changed (``dt``, ``duration``, ``d`` ...)."""
         return dataclasses.replace(self, **changes)
 
@@ -440,8 +455,7 @@ def disturbance_seed_sequence(seed: int, input_name: str) -> np.random.SeedSeque
 def _make_trials():
     tq = torque_filter()
     pf = path_filter()
-    t1 = Trial(1, "column torque disturbance, stationary target, trail 0", 0.0,
-               (Disturbance("T_d", W_T_DEFAULT, *tq),))
+    t1 = Trial(1, "column torque disturbance, stationary target, trail 0", 0.0, (Disturbance("T_d", W_T_DEFAULT, *tq),))
     t2 = Trial(2, "random target path, trail 0", 0.0, (Disturbance("r", W_R_DEFAULT, *pf),))
     t3 = Trial(3, "random target path, trail d (torque feedback)", 0.03, (Disturbance("r", W_R_DEFAULT, *pf),))
     t4 = Trial(4, "trial 3 with target-path std x0.5", 0.03, (Disturbance("r", 0.5 * W_R_DEFAULT, *pf),))

@@ -27,14 +27,15 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from identification import make_engine  # noqa: E402
-from identification.lanechange.study import (DESIGNS, StudySpec, run_study, summary_markdown,  # noqa: E402
-                                             write_report)
+from identification.lanechange.study import DESIGNS, StudySpec, run_study, summary_markdown, write_report  # noqa: E402
 from steerfeel.files import atomic_write_text  # noqa: E402
 
 
 def _row(summary, scenario, model, method):
-    return next((r for r in summary["rows"] if r["scenario"] == scenario and r["model"] == model
-                 and r["method"] == method), None)
+    return next(
+        (r for r in summary["rows"] if r["scenario"] == scenario and r["model"] == model and r["method"] == method),
+        None,
+    )
 
 
 def findings(paper, family, summary):
@@ -48,16 +49,26 @@ def findings(paper, family, summary):
                 continue
             cl = r["closed_mean"]
             holds = r["open_theta_sw"] is not None and (cl is None or r["open_theta_sw"] > cl)
-            out.append((f"scenario {s}: open-loop validation overstates the direct models",
-                        holds, f"open-loop ME {100 * r['open_theta_sw']:.1f} % vs closed-loop "
-                               f"{'unstable' if cl is None else f'{100 * cl:.1f} %'} "
-                               f"({r['n_unstable']} of {r['n']} drivers unstable in closed loop)"))
+            out.append(
+                (
+                    f"scenario {s}: open-loop validation overstates the direct models",
+                    holds,
+                    f"open-loop ME {100 * r['open_theta_sw']:.1f} % vs closed-loop "
+                    f"{'unstable' if cl is None else f'{100 * cl:.1f} %'} "
+                    f"({r['n_unstable']} of {r['n']} drivers unstable in closed loop)",
+                )
+            )
     for s in scen:
         for m in DESIGNS[paper]["models"]:
             r = _row(summary, s, m, "indirect")
             if r is not None:
-                out.append((f"scenario {s}: indirect {m} never unstable in closed loop", r["n_unstable"] == 0,
-                            f"{r['n_unstable']} of {r['n']} drivers with an unstable fold model"))
+                out.append(
+                    (
+                        f"scenario {s}: indirect {m} never unstable in closed loop",
+                        r["n_unstable"] == 0,
+                        f"{r['n_unstable']} of {r['n']} drivers with an unstable fold model",
+                    )
+                )
     if paper == "000":
         for s in scen:
             d, m = _row(summary, s, "donges", "indirect"), _row(summary, s, "mcruer", "indirect")
@@ -65,8 +76,13 @@ def findings(paper, family, summary):
                 continue
             margin = -0.05 if s == 1 else 0.0
             what = "within 5 points of" if s == 1 else "at least"
-            out.append((f"scenario {s}: Donges closed-loop ME {what} McRuer's", d["closed_mean"] >= m["closed_mean"] + margin,
-                        f"Donges {100 * d['closed_mean']:.1f} %, McRuer {100 * m['closed_mean']:.1f} %"))
+            out.append(
+                (
+                    f"scenario {s}: Donges closed-loop ME {what} McRuer's",
+                    d["closed_mean"] >= m["closed_mean"] + margin,
+                    f"Donges {100 * d['closed_mean']:.1f} %, McRuer {100 * m['closed_mean']:.1f} %",
+                )
+            )
     return out
 
 
@@ -84,29 +100,49 @@ def main(argv=None):
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    lines = ["# Lane-change comparisons on synthetic cohorts", "",
-             f"Command: python experiments/lanechange/run.py --out {args.out} --workers {args.workers} "
-             f"--seed {args.seed}" + (f" --drivers {args.drivers}" if args.drivers else "")
-             + (f" --papers {args.papers}" if args.papers != "000,001" else "")
-             + (f" --families {args.families}" if args.families != "multiloop,single" else "")
-             + (f" --scenarios {args.scenarios}" if args.scenarios != "1,2,3,4" else "")
-             + (f" --duration {args.duration:g}" if args.duration != 200.0 else ""), ""]
+    lines = [
+        "# Lane-change comparisons on synthetic cohorts",
+        "",
+        f"Command: python experiments/lanechange/run.py --out {args.out} --workers {args.workers} "
+        f"--seed {args.seed}"
+        + (f" --drivers {args.drivers}" if args.drivers else "")
+        + (f" --papers {args.papers}" if args.papers != "000,001" else "")
+        + (f" --families {args.families}" if args.families != "multiloop,single" else "")
+        + (f" --scenarios {args.scenarios}" if args.scenarios != "1,2,3,4" else "")
+        + (f" --duration {args.duration:g}" if args.duration != 200.0 else ""),
+        "",
+    ]
     scenarios = tuple(int(s) for s in args.scenarios.split(","))
     with make_engine(workers=args.workers) as engine:
         for paper in args.papers.split(","):
             for family in args.families.split(","):
                 n = DESIGNS[paper]["n_drivers"] if args.drivers is None else args.drivers
-                spec = StudySpec(paper=paper, family=family, n_drivers=n, scenarios=scenarios, seed=args.seed,
-                                 duration=args.duration)
+                spec = StudySpec(
+                    paper=paper, family=family, n_drivers=n, scenarios=scenarios, seed=args.seed, duration=args.duration
+                )
                 d = out / f"{paper}_{family}"
-                summary = run_study(spec, d, engine=engine, resume=args.resume or d.exists(),
-                                    progress=lambda done, tot, name, sec: print(f"[{done}/{tot}] {name} {sec:.0f} s",
-                                                                                file=sys.stderr, flush=True))
+                summary = run_study(
+                    spec,
+                    d,
+                    engine=engine,
+                    resume=args.resume or d.exists(),
+                    progress=lambda done, tot, name, sec: print(
+                        f"[{done}/{tot}] {name} {sec:.0f} s", file=sys.stderr, flush=True
+                    ),
+                )
                 write_report(d)
-                lines += [f"## Paper {paper}, {family} virtual drivers", "", summary_markdown(summary),
-                          f"Task time {summary['seconds']:.0f} s; figures in {d.name}/figures/.", "",
-                          "| finding | holds | detail |", "|---|---|---|"]
-                lines += [f"| {f} | {'yes' if ok else 'NO'} | {det} |" for f, ok, det in findings(paper, family, summary)]
+                lines += [
+                    f"## Paper {paper}, {family} virtual drivers",
+                    "",
+                    summary_markdown(summary),
+                    f"Task time {summary['seconds']:.0f} s; figures in {d.name}/figures/.",
+                    "",
+                    "| finding | holds | detail |",
+                    "|---|---|---|",
+                ]
+                lines += [
+                    f"| {f} | {'yes' if ok else 'NO'} | {det} |" for f, ok, det in findings(paper, family, summary)
+                ]
                 lines.append("")
     atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")
     print("\n".join(lines))

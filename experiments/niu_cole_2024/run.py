@@ -78,26 +78,52 @@ def findings(results, records) -> list:
     out = []
     bj = [_vaf(results[d], n, "bj_vaf_identification") for d in drivers for n in TRIALS]
     single = [_vaf(results[d], n, "vaf_identification") for d in drivers for n in TRIALS]
-    out.append(("Box-Jenkins VAF, mean over drivers and trials", "90 % (measured data)",
-                f"{_mean(bj):.1f} %", "reported (set by the synthetic drivers' noise, not a test)"))
+    out.append(
+        (
+            "Box-Jenkins VAF, mean over drivers and trials",
+            "90 % (measured data)",
+            f"{_mean(bj):.1f} %",
+            "reported (set by the synthetic drivers' noise, not a test)",
+        )
+    )
     gap = [b - s for b, s in zip(bj, single)]
-    out.append(("the parametric model approaches the Box-Jenkins bound (section 4.3)",
-                "single sets close to BJ", f"mean shortfall {_mean(gap):.2f} points, largest {np.nanmax(gap):.2f}",
-                "holds" if _mean(gap) < 2.0 else "does not hold"))
-    per = [results[d].per_trial[n]["vaf"].get("vaf_identification") for d in drivers for n in TRIALS
-           if n in results[d].per_trial]
-    per_single = [_vaf(results[d], n, "vaf_identification") for d in drivers for n in TRIALS
-                  if n in results[d].per_trial]
+    out.append(
+        (
+            "the parametric model approaches the Box-Jenkins bound (section 4.3)",
+            "single sets close to BJ",
+            f"mean shortfall {_mean(gap):.2f} points, largest {np.nanmax(gap):.2f}",
+            "holds" if _mean(gap) < 2.0 else "does not hold",
+        )
+    )
+    per = [
+        results[d].per_trial[n]["vaf"].get("vaf_identification")
+        for d in drivers
+        for n in TRIALS
+        if n in results[d].per_trial
+    ]
+    per_single = [
+        _vaf(results[d], n, "vaf_identification") for d in drivers for n in TRIALS if n in results[d].per_trial
+    ]
     if per:
         diff = [p - s for p, s in zip(per, per_single)]
-        out.append(("one set fits all three trials almost as well as per-trial sets (section 4.3)",
-                    "single close to separate sets", f"per-trial minus single: mean {_mean(diff):.2f} points",
-                    "holds" if _mean(diff) < 2.0 else "does not hold"))
+        out.append(
+            (
+                "one set fits all three trials almost as well as per-trial sets (section 4.3)",
+                "single close to separate sets",
+                f"per-trial minus single: mean {_mean(diff):.2f} points",
+                "holds" if _mean(diff) < 2.0 else "does not hold",
+            )
+        )
     val = [_vaf(results[d], n, "vaf_validation") for d in drivers for n in TRIALS]
     d_val = [v - s for v, s in zip(val, single)]
-    out.append(("validation VAF similar to identification VAF: not overfitted (section 5)",
-                "similar", f"validation minus identification: mean {_mean(d_val):+.2f} points",
-                "holds" if abs(_mean(d_val)) < 5.0 else "does not hold"))
+    out.append(
+        (
+            "validation VAF similar to identification VAF: not overfitted (section 5)",
+            "similar",
+            f"validation minus identification: mean {_mean(d_val):+.2f} points",
+            "holds" if abs(_mean(d_val)) < 5.0 else "does not hold",
+        )
+    )
     if AVERAGED in results:
         av = results[AVERAGED]
         inside, outside = [], []
@@ -107,36 +133,73 @@ def findings(results, records) -> list:
             inside.append(min(vals) <= a <= max(vals))
             if not inside[-1]:
                 outside.append(f"{name} {a:.4g} (drivers {min(vals):.4g}-{max(vals):.4g})")
-        out.append(("the averaged driver's parameters lie within the individual drivers' range (section 4.4)",
-                    "all", f"{sum(inside)} of {len(inside)}" + (f"; outside: {', '.join(outside)}" if outside else ""),
-                    "holds" if all(inside) else "partly"))
+        out.append(
+            (
+                "the averaged driver's parameters lie within the individual drivers' range (section 4.4)",
+                "all",
+                f"{sum(inside)} of {len(inside)}" + (f"; outside: {', '.join(outside)}" if outside else ""),
+                "holds" if all(inside) else "partly",
+            )
+        )
         mean_W = _mean([results[d].params.W for d in drivers])
-        out.append(("the averaged driver's W is below the mean of the individual W (section 4.4)",
-                    "smaller (noise averaged out)", f"{av.params.W:.3g} N m vs mean {mean_W:.3g} N m",
-                    "holds" if av.params.W < mean_W else "does not hold"))
+        out.append(
+            (
+                "the averaged driver's W is below the mean of the individual W (section 4.4)",
+                "smaller (noise averaged out)",
+                f"{av.params.W:.3g} N m vs mean {mean_W:.3g} N m",
+                "holds" if av.params.W < mean_W else "does not hold",
+            )
+        )
         vv = [_vaf(av, n, "vaf_validation") for n in (2, 3)]
-        out.append(("the averaged driver's validation VAF over trials 2 and 3 (section 5)", "86.6 %",
-                    f"{_mean(vv):.1f} % (single set)", "reported (depends on the synthetic noise)"))
+        out.append(
+            (
+                "the averaged driver's validation VAF over trials 2 and 3 (section 5)",
+                "86.6 %",
+                f"{_mean(vv):.1f} % (single set)",
+                "reported (depends on the synthetic noise)",
+            )
+        )
     try:
         sdn = signal_dependent_noise({d: (results[d].params, records[d]) for d in drivers})
         w = np.array([x.W for x in sdn.drivers])
         t = np.array([x.rms_T_a for x in sdn.drivers])
         r = float(np.corrcoef(w, t)[0, 1]) if len(w) > 2 else math.nan
-        out.append(("W linear in RMS T_a(exp): signal-dependent process noise (section 4.5, Figure 8)",
-                    "clear linear relation, mean SNR 0.47",
-                    f"correlation {r:.2f}, mean SNR {sdn.mean_snr:.2f}",
-                    "not a test: the synthetic population draws W independently, and RMS T_a contains "
-                    "the response to W itself, so a correlation here is mechanical"))
+        out.append(
+            (
+                "W linear in RMS T_a(exp): signal-dependent process noise (section 4.5, Figure 8)",
+                "clear linear relation, mean SNR 0.47",
+                f"correlation {r:.2f}, mean SNR {sdn.mean_snr:.2f}",
+                "not a test: the synthetic population draws W independently, and RMS T_a contains "
+                "the response to W itself, so a correlation here is mechanical",
+            )
+        )
     except (sf.SteerfeelError, ArithmeticError, ValueError) as exc:
         out.append(("W against RMS T_a(exp) (section 4.5)", "linear", f"not computed: {exc}", "-"))
     snr_ok = sum(1 for d in drivers if results[d].snr and "error" not in results[d].snr)
-    out.append(("SNR re-identification from trials 2 and 3 (section 5)", "all drivers",
-                f"{snr_ok} of {len(drivers)} drivers", "holds" if snr_ok == len(drivers) else "partly"))
-    out.append(("q_e at its upper bound, and c_a, k_r larger in trial 1 (sections 4.4)", "measured drivers",
-                "-", "cannot be shown: each synthetic driver has one parameter set for all trials"))
-    out.append(("torque feedback lowers RMS e and RMS theta_sw (section 3.4)", "-8 % and -10 %",
-                "see experiments/torque_feedback", "not reproduced by the model with unchanged weights "
-                "(docs/model.md)"))
+    out.append(
+        (
+            "SNR re-identification from trials 2 and 3 (section 5)",
+            "all drivers",
+            f"{snr_ok} of {len(drivers)} drivers",
+            "holds" if snr_ok == len(drivers) else "partly",
+        )
+    )
+    out.append(
+        (
+            "q_e at its upper bound, and c_a, k_r larger in trial 1 (sections 4.4)",
+            "measured drivers",
+            "-",
+            "cannot be shown: each synthetic driver has one parameter set for all trials",
+        )
+    )
+    out.append(
+        (
+            "torque feedback lowers RMS e and RMS theta_sw (section 3.4)",
+            "-8 % and -10 %",
+            "see experiments/torque_feedback",
+            "not reproduced by the model with unchanged weights (docs/model.md)",
+        )
+    )
     return out
 
 
@@ -172,8 +235,16 @@ def main(argv=None):
         if ev.get("event") == "done" and ev.get("stage") in ("step4", "snr"):
             print(f"{ev.get('driver')}: {ev.get('stage')} done", file=sys.stderr, flush=True)
 
-    fit = fit_cohort(cohort_dir, fit_dir, config=cfg, seed=args.seed, workers=args.workers,
-                     scheduler=args.scheduler, resume=args.resume or fit_dir.exists(), progress=progress)
+    fit = fit_cohort(
+        cohort_dir,
+        fit_dir,
+        config=cfg,
+        seed=args.seed,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume or fit_dir.exists(),
+        progress=progress,
+    )
     if fit.failed:
         print(f"failed: {json.dumps(fit.failed)}", file=sys.stderr)
     results = load_results(fit_dir)
@@ -181,11 +252,15 @@ def main(argv=None):
     page = write_report(fit_dir, out / "report")
     records = load_records(cohort_dir, trials=TRIALS)
     rows = findings(results, records)
-    text = findings_markdown(rows, header=(
-        f"Niu & Cole (2024) on a synthetic cohort: {args.drivers} drivers + the averaged driver, seed {args.seed}, "
-        f"profile {args.profile}.\n\nCommand: python experiments/niu_cole_2024/run.py --out {args.out} "
-        f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"
-        + (f" --config {Path(args.config).name}" if args.config is not None else "")))
+    text = findings_markdown(
+        rows,
+        header=(
+            f"Niu & Cole (2024) on a synthetic cohort: {args.drivers} drivers + the averaged driver, seed {args.seed}, "
+            f"profile {args.profile}.\n\nCommand: python experiments/niu_cole_2024/run.py --out {args.out} "
+            f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"
+            + (f" --config {Path(args.config).name}" if args.config is not None else "")
+        ),
+    )
     atomic_write_text(out / "findings.md", text)
     print(text)
     print(f"tables: {len(paths)} files in {out / 'tables'}; report: {page}")

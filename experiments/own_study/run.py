@@ -57,20 +57,24 @@ from steerfeel.logs import decimate  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 STUDY = HERE / "own_study.toml"
-LOG_RATE = 5            # the logs are written at 5 x 100 Hz
-OFFSET_DEG = 1.5        # handwheel-angle sensor zero error [deg]
+LOG_RATE = 5  # the logs are written at 5 x 100 Hz
+OFFSET_DEG = 1.5  # handwheel-angle sensor zero error [deg]
 
 
 def write_raw_log(path, rec):
     """One record as the simulator logs it (see the module docstring)."""
     x = decimate(np.column_stack([rec.theta_sw, rec.r, rec.T_d]), LOG_RATE, 1)
     t_ms = np.arange(x.shape[0]) * 1e3 * rec.dt / LOG_RATE
-    swa = -np.degrees(x[:, 0]) + OFFSET_DEG          # their sensor: positive to the right
+    swa = -np.degrees(x[:, 0]) + OFFSET_DEG  # their sensor: positive to the right
     with atomic_open(path) as fh:
         fh.write("t;SteeringWheelAngle;TargetLateral;DisturbanceTorque;VehicleSpeed\n")
         fh.write("ms;deg;cm;Nm;km/h\n")
-        np.savetxt(fh, np.column_stack([t_ms, swa, 100.0 * x[:, 1], x[:, 2], np.full(t_ms.size, 90.0)]),
-                   delimiter=";", fmt=["%.1f", "%.6f", "%.4f", "%.5f", "%.1f"])
+        np.savetxt(
+            fh,
+            np.column_stack([t_ms, swa, 100.0 * x[:, 1], x[:, 2], np.full(t_ms.size, 90.0)]),
+            delimiter=";",
+            fmt=["%.1f", "%.6f", "%.4f", "%.5f", "%.1f"],
+        )
 
 
 def run(argv):
@@ -89,8 +93,12 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=HERE / "run")
     ap.add_argument("--resume", action="store_true", help="continue an interrupted fit in OUT/fit")
-    ap.add_argument("--config", type=Path, default=None,
-                    help="FILE.toml of fit settings overriding the profile (steerfeel fit --config)")
+    ap.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="FILE.toml of fit settings overriding the profile (steerfeel fit --config)",
+    )
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +115,7 @@ def main(argv=None):
         logs.mkdir()
         rows = ["file,driver,trial"]
         for entry in made.entries:
-            pid = "P" + entry["driver"].split("_")[-1]          # the simulator's participant ids
+            pid = "P" + entry["driver"].split("_")[-1]  # the simulator's participant ids
             name = f"{pid}_run{entry['trial']}.csv"
             write_raw_log(logs / name, sf.read_trial_data(cohort / entry["file"]))
             rows.append(f"{name},{pid},{entry['trial']}")
@@ -123,8 +131,20 @@ def main(argv=None):
 
     # 4. the fit
     fit_dir = out / "fit"
-    argv_fit = ["fit", logs, "--experiment", STUDY, "--profile", args.profile, "--workers", args.workers,
-                "--seed", args.seed, "--out", fit_dir] + (["--resume"] if args.resume and fit_dir.exists() else [])
+    argv_fit = [
+        "fit",
+        logs,
+        "--experiment",
+        STUDY,
+        "--profile",
+        args.profile,
+        "--workers",
+        args.workers,
+        "--seed",
+        args.seed,
+        "--out",
+        fit_dir,
+    ] + (["--resume"] if args.resume and fit_dir.exists() else [])
     if args.config is not None:
         argv_fit += ["--config", args.config]
     if fit_dir.exists() and not args.resume:
@@ -139,20 +159,26 @@ def main(argv=None):
     from identification.report.tables import load_results
 
     results = load_results(fit_dir)
-    lines = ["# Own study: recovery from raw logs", "",
-             f"Made by `python experiments/own_study/run.py --drivers {args.drivers} --seed {args.seed} "
-             f"--profile {args.profile} --workers {args.workers}"
-             + (f" --config {args.config.name}" if args.config is not None else "")
-             + f"` (steerfeel {sf.__version__}).", "",
-             f"Experiment `{exp.name}` ({exp.short_hash}): U = {exp.apparatus['U']:g} m/s, G = "
-             f"{exp.apparatus['G']:g}, m = {exp.apparatus['m']:g} kg; logs at {100 * LOG_RATE} Hz in degrees "
-             f"(positive right, {OFFSET_DEG:g} deg sensor offset), cm, ms; fitted at dt = {exp.dt:g} s.", "",
-             "Sanity check, not a finding: the data were made by the model that fits them (same plant, same "
-             "driver model, same dt before the logs were interpolated to 500 Hz); what it tests is the path "
-             "from raw logs in another apparatus to parameters: units, sign, offset, decimation, the "
-             "experiment's car, trials and filters.", "",
-             "| driver | parameter | unit | truth | estimate | se | (est - truth)/se | status |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Own study: recovery from raw logs",
+        "",
+        f"Made by `python experiments/own_study/run.py --drivers {args.drivers} --seed {args.seed} "
+        f"--profile {args.profile} --workers {args.workers}"
+        + (f" --config {args.config.name}" if args.config is not None else "")
+        + f"` (steerfeel {sf.__version__}).",
+        "",
+        f"Experiment `{exp.name}` ({exp.short_hash}): U = {exp.apparatus['U']:g} m/s, G = "
+        f"{exp.apparatus['G']:g}, m = {exp.apparatus['m']:g} kg; logs at {100 * LOG_RATE} Hz in degrees "
+        f"(positive right, {OFFSET_DEG:g} deg sensor offset), cm, ms; fitted at dt = {exp.dt:g} s.",
+        "",
+        "Sanity check, not a finding: the data were made by the model that fits them (same plant, same "
+        "driver model, same dt before the logs were interpolated to 500 Hz); what it tests is the path "
+        "from raw logs in another apparatus to parameters: units, sign, offset, decimation, the "
+        "experiment's car, trials and filters.",
+        "",
+        "| driver | parameter | unit | truth | estimate | se | (est - truth)/se | status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     z_all, within = [], 0
     for d in sorted(truth):
         res = results.get(d)
@@ -162,25 +188,42 @@ def main(argv=None):
         for name in sf.IDENTIFIED:
             t, e, se = getattr(truth[d], name), getattr(res.params, name), res.se.get(name, math.nan)
             z = (e - t) / se if se and math.isfinite(se) else math.nan
-            status = ("unseen" if name in res.flags.get("unseen", ()) else
-                      "at bound" if name in res.flags.get("at_bound", ()) else "identified")
+            status = (
+                "unseen"
+                if name in res.flags.get("unseen", ())
+                else "at bound"
+                if name in res.flags.get("at_bound", ())
+                else "identified"
+            )
             if status == "identified" and math.isfinite(z):
                 z_all.append(z)
                 within += abs(z) <= 1.96
-            lines.append(f"| {d} | {name} | {sf.parameter_info(name)['unit']} | {t:.4g} | {e:.4g} | {se:.3g} | "
-                         f"{z:+.2f} | {status} |")
-    lines += ["", f"Coverage of the 95 % intervals over the {len(z_all)} identified estimates: {within} "
-                  f"({100 * within / max(len(z_all), 1):.0f} %); median |error|/se "
-                  f"{float(np.median(np.abs(z_all))) if z_all else math.nan:.2f}.", "",
-              "## Parameter table (`steerfeel table`)", "", table.strip(), ""]
+            lines.append(
+                f"| {d} | {name} | {sf.parameter_info(name)['unit']} | {t:.4g} | {e:.4g} | {se:.3g} | "
+                f"{z:+.2f} | {status} |"
+            )
+    lines += [
+        "",
+        f"Coverage of the 95 % intervals over the {len(z_all)} identified estimates: {within} "
+        f"({100 * within / max(len(z_all), 1):.0f} %); median |error|/se "
+        f"{float(np.median(np.abs(z_all))) if z_all else math.nan:.2f}.",
+        "",
+        "## Parameter table (`steerfeel table`)",
+        "",
+        table.strip(),
+        "",
+    ]
 
     # 6. the wrong experiment is refused: the raw logs cannot be read without theirs, and the records
     #    simulated in this apparatus carry it in their headers
     lines += ["## Fitted in the wrong experiment", "", "```"]
     for data in (logs, cohort):
         code, _, err = run(["fit", data, "--experiment", "niu_cole_2024", "--profile", "ci", "--out", out / "wrong"])
-        lines += [f"$ steerfeel fit {data.name} --experiment niu_cole_2024 --profile ci --out wrong",
-                  err.strip().replace(str(out) + os.sep, ""), f"(exit {code})"]
+        lines += [
+            f"$ steerfeel fit {data.name} --experiment niu_cole_2024 --profile ci --out wrong",
+            err.strip().replace(str(out) + os.sep, ""),
+            f"(exit {code})",
+        ]
     lines += ["```", ""]
     atomic_write_text(out / "recovery.md", "\n".join(lines))
     print("\n".join(lines))

@@ -65,8 +65,15 @@ class _Task:
         out = {}
         for name in PAIR:
             try:
-                out[name] = profile_interval(objective, problem, values, name, step=cfg.sensitivity_step,
-                                             max_points=self.max_points, max_nfev=self.max_nfev).to_dict()
+                out[name] = profile_interval(
+                    objective,
+                    problem,
+                    values,
+                    name,
+                    step=cfg.sensitivity_step,
+                    max_points=self.max_points,
+                    max_nfev=self.max_nfev,
+                ).to_dict()
             except (ArithmeticError, ValueError) as exc:
                 out[name] = {"error": str(exc)}
         out["seconds"] = time.perf_counter() - t0
@@ -77,8 +84,12 @@ def main(argv=None):
     ap = study_arguments(__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--max-points", type=int, default=12, help="profile points per side at most (default 12)")
-    ap.add_argument("--max-nfev", type=int, default=100,
-                    help="residual evaluations per inner least-squares solve at most (default 100)")
+    ap.add_argument(
+        "--max-nfev",
+        type=int,
+        default=100,
+        help="residual evaluations per inner least-squares solve at most (default 100)",
+    )
     args = ap.parse_args(argv)
     runs = Path(args.runs)
     pop = draw_population(args.drivers, seed=args.seed)
@@ -96,13 +107,18 @@ def main(argv=None):
             atomic_write_text(out_path, json.dumps(done, indent=1, allow_nan=True))
             print(f"{driver}: {res['seconds']:.0f} s", file=sys.stderr, flush=True)
     truth = dict(zip(pop.drivers, pop.params))
-    print(f"Command: python experiments/recovery/profile_intervals.py --runs {args.runs} --drivers {args.drivers} "
-          f"--seed {args.seed} --profile {args.profile} --workers {args.workers}"
-          + (f" --config {Path(args.config).name}" if args.config is not None else "")
-          + (f" --max-points {args.max_points}" if args.max_points != 12 else "")
-          + (f" --max-nfev {args.max_nfev}" if args.max_nfev != 100 else "") + "\n")
-    print("| driver | parameter | truth | estimate | linearised 95 % interval | profile 95 % interval | unseen |"
-          " truth in: linearised / profile |")
+    print(
+        f"Command: python experiments/recovery/profile_intervals.py --runs {args.runs} --drivers {args.drivers} "
+        f"--seed {args.seed} --profile {args.profile} --workers {args.workers}"
+        + (f" --config {Path(args.config).name}" if args.config is not None else "")
+        + (f" --max-points {args.max_points}" if args.max_points != 12 else "")
+        + (f" --max-nfev {args.max_nfev}" if args.max_nfev != 100 else "")
+        + "\n"
+    )
+    print(
+        "| driver | parameter | truth | estimate | linearised 95 % interval | profile 95 % interval | unseen |"
+        " truth in: linearised / profile |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     score = {n: {"lin": [], "prof": [], "lin_seen": [], "prof_seen": []} for n in PAIR}
     seconds = 0.0
@@ -125,9 +141,11 @@ def main(argv=None):
             lo = f"{iv['lower']:.4g}{' (open)' if iv['lower_open'] else ''}"
             hi = f"{iv['upper']:.4g}{' (open)' if iv['upper_open'] else ''}"
             flag = "" if iv["converged"] else " (not converged)"
-            print(f"| {d} | {name} | {t:.4g} | {e:.4g} | {e - 1.96 * se:.4g} .. {e + 1.96 * se:.4g} | "
-                  f"{lo} .. {hi}{flag} | {'yes' if unseen else ''} | {'yes' if lin else 'NO'} / "
-                  f"{'yes' if prof else 'NO'} |")
+            print(
+                f"| {d} | {name} | {t:.4g} | {e:.4g} | {e - 1.96 * se:.4g} .. {e + 1.96 * se:.4g} | "
+                f"{lo} .. {hi}{flag} | {'yes' if unseen else ''} | {'yes' if lin else 'NO'} / "
+                f"{'yes' if prof else 'NO'} |"
+            )
     print(f"\n{len(pop.drivers)} drivers, {seconds:.0f} s of task time\n")
     print("| parameter | coverage, linearised (all / not unseen) | coverage, profile (all / not unseen) |")
     print("|---|---|---|")

@@ -10,7 +10,10 @@ and the validation VAF of the estimate against that of the true parameters on
 the same data.  Output: a markdown report on stdout (commit it to
 docs/validation.md with the command line that made it).
 
-Run:  python experiments/recovery/run.py --drivers 20 --profile paper --workers 2 --seed 3 --no-per-trial --out recovery_runs
+Run::
+
+    python experiments/recovery/run.py --drivers 20 --profile paper --workers 2 --seed 3 --no-per-trial \
+        --out recovery_runs
 
 ``--out`` keeps one JSON file per finished driver, so an interrupted run resumes.
 ``--config FILE.toml`` overrides settings of the profile (as ``steerfeel fit
@@ -51,8 +54,17 @@ def fit_driver(driver, truth, *, cfg, seed, engine):
     res = identify(recs, config=cfg, seed=seed, engine=engine, driver=driver)
     dt = time.perf_counter() - t0
     true_vaf = validation_table(truth, recs)
-    vaf_rows = [[driver, n, res.vaf[n]["vaf_validation"], true_vaf[n]["vaf_validation"],
-                 res.vaf[n].get("bj_vaf_identification"), res.vaf[n]["vaf_identification"]] for n in (1, 2, 3)]
+    vaf_rows = [
+        [
+            driver,
+            n,
+            res.vaf[n]["vaf_validation"],
+            true_vaf[n]["vaf_validation"],
+            res.vaf[n].get("bj_vaf_identification"),
+            res.vaf[n]["vaf_identification"],
+        ]
+        for n in (1, 2, 3)
+    ]
     rows = []
     for name in sf.IDENTIFIED:
         t, e = getattr(truth, name), getattr(res.params, name)
@@ -81,8 +93,9 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--no-per-trial", action="store_true", help="skip the per-trial sets (faster)")
-    ap.add_argument("--out", default=None,
-                    help="directory for one JSON file per finished driver; a rerun skips those (resume)")
+    ap.add_argument(
+        "--out", default=None, help="directory for one JSON file per finished driver; a rerun skips those (resume)"
+    )
     ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
     args = ap.parse_args(argv)
     cfg = profile(args.profile).replace(snr=False)
@@ -110,17 +123,24 @@ def main(argv=None):
     rows = [r for d in pop.drivers for r in done[d]["rows"]]
     vaf_rows = [r for d in pop.drivers for r in done[d]["vaf_rows"]]
     fit_seconds = sum(done[d]["seconds"] for d in pop.drivers)
-    print(f"Command: python experiments/recovery/run.py --drivers {args.drivers} --profile {args.profile} "
-          f"--workers {args.workers} --seed {args.seed}{' --no-per-trial' if args.no_per_trial else ''}"
-          + (f" --config {Path(args.config).name}" if args.config is not None else "") + "\n")
-    print(f"{args.drivers} drivers, identification time {fit_seconds:.0f} s "
-          f"({fit_seconds / args.drivers:.0f} s per driver; this invocation {wall:.0f} s)\n")
+    print(
+        f"Command: python experiments/recovery/run.py --drivers {args.drivers} --profile {args.profile} "
+        f"--workers {args.workers} --seed {args.seed}{' --no-per-trial' if args.no_per_trial else ''}"
+        + (f" --config {Path(args.config).name}" if args.config is not None else "")
+        + "\n"
+    )
+    print(
+        f"{args.drivers} drivers, identification time {fit_seconds:.0f} s "
+        f"({fit_seconds / args.drivers:.0f} s per driver; this invocation {wall:.0f} s)\n"
+    )
     print("| driver | parameter | truth | estimate | se | CRB | (est - truth)/se | unseen | recovered |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         d, n, t, e, se, crb, z, un, _ = r
-        print(f"| {d} | {n} | {t:.4g} | {e:.4g} | {se:.3g} | {crb:.3g} | {z:+.2f} | {'yes' if un else ''} "
-              f"| {'yes' if _recovered(r) else 'NO'} |")
+        print(
+            f"| {d} | {n} | {t:.4g} | {e:.4g} | {se:.3g} | {crb:.3g} | {z:+.2f} | {'yes' if un else ''} "
+            f"| {'yes' if _recovered(r) else 'NO'} |"
+        )
     print("\n| parameter | coverage of +-1.96 se | median abs error [%] | drivers unseen | recovered |")
     print("|---|---|---|---|---|")
     for name in sf.IDENTIFIED:
@@ -128,12 +148,19 @@ def main(argv=None):
         zs = [abs(r[6]) for r in sel if np.isfinite(r[6]) and not r[7]]
         cov = np.mean([z <= 1.96 for z in zs]) if zs else math.nan
         err = np.median([abs(r[3] - r[2]) / abs(r[2]) * 100 if r[2] != 0 else math.nan for r in sel])
-        print(f"| {name} | {cov:.2f} ({len(zs)}) | {err:.1f} | {sum(r[7] for r in sel)} "
-              f"| {sum(_recovered(r) for r in sel)} of {len(sel)} |")
+        print(
+            f"| {name} | {cov:.2f} ({len(zs)}) | {err:.1f} | {sum(r[7] for r in sel)} "
+            f"| {sum(_recovered(r) for r in sel)} of {len(sel)} |"
+        )
     allz = [abs(r[6]) for r in rows if np.isfinite(r[6]) and not r[7]]
-    print(f"\noverall coverage (parameters not flagged unseen): {np.mean([z <= 1.96 for z in allz]):.3f} "
-          f"over {len(allz)} estimates")
-    print("\n| driver | trial | validation VAF, estimate [%] | validation VAF, truth [%] | BJ VAF (ident.) | VAF (ident.) |")
+    print(
+        f"\noverall coverage (parameters not flagged unseen): {np.mean([z <= 1.96 for z in allz]):.3f} "
+        f"over {len(allz)} estimates"
+    )
+    print(
+        "\n| driver | trial | validation VAF, estimate [%] | validation VAF, truth [%] "
+        "| BJ VAF (ident.) | VAF (ident.) |"
+    )
     print("|---|---|---|---|---|---|")
     for d, n, ve, vt, bj, vi in vaf_rows:
         print(f"| {d} | {n} | {ve:.2f} | {vt:.2f} | {bj:.2f} | {vi:.2f} |")

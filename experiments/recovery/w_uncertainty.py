@@ -43,8 +43,11 @@ def build_targets(driver, truth, *, seed, cfg):
     for n, rec in recs.items():
         identification_window(rec)
         bj, name = fit_box_jenkins(rec, cfg)
-        targets.append(TrialTarget.from_record(rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name)),
-                                               f_c=cfg.cutoff.get(n)))
+        targets.append(
+            TrialTarget.from_record(
+                rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name)), f_c=cfg.cutoff.get(n)
+            )
+        )
     return targets
 
 
@@ -59,12 +62,16 @@ def rescore(driver, truth, est, *, seed, cfg):
     w = propagate_W_uncertainty(targets, est, names=free, cov=cov, bounds=bounds)
     at = {n: getattr(est, n) for n in free}
     i, j = free.index("tau_theta_a"), free.index("V_theta_a")
-    return {"W_true": truth.W, "W": est.W, **{k: v for k, v in w.items() if k != "dW_dtheta"},
-            "z": (est.W - truth.W) / w["se"],
-            "cost_estimate": objective(at),
-            "cost_true_pair": objective({**at, "tau_theta_a": truth.tau_theta_a, "V_theta_a": truth.V_theta_a}),
-            "cost_truth": PredictionError(targets, base=truth)({n: getattr(truth, n) for n in free}),
-            "corr_tau_theta_a_V_theta_a": float(unc.correlation[i, j])}
+    return {
+        "W_true": truth.W,
+        "W": est.W,
+        **{k: v for k, v in w.items() if k != "dW_dtheta"},
+        "z": (est.W - truth.W) / w["se"],
+        "cost_estimate": objective(at),
+        "cost_true_pair": objective({**at, "tau_theta_a": truth.tau_theta_a, "V_theta_a": truth.V_theta_a}),
+        "cost_truth": PredictionError(targets, base=truth)({n: getattr(truth, n) for n in free}),
+        "corr_tau_theta_a_V_theta_a": float(unc.correlation[i, j]),
+    }
 
 
 def study_arguments(description):
@@ -100,8 +107,10 @@ def main(argv=None):
         done[driver]["se_old"] = next(r[4] for r in rows if r[1] == "W")
         atomic_write_text(out_path, json.dumps(done, indent=1))
         print(f"{driver}: z {done[driver]['z']:+.2f}", file=sys.stderr, flush=True)
-    print("| driver | W truth | W | se before | se now (sampling, propagated) | z before | z now | W root at final set |"
-          " cost: estimate / true pair / truth |")
+    print(
+        "| driver | W truth | W | se before | se now (sampling, propagated) | z before | z now | W root at final set |"
+        " cost: estimate / true pair / truth |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     z_old, z_new = [], []
     for d in pop.drivers:
@@ -109,12 +118,16 @@ def main(argv=None):
         zo = (r["W"] - r["W_true"]) / r["se_old"]
         z_old.append(zo)
         z_new.append(r["z"])
-        print(f"| {d} | {r['W_true']:.3f} | {r['W']:.3f} | {r['se_old']:.3f} | {r['se']:.3f} ({r['se_sampling']:.3f}, "
-              f"{r['se_parameters']:.3f}) | {zo:+.2f} | {r['z']:+.2f} | {r['W_resolved']:.3f} | "
-              f"{r['cost_estimate']:.6f} / {r['cost_true_pair']:.6f} / {r['cost_truth']:.6f} |")
+        print(
+            f"| {d} | {r['W_true']:.3f} | {r['W']:.3f} | {r['se_old']:.3f} | {r['se']:.3f} ({r['se_sampling']:.3f}, "
+            f"{r['se_parameters']:.3f}) | {zo:+.2f} | {r['z']:+.2f} | {r['W_resolved']:.3f} | "
+            f"{r['cost_estimate']:.6f} / {r['cost_true_pair']:.6f} / {r['cost_truth']:.6f} |"
+        )
     z_old, z_new = np.array(z_old), np.array(z_new)
-    print(f"\nW coverage of +-1.96 se: before {np.mean(np.abs(z_old) <= 1.96):.2f}, now "
-          f"{np.mean(np.abs(z_new) <= 1.96):.2f} ({len(z_new)} drivers); mean z now {z_new.mean():+.2f}")
+    print(
+        f"\nW coverage of +-1.96 se: before {np.mean(np.abs(z_old) <= 1.96):.2f}, now "
+        f"{np.mean(np.abs(z_new) <= 1.96):.2f} ({len(z_new)} drivers); mean z now {z_new.mean():+.2f}"
+    )
     lower = sum(done[d]["cost_estimate"] <= min(done[d]["cost_true_pair"], done[d]["cost_truth"]) for d in pop.drivers)
     print(f"estimate's criterion at or below both the true pair's and the truth's: {lower} of {len(pop.drivers)}")
 

@@ -72,17 +72,23 @@ def numbers(out: Path, command: str) -> dict:
     """The files that carry the command's numbers, by relative path -> digest."""
     if not out.exists():
         return {}
-    keep = {"cohort": lambda p: p.suffix in (".csv", ".toml") or p.name == "manifest.json",
-            "fit": lambda p: p.name in ("result.json", "params.csv", "summary.csv"),
-            "report": lambda p: p.suffix == ".png",
-            "sensitivity": lambda p: p.name in ("sensitivity.json", "indices.csv") or p.suffix == ".npz"}[command]
+    keep = {
+        "cohort": lambda p: p.suffix in (".csv", ".toml") or p.name == "manifest.json",
+        "fit": lambda p: p.name in ("result.json", "params.csv", "summary.csv"),
+        "report": lambda p: p.suffix == ".png",
+        "sensitivity": lambda p: p.name in ("sensitivity.json", "indices.csv") or p.suffix == ".npz",
+    }[command]
     return {str(p.relative_to(out)): digest(p) for p in sorted(out.rglob("*")) if p.is_file() and keep(p)}
 
 
 def leftovers(out: Path) -> list:
     places = [out.parent] + ([out] if out.exists() else [])
-    found = [p for place in places for p in (place.rglob("*") if place == out else place.iterdir())
-             if TMP.match(p.name) or p.name.endswith(".lock")]
+    found = [
+        p
+        for place in places
+        for p in (place.rglob("*") if place == out else place.iterdir())
+        if TMP.match(p.name) or p.name.endswith(".lock")
+    ]
     return sorted(str(p) for p in found)
 
 
@@ -92,14 +98,32 @@ def commands(work: Path):
     cfg = work / "fit.toml"
     atomic_write_text(cfg, FIT_CONFIG)
     return {
-        "cohort": lambda out, again: ["cohort", "--drivers", 3, "--seed", 5, "--trials", 1, 3, "--out", out]
-        + (["--overwrite"] if again else []),
-        "fit": lambda out, again: ["fit", cohort, "--profile", "ci", "--config", cfg, "--seed", 2, "--out", out]
-        + (["--resume"] if again else []),
+        "cohort": lambda out, again: (
+            ["cohort", "--drivers", 3, "--seed", 5, "--trials", 1, 3, "--out", out] + (["--overwrite"] if again else [])
+        ),
+        "fit": lambda out, again: (
+            ["fit", cohort, "--profile", "ci", "--config", cfg, "--seed", 2, "--out", out]
+            + (["--resume"] if again else [])
+        ),
         "report": lambda out, again: ["report", fit, "--out", out],
-        "sensitivity": lambda out, again: ["sensitivity", "--method", "sobol", "--params", "c_a,q_e,k_r", "--trial",
-                                           3, "--n", 64, "--seed", 3, "--out", out]
-        + (["--resume"] if again else []),
+        "sensitivity": lambda out, again: (
+            [
+                "sensitivity",
+                "--method",
+                "sobol",
+                "--params",
+                "c_a,q_e,k_r",
+                "--trial",
+                3,
+                "--n",
+                64,
+                "--seed",
+                3,
+                "--out",
+                out,
+            ]
+            + (["--resume"] if again else [])
+        ),
     }
 
 
@@ -140,24 +164,41 @@ def main(argv=None):
             before = numbers(out, name)
             r = steerfeel(*cmds[name](out, True))
             after = numbers(out, name)
-            changed = sorted(f for f in before if f in after and before[f] != after[f]
-                             and not (name == "cohort"))  # a cohort is rebuilt whole (--overwrite)
+            changed = sorted(
+                f for f in before if f in after and before[f] != after[f] and not (name == "cohort")
+            )  # a cohort is rebuilt whole (--overwrite)
             same = after == reference
             left = leftovers(out)
             ok = r.returncode == 0 and same and not left and not changed
-            rows.append({"command": name, "kill": k + 1, "at_s": round(at, 2), "of_s": round(wall, 2),
-                         "killed": killed, "rerun_exit": r.returncode, "finished_before": len(before),
-                         "changed": changed, "identical_to_reference": same, "leftovers": left, "ok": ok,
-                         "stderr": r.stderr.strip().splitlines()[-1:] if r.returncode else []})
+            rows.append(
+                {
+                    "command": name,
+                    "kill": k + 1,
+                    "at_s": round(at, 2),
+                    "of_s": round(wall, 2),
+                    "killed": killed,
+                    "rerun_exit": r.returncode,
+                    "finished_before": len(before),
+                    "changed": changed,
+                    "identical_to_reference": same,
+                    "leftovers": left,
+                    "ok": ok,
+                    "stderr": r.stderr.strip().splitlines()[-1:] if r.returncode else [],
+                }
+            )
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    print("| command | kill | at [s] of [s] | killed | rerun exit | finished files before | changed | "
-          "identical to uninterrupted | leftovers | ok |")
+    print(
+        "| command | kill | at [s] of [s] | killed | rerun exit | finished files before | changed | "
+        "identical to uninterrupted | leftovers | ok |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['command']} | {r['kill']} | {r['at_s']} / {r['of_s']} | {'yes' if r['killed'] else 'finished'} "
-              f"| {r['rerun_exit']} | {r['finished_before']} | {len(r['changed'])} | "
-              f"{'yes' if r['identical_to_reference'] else 'NO'} | {len(r['leftovers'])} | "
-              f"{'yes' if r['ok'] else 'NO'} |")
+        print(
+            f"| {r['command']} | {r['kill']} | {r['at_s']} / {r['of_s']} | {'yes' if r['killed'] else 'finished'} "
+            f"| {r['rerun_exit']} | {r['finished_before']} | {len(r['changed'])} | "
+            f"{'yes' if r['identical_to_reference'] else 'NO'} | {len(r['leftovers'])} | "
+            f"{'yes' if r['ok'] else 'NO'} |"
+        )
     n_killed = sum(r["killed"] for r in rows)
     print(f"\n{len(rows)} runs, {n_killed} killed mid-way, {sum(r['ok'] for r in rows)} ok")
     atomic_write_json(work / "kills.json", rows)

@@ -47,10 +47,14 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=5, help="number of seeds (0..N-1), default 5")
     args = ap.parse_args(argv)
     p = sf.DriverParams()
-    print(f"W_T = {sf.trial(1).std('T_d')} N m, W_r = {sf.trial(2).std('r')} m per sample; "
-          f"default driver, seeds 0..{args.seeds - 1}\n")
-    print("| trial | VAF ceiling [%] | RMS e [m] | RMS theta_sw [rad] | RMS a_y [m/s²] | RMS T_d [N m] "
-          "| RMS r [m] | RMS T_a [N m] |")
+    print(
+        f"W_T = {sf.trial(1).std('T_d')} N m, W_r = {sf.trial(2).std('r')} m per sample; "
+        f"default driver, seeds 0..{args.seeds - 1}\n"
+    )
+    print(
+        "| trial | VAF ceiling [%] | RMS e [m] | RMS theta_sw [rad] | RMS a_y [m/s²] | RMS T_d [N m] "
+        "| RMS r [m] | RMS T_a [N m] |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     res = {}
     for n in (1, 2, 3, 4, 5):
@@ -60,12 +64,16 @@ def main(argv=None):
     print()
     for n in (2, 3):
         e_m, th_m = MEASURED[n]
-        print(f"trial {n}: RMS e {res[n][1]:.3f} m (measured mean {e_m}, ratio {res[n][1] / e_m:.2f}); "
-              f"RMS theta_sw {res[n][2]:.3f} rad (measured mean {th_m}, ratio {res[n][2] / th_m:.2f})")
+        print(
+            f"trial {n}: RMS e {res[n][1]:.3f} m (measured mean {e_m}, ratio {res[n][1] / e_m:.2f}); "
+            f"RMS theta_sw {res[n][2]:.3f} rad (measured mean {th_m}, ratio {res[n][2] / th_m:.2f})"
+        )
     de = 100 * (res[3][1] / res[2][1] - 1)
     dth = 100 * (res[3][2] / res[2][2] - 1)
-    print(f"trial 3 vs 2 (same driver): RMS e {de:+.1f} %, RMS theta_sw {dth:+.1f} % "
-          f"(measured: {100 * (0.370 / 0.401 - 1):+.1f} %, {100 * (0.410 / 0.457 - 1):+.1f} %)")
+    print(
+        f"trial 3 vs 2 (same driver): RMS e {de:+.1f} %, RMS theta_sw {dth:+.1f} % "
+        f"(measured: {100 * (0.370 / 0.401 - 1):+.1f} %, {100 * (0.410 / 0.457 - 1):+.1f} %)"
+    )
 
 
 if __name__ == "__main__":

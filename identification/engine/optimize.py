@@ -72,10 +72,9 @@ import numpy as np
 import scipy.optimize
 from deap import base, tools
 
-from steerfeel import ParameterError
-
 from identification.engine.parallel import SerialEngine
 from identification.engine.problem import Problem
+from steerfeel import ParameterError
 
 __all__ = ["OptimizerConfig", "GAResult", "FitResult", "run_ga", "refine_sqp", "refine_least_squares", "minimize"]
 
@@ -87,13 +86,17 @@ _LOG_FIELDS = ("gen", "nevals", "min", "median", "max", "n_penalised")
 # ---------------------------------------------------------------------------
 # settings
 
+
 def _is_int(value):
     return not isinstance(value, bool) and isinstance(value, (int, np.integer))
 
 
 def _is_real(value):
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating)) \
+    return (
+        not isinstance(value, bool)
+        and isinstance(value, (int, float, np.integer, np.floating))
         and math.isfinite(float(value))
+    )
 
 
 @dataclass(frozen=True)
@@ -136,8 +139,14 @@ class OptimizerConfig:
             if not ok:
                 raise ParameterError(f"{name}: expected {what}, got {getattr(self, name)!r}")
 
-        for name, low in (("pop_size", 2), ("n_gen", 0), ("n_elite", 0), ("tournsize", 1), ("n_refine", 0),
-                          ("sqp_max_iter", 1)):
+        for name, low in (
+            ("pop_size", 2),
+            ("n_gen", 0),
+            ("n_elite", 0),
+            ("tournsize", 1),
+            ("n_refine", 0),
+            ("sqp_max_iter", 1),
+        ):
             v = getattr(self, name)
             need(_is_int(v) and v >= low, name, f"a whole number >= {low}")
             object.__setattr__(self, name, int(v))
@@ -146,8 +155,9 @@ class OptimizerConfig:
             need(_is_real(v) and 0.0 <= v <= 1.0, name, "a probability in [0, 1]")
             object.__setattr__(self, name, float(v))
         if self.mut_indpb is not None:
-            need(_is_real(self.mut_indpb) and 0.0 < self.mut_indpb <= 1.0, "mut_indpb",
-                 "None or a probability in (0, 1]")
+            need(
+                _is_real(self.mut_indpb) and 0.0 < self.mut_indpb <= 1.0, "mut_indpb", "None or a probability in (0, 1]"
+            )
             object.__setattr__(self, "mut_indpb", float(self.mut_indpb))
         for name in ("eta_cx", "eta_mut"):
             v = getattr(self, name)
@@ -160,7 +170,7 @@ class OptimizerConfig:
         if self.n_elite >= self.pop_size:
             raise ParameterError(f"n_elite: expected fewer elite than pop_size ({self.pop_size}), got {self.n_elite}")
 
-    def replace(self, **changes) -> "OptimizerConfig":
+    def replace(self, **changes) -> OptimizerConfig:
         """A copy with some settings changed (unknown names are refused)."""
         unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
         if unknown:
@@ -172,7 +182,7 @@ class OptimizerConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> "OptimizerConfig":
+    def from_dict(cls, data: Mapping) -> OptimizerConfig:
         """Settings from a dict such as :meth:`to_dict` gives (missing keys: defaults)."""
         if not isinstance(data, Mapping):
             raise ParameterError(f"optimizer settings must be a table, got {data!r}")
@@ -201,6 +211,7 @@ def _initial_z(problem, initial):
 
 # ---------------------------------------------------------------------------
 # GA
+
 
 def _deap_types():
     """Fitness and individual classes of one GA run.
@@ -275,10 +286,24 @@ class GAResult:
     n_penalised: int
 
 
-def run_ga(problem: Problem, *, seed: int, pop_size: int = 100, n_gen: int = 50, cx_prob: float = 0.9,
-           mut_prob: float = 1.0, mut_indpb: float | None = None, eta_cx: float = 15.0, eta_mut: float = 20.0,
-           n_elite: int = 2, tournsize: int = 3, hof_size: int = 10, initial=None, engine=None,
-           progress=None) -> GAResult:
+def run_ga(
+    problem: Problem,
+    *,
+    seed: int,
+    pop_size: int = 100,
+    n_gen: int = 50,
+    cx_prob: float = 0.9,
+    mut_prob: float = 1.0,
+    mut_indpb: float | None = None,
+    eta_cx: float = 15.0,
+    eta_mut: float = 20.0,
+    n_elite: int = 2,
+    tournsize: int = 3,
+    hof_size: int = 10,
+    initial=None,
+    engine=None,
+    progress=None,
+) -> GAResult:
     """Minimise ``problem`` with a seeded real-coded genetic algorithm.
 
     Parameters
@@ -312,8 +337,17 @@ def run_ga(problem: Problem, *, seed: int, pop_size: int = 100, n_gen: int = 50,
         was penalised (the objective or the bounds are wrong).
     """
     _check_problem(problem)
-    cfg = OptimizerConfig(pop_size=pop_size, n_gen=n_gen, cx_prob=cx_prob, mut_prob=mut_prob, mut_indpb=mut_indpb,
-                          eta_cx=eta_cx, eta_mut=eta_mut, n_elite=n_elite, tournsize=tournsize)
+    cfg = OptimizerConfig(
+        pop_size=pop_size,
+        n_gen=n_gen,
+        cx_prob=cx_prob,
+        mut_prob=mut_prob,
+        mut_indpb=mut_indpb,
+        eta_cx=eta_cx,
+        eta_mut=eta_mut,
+        n_elite=n_elite,
+        tournsize=tournsize,
+    )
     seed = _check_seed(seed)
     if not _is_int(hof_size) or hof_size < 1:
         raise ParameterError(f"hof_size: expected a whole number >= 1, got {hof_size!r}")
@@ -348,16 +382,23 @@ def run_ga(problem: Problem, *, seed: int, pop_size: int = 100, n_gen: int = 50,
         fresh = [ind for ind in individuals if not ind.fitness.valid]
         if not fresh:
             return 0, 0
-        values, penalised = problem.evaluate_many(np.array(fresh, dtype=float), map_fn=engine.map,
-                                                  return_penalised=True)
+        values, penalised = problem.evaluate_many(
+            np.array(fresh, dtype=float), map_fn=engine.map, return_penalised=True
+        )
         for ind, v in zip(fresh, values):
             ind.fitness.values = (float(v),)
         return len(fresh), int(penalised.sum())
 
     def record(gen, nevals, npen):
         f = np.array([ind.fitness.values[0] for ind in population])
-        entry = {"gen": gen, "nevals": nevals, "min": float(f.min()), "median": float(np.median(f)),
-                 "max": float(f.max()), "n_penalised": npen}
+        entry = {
+            "gen": gen,
+            "nevals": nevals,
+            "min": float(f.min()),
+            "median": float(np.median(f)),
+            "max": float(f.max()),
+            "n_penalised": npen,
+        }
         logbook.record(**entry)
         if progress is not None:
             progress({"stage": "ga", "n_gen": cfg.n_gen, **entry})
@@ -365,8 +406,9 @@ def run_ga(problem: Problem, *, seed: int, pop_size: int = 100, n_gen: int = 50,
     nevals, npen = evaluate(population)
     if npen == nevals:
         reasons = ", ".join(f"{k}: {v}" for k, v in sorted(problem.penalty_reasons.items()))
-        raise ParameterError(f"every one of the {nevals} initial points was penalised ({reasons}); "
-                             "check the objective and the bounds")
+        raise ParameterError(
+            f"every one of the {nevals} initial points was penalised ({reasons}); check the objective and the bounds"
+        )
     hof.update(population)
     record(0, nevals, npen)
 
@@ -390,15 +432,21 @@ def run_ga(problem: Problem, *, seed: int, pop_size: int = 100, n_gen: int = 50,
         record(gen, nevals, npen)
 
     fitness = np.array([ind.fitness.values[0] for ind in population])
-    return GAResult(z=np.array(hof[0], dtype=float), fun=float(hof[0].fitness.values[0]),
-                    population=np.array(population, dtype=float), fitness=fitness,
-                    hall_of_fame=[(np.array(ind, dtype=float), float(ind.fitness.values[0])) for ind in hof],
-                    logbook=logbook, n_evaluations=problem.n_evaluations - n_evals_before,
-                    n_penalised=problem.n_penalised - n_pen_before)
+    return GAResult(
+        z=np.array(hof[0], dtype=float),
+        fun=float(hof[0].fitness.values[0]),
+        population=np.array(population, dtype=float),
+        fitness=fitness,
+        hall_of_fame=[(np.array(ind, dtype=float), float(ind.fitness.values[0])) for ind in hof],
+        logbook=logbook,
+        n_evaluations=problem.n_evaluations - n_evals_before,
+        n_penalised=problem.n_penalised - n_pen_before,
+    )
 
 
 # ---------------------------------------------------------------------------
 # SQP
+
 
 class _CachedObjective:
     """Objective and finite-difference gradient of one SQP start, through the engine.
@@ -422,8 +470,9 @@ class _CachedObjective:
             if key not in self.cache and key not in todo:
                 todo[key] = z
         if todo:
-            values, penalised = self.problem.evaluate_many(np.array(list(todo.values())), map_fn=self.engine.map,
-                                                           return_penalised=True)
+            values, penalised = self.problem.evaluate_many(
+                np.array(list(todo.values())), map_fn=self.engine.map, return_penalised=True
+            )
             for key, v, p in zip(todo, values, penalised):
                 self.cache[key] = (float(v), bool(p))
         return [self.cache[z.tobytes()] for z in points]
@@ -461,8 +510,16 @@ class _CachedObjective:
         return grad
 
 
-def refine_sqp(problem: Problem, z0_list, *, max_iter: int = 100, ftol: float = 1e-10, fd_step: float = 1e-6,
-               engine=None, progress=None) -> list:
+def refine_sqp(
+    problem: Problem,
+    z0_list,
+    *,
+    max_iter: int = 100,
+    ftol: float = 1e-10,
+    fd_step: float = 1e-6,
+    engine=None,
+    progress=None,
+) -> list:
     """Refine starting points with SLSQP in the search box.
 
     Parameters
@@ -505,8 +562,14 @@ def refine_sqp(problem: Problem, z0_list, *, max_iter: int = 100, ftol: float = 
     for k, z0 in enumerate(starts):
         n_evals, n_pen = problem.n_evaluations, problem.n_penalised
         obj = _CachedObjective(problem, engine, cfg.fd_step)
-        res = scipy.optimize.minimize(obj.fun, z0, jac=obj.jac, method="SLSQP", bounds=bounds,
-                                      options={"maxiter": cfg.sqp_max_iter, "ftol": cfg.sqp_ftol})
+        res = scipy.optimize.minimize(
+            obj.fun,
+            z0,
+            jac=obj.jac,
+            method="SLSQP",
+            bounds=bounds,
+            options={"maxiter": cfg.sqp_max_iter, "ftol": cfg.sqp_ftol},
+        )
         res.x = np.clip(np.asarray(res.x, dtype=float), zl, zu)
         res.fun = obj.fun(res.x)
         res.z0 = z0
@@ -514,13 +577,30 @@ def refine_sqp(problem: Problem, z0_list, *, max_iter: int = 100, ftol: float = 
         res.n_penalised = problem.n_penalised - n_pen
         results.append(res)
         if progress is not None:
-            progress({"stage": "sqp", "start": k, "n_starts": len(starts), "fun": float(res.fun),
-                      "nit": int(res.nit), "success": bool(res.success)})
+            progress(
+                {
+                    "stage": "sqp",
+                    "start": k,
+                    "n_starts": len(starts),
+                    "fun": float(res.fun),
+                    "nit": int(res.nit),
+                    "success": bool(res.success),
+                }
+            )
     return results
 
 
-def refine_least_squares(problem: Problem, z0_list, *, residuals, max_iter: int = 100, xtol: float = 1e-12,
-                         ftol: float = 1e-14, gtol: float = 1e-14, diff_step: float = 1e-8) -> list:
+def refine_least_squares(
+    problem: Problem,
+    z0_list,
+    *,
+    residuals,
+    max_iter: int = 100,
+    xtol: float = 1e-12,
+    ftol: float = 1e-14,
+    gtol: float = 1e-14,
+    diff_step: float = 1e-8,
+) -> list:
     """Refine starting points by bounded nonlinear least squares in the search box.
 
     Parameters
@@ -575,19 +655,36 @@ def refine_least_squares(problem: Problem, z0_list, *, residuals, max_iter: int 
         width = zu - zl
         z_start = np.clip(z0, zl + 1e-10 * width, zu - 1e-10 * width)
         with np.errstate(over="ignore", invalid="ignore"):  # rejected steps may be astronomically bad
-            sol = scipy.optimize.least_squares(res_z, z_start, bounds=(zl, zu), method="trf", x_scale="jac",
-                                               xtol=xtol, ftol=ftol, gtol=gtol, diff_step=diff_step,
-                                               max_nfev=max_iter)
+            sol = scipy.optimize.least_squares(
+                res_z,
+                z_start,
+                bounds=(zl, zu),
+                method="trf",
+                x_scale="jac",
+                xtol=xtol,
+                ftol=ftol,
+                gtol=gtol,
+                diff_step=diff_step,
+                max_nfev=max_iter,
+            )
         x = np.clip(sol.x, zl, zu)
-        out = scipy.optimize.OptimizeResult(x=x, fun=problem.evaluate(x), z0=z0, nit=int(sol.nfev),
-                                            n_evaluations=int(sol.nfev) + 1, success=bool(sol.success),
-                                            status=int(sol.status), message=str(sol.message))
+        out = scipy.optimize.OptimizeResult(
+            x=x,
+            fun=problem.evaluate(x),
+            z0=z0,
+            nit=int(sol.nfev),
+            n_evaluations=int(sol.nfev) + 1,
+            success=bool(sol.success),
+            status=int(sol.status),
+            message=str(sol.message),
+        )
         results.append(out)
     return results
 
 
 # ---------------------------------------------------------------------------
 # GA + SQP
+
 
 def _floats(z):
     return [float(v) for v in z]
@@ -650,14 +747,15 @@ class FitResult:
 
     def to_dict(self) -> dict:
         """A JSON-serialisable dict of every field except ``sqp_results``."""
-        out = {f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self)
-               if f.name != "sqp_results"}
+        out = {
+            f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "sqp_results"
+        }
         out["names"] = list(self.names)
         out["bounds"] = {k: list(v) for k, v in self.bounds.items()}
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> "FitResult":
+    def from_dict(cls, data: Mapping) -> FitResult:
         """The inverse of :meth:`to_dict` (e.g. after ``json.load``)."""
         fields = [f.name for f in dataclasses.fields(cls) if f.name != "sqp_results"]
         if not isinstance(data, Mapping):
@@ -674,9 +772,18 @@ class FitResult:
         return cls(**values)
 
 
-def minimize(problem: Problem, *, seed: int, config: OptimizerConfig | None = None, pop_size: int | None = None,
-             n_gen: int | None = None, n_refine: int | None = None, initial=None, engine=None,
-             progress=None) -> FitResult:
+def minimize(
+    problem: Problem,
+    *,
+    seed: int,
+    config: OptimizerConfig | None = None,
+    pop_size: int | None = None,
+    n_gen: int | None = None,
+    n_refine: int | None = None,
+    initial=None,
+    engine=None,
+    progress=None,
+) -> FitResult:
     """Minimise ``problem``: a seeded GA, then SLSQP from its best few points.
 
     Parameters
@@ -709,29 +816,53 @@ def minimize(problem: Problem, *, seed: int, config: OptimizerConfig | None = No
     cfg = OptimizerConfig() if config is None else config
     if not isinstance(cfg, OptimizerConfig):
         raise ParameterError(f"config: expected an OptimizerConfig, got {type(cfg).__name__}")
-    overrides = {k: v for k, v in (("pop_size", pop_size), ("n_gen", n_gen), ("n_refine", n_refine))
-                 if v is not None}
+    overrides = {k: v for k, v in (("pop_size", pop_size), ("n_gen", n_gen), ("n_refine", n_refine)) if v is not None}
     cfg = cfg.replace(**overrides)
     engine = SerialEngine() if engine is None else engine
     starts = _initial_z(problem, initial)  # validates before the long run
     n_evals, n_pen = problem.n_evaluations, problem.n_penalised
     reasons_before = dict(problem.penalty_reasons)
 
-    ga = run_ga(problem, seed=seed, pop_size=cfg.pop_size, n_gen=cfg.n_gen, cx_prob=cfg.cx_prob,
-                mut_prob=cfg.mut_prob, mut_indpb=cfg.mut_indpb, eta_cx=cfg.eta_cx, eta_mut=cfg.eta_mut,
-                n_elite=cfg.n_elite, tournsize=cfg.tournsize, hof_size=max(10, cfg.n_refine),
-                initial=initial, engine=engine, progress=progress)
-    sqp_starts = [z for z, _ in ga.hall_of_fame[:cfg.n_refine]]
-    sqp = refine_sqp(problem, sqp_starts, max_iter=cfg.sqp_max_iter, ftol=cfg.sqp_ftol, fd_step=cfg.fd_step,
-                     engine=engine, progress=progress) if sqp_starts else []
+    ga = run_ga(
+        problem,
+        seed=seed,
+        pop_size=cfg.pop_size,
+        n_gen=cfg.n_gen,
+        cx_prob=cfg.cx_prob,
+        mut_prob=cfg.mut_prob,
+        mut_indpb=cfg.mut_indpb,
+        eta_cx=cfg.eta_cx,
+        eta_mut=cfg.eta_mut,
+        n_elite=cfg.n_elite,
+        tournsize=cfg.tournsize,
+        hof_size=max(10, cfg.n_refine),
+        initial=initial,
+        engine=engine,
+        progress=progress,
+    )
+    sqp_starts = [z for z, _ in ga.hall_of_fame[: cfg.n_refine]]
+    sqp = (
+        refine_sqp(
+            problem,
+            sqp_starts,
+            max_iter=cfg.sqp_max_iter,
+            ftol=cfg.sqp_ftol,
+            fd_step=cfg.fd_step,
+            engine=engine,
+            progress=progress,
+        )
+        if sqp_starts
+        else []
+    )
 
     best_z, best_fun, source = ga.z, ga.fun, "ga"
     for k, res in enumerate(sqp):
         if res.fun < best_fun:
             best_z, best_fun, source = res.x, float(res.fun), f"sqp[{k}]"
 
-    reasons = {k: v - reasons_before.get(k, 0) for k, v in problem.penalty_reasons.items()
-               if v - reasons_before.get(k, 0) > 0}
+    reasons = {
+        k: v - reasons_before.get(k, 0) for k, v in problem.penalty_reasons.items() if v - reasons_before.get(k, 0) > 0
+    }
     settings = cfg.to_dict()
     settings["initial"] = [problem.from_search(z) for z in starts] or None
     return FitResult(
@@ -741,9 +872,19 @@ def minimize(problem: Problem, *, seed: int, config: OptimizerConfig | None = No
         fun=float(best_fun),
         source=source,
         ga_best={"x": problem.from_search(ga.z), "z": _floats(ga.z), "fun": float(ga.fun)},
-        sqp=[{"start": problem.from_search(r.z0), "x": problem.from_search(r.x), "fun": float(r.fun),
-              "nit": int(r.nit), "n_evaluations": int(r.n_evaluations), "success": bool(r.success),
-              "status": int(r.status), "message": str(r.message)} for r in sqp],
+        sqp=[
+            {
+                "start": problem.from_search(r.z0),
+                "x": problem.from_search(r.x),
+                "fun": float(r.fun),
+                "nit": int(r.nit),
+                "n_evaluations": int(r.n_evaluations),
+                "success": bool(r.success),
+                "status": int(r.status),
+                "message": str(r.message),
+            }
+            for r in sqp
+        ],
         logbook=[{k: rec[k] for k in _LOG_FIELDS} for rec in ga.logbook],
         n_evaluations=problem.n_evaluations - n_evals,
         n_penalised=problem.n_penalised - n_pen,

@@ -34,8 +34,15 @@ import numpy as np
 from steerfeel import ParameterError, SteerfeelError
 from steerfeel.threads import BLAS_VARS
 
-__all__ = ["Engine", "SerialEngine", "DaskEngine", "make_engine", "SCHEDULER_ADDRESS", "CONNECT_TIMEOUT",
-           "tls_security"]
+__all__ = [
+    "Engine",
+    "SerialEngine",
+    "DaskEngine",
+    "make_engine",
+    "SCHEDULER_ADDRESS",
+    "CONNECT_TIMEOUT",
+    "tls_security",
+]
 
 SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls|ucx|ws|wss)://[A-Za-z0-9._\-\[\]:]+:[0-9]{1,5}$")
 """re.Pattern: a Dask scheduler address steerfeel connects to (``tcp://host:8786``, ``tls://host:8786``)."""
@@ -252,18 +259,29 @@ class DaskEngine(Engine):
     from an earlier call.
     """
 
-    def __init__(self, n_workers: int | None = None, *, scheduler: str | None = None, blas_threads: int = 1,
-                 tasks_per_worker: int = 4, security=None):
+    def __init__(
+        self,
+        n_workers: int | None = None,
+        *,
+        scheduler: str | None = None,
+        blas_threads: int = 1,
+        tasks_per_worker: int = 4,
+        security=None,
+    ):
         if n_workers is not None and scheduler is not None:
             raise ParameterError("give either n_workers (a local cluster) or scheduler (an address), not both")
         blas_threads = _check_count(blas_threads, "blas_threads")
         self._tasks_per_worker = _check_count(tasks_per_worker, "tasks_per_worker")
         if scheduler is not None and (not isinstance(scheduler, str) or not SCHEDULER_ADDRESS.match(scheduler)):
-            raise ParameterError(f"--scheduler: expected an address such as tcp://host:8786 or tls://host:8786, "
-                                 f"got {str(scheduler)[:80]!r}")
+            raise ParameterError(
+                f"--scheduler: expected an address such as tcp://host:8786 or tls://host:8786, "
+                f"got {str(scheduler)[:80]!r}"
+            )
         if scheduler is not None and scheduler.startswith("tls://") and security is None:
-            raise ParameterError(f"--scheduler {scheduler}: a tls:// scheduler needs the TLS files (--tls-ca-file, "
-                                 f"--tls-cert, --tls-key)")
+            raise ParameterError(
+                f"--scheduler {scheduler}: a tls:// scheduler needs the TLS files (--tls-ca-file, "
+                f"--tls-cert, --tls-key)"
+            )
         if scheduler is None:
             n_workers = _check_count(_n_cpus() if n_workers is None else n_workers, "n_workers")
 
@@ -278,16 +296,21 @@ class DaskEngine(Engine):
         try:
             if scheduler is None:
                 env = {var: str(blas_threads) for var in _BLAS_VARS}
-                with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
-                                      "distributed.worker.daemon": True}):
+                with dask.config.set({"distributed.nanny.pre-spawn-environ": env, "distributed.worker.daemon": True}):
                     saved = {var: os.environ.get(var) for var in _BLAS_VARS}
                     # pre-spawn-environ yields to this process's own variables: override them
                     # while the workers spawn, then restore them
                     os.environ.update(env)
                     try:
-                        self._cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                                     dashboard_address=None, silence_logs=logging.WARNING,
-                                                     env=env, scheduler_kwargs=_QUIET_SCHEDULER)
+                        self._cluster = LocalCluster(
+                            n_workers=n_workers,
+                            threads_per_worker=1,
+                            processes=True,
+                            dashboard_address=None,
+                            silence_logs=logging.WARNING,
+                            env=env,
+                            scheduler_kwargs=_QUIET_SCHEDULER,
+                        )
                     finally:
                         for var, value in saved.items():
                             if value is None:
@@ -303,12 +326,14 @@ class DaskEngine(Engine):
                     self._restore_log_level = logger.level
                     logger.setLevel(logging.WARNING)
                 try:
-                    self._client = Client(scheduler, set_as_default=False, timeout=f"{CONNECT_TIMEOUT}s",
-                                          security=security)
+                    self._client = Client(
+                        scheduler, set_as_default=False, timeout=f"{CONNECT_TIMEOUT}s", security=security
+                    )
                 except (OSError, TimeoutError, ValueError) as exc:
                     reason = " ".join(str(exc).split())[:160] or type(exc).__name__
-                    raise SteerfeelError(f"--scheduler {scheduler}: cannot connect within {CONNECT_TIMEOUT:g} s "
-                                         f"({reason})") from None
+                    raise SteerfeelError(
+                        f"--scheduler {scheduler}: cannot connect within {CONNECT_TIMEOUT:g} s ({reason})"
+                    ) from None
                 self._client.register_plugin(_blas_limit_plugin(blas_threads), name="steerfeel-blas-limit")
         except Exception:
             self.close()
@@ -341,7 +366,7 @@ class DaskEngine(Engine):
         if chunksize is None:
             chunksize = max(1, math.ceil(len(items) / (self._tasks_per_worker * self.n_workers)))
         chunksize = _check_count(chunksize, "chunksize")
-        chunks = [items[i:i + chunksize] for i in range(0, len(items), chunksize)]
+        chunks = [items[i : i + chunksize] for i in range(0, len(items), chunksize)]
         # ship fn (which may hold data, e.g. measured trials) once to each worker that
         # needs it, not once per chunk
         [fn_ref] = self._client.scatter([fn], hash=False)
@@ -436,8 +461,9 @@ def tls_security(*, ca_file, cert, key):
             raise ParameterError(f"{opt} {path}: file not found (a tls:// scheduler needs all three)")
     from distributed.security import Security
 
-    return Security(tls_ca_file=str(ca_file), tls_client_cert=str(cert), tls_client_key=str(key),
-                    require_encryption=True)
+    return Security(
+        tls_ca_file=str(ca_file), tls_client_cert=str(cert), tls_client_key=str(key), require_encryption=True
+    )
 
 
 def make_engine(*, workers: int = 1, scheduler: str | None = None, blas_threads: int = 1, security=None) -> Engine:

@@ -54,20 +54,23 @@ _DEFAULT_PENALISE = (SteerfeelError, ArithmeticError)
 _BOUND_RTOL = 1e-9
 
 
+# transform -> (physical to search, search to physical); any other transform is the identity
+_TRANSFORM_MAPS = {"log": (np.log, np.exp), "log1p": (np.log1p, np.expm1)}
+
+
+def _transformed(transform, value, *, inverse):
+    maps = _TRANSFORM_MAPS.get(transform)
+    if maps is None:
+        return np.asarray(value, dtype=float)
+    return maps[1 if inverse else 0](value)
+
+
 def _to_search(transform, x):
-    if transform == "log":
-        return np.log(x)
-    if transform == "log1p":
-        return np.log1p(x)
-    return np.asarray(x, dtype=float)
+    return _transformed(transform, x, inverse=False)
 
 
 def _from_search(transform, z):
-    if transform == "log":
-        return np.exp(z)
-    if transform == "log1p":
-        return np.expm1(z)
-    return np.asarray(z, dtype=float)
+    return _transformed(transform, z, inverse=True)
 
 
 def _as_float(value, what):
@@ -148,8 +151,17 @@ class Problem:
     objective never sees a value outside the bounds because of rounding.
     """
 
-    def __init__(self, names, lower, upper, *, transforms=None, objective: Callable, penalty: float = DEFAULT_PENALTY,
-                 penalise: tuple | None = None):
+    def __init__(
+        self,
+        names,
+        lower,
+        upper,
+        *,
+        transforms=None,
+        objective: Callable,
+        penalty: float = DEFAULT_PENALTY,
+        penalise: tuple | None = None,
+    ):
         names = _check_names(names)
         n = len(names)
         lower = self._check_vector(lower, n, "lower")
@@ -220,8 +232,9 @@ class Problem:
         return result
 
     @classmethod
-    def from_params(cls, free, *, bounds=None, objective: Callable, penalty: float = DEFAULT_PENALTY,
-                    penalise: tuple | None = None) -> "Problem":
+    def from_params(
+        cls, free, *, bounds=None, objective: Callable, penalty: float = DEFAULT_PENALTY, penalise: tuple | None = None
+    ) -> Problem:
         """A problem over some identified parameters of :class:`steerfeel.DriverParams`.
 
         Transforms come from the field metadata
@@ -259,8 +272,9 @@ class Problem:
         for name in free:
             if name not in IDENTIFIED:
                 parameter_info(name)  # raises for an unknown name
-                raise ParameterError(f"parameter '{name}' is not an identified parameter "
-                                     f"(identified: {', '.join(IDENTIFIED)})")
+                raise ParameterError(
+                    f"parameter '{name}' is not an identified parameter (identified: {', '.join(IDENTIFIED)})"
+                )
         table = default_bounds()
         if bounds is not None:
             if not isinstance(bounds, Mapping):
@@ -285,8 +299,15 @@ class Problem:
                 except ParameterError as exc:
                     raise ParameterError(f"{which} bound of '{name}' is outside its physical range ({exc})") from None
         transforms = tuple(parameter_info(n)["transform"] for n in free)
-        return cls(free, [table[n][0] for n in free], [table[n][1] for n in free], transforms=transforms,
-                   objective=objective, penalty=penalty, penalise=penalise)
+        return cls(
+            free,
+            [table[n][0] for n in free],
+            [table[n][1] for n in free],
+            transforms=transforms,
+            objective=objective,
+            penalty=penalty,
+            penalise=penalise,
+        )
 
     # -- mapping ---------------------------------------------------------
     @property
@@ -449,6 +470,8 @@ class Problem:
         return values
 
     def __repr__(self):
-        parts = ", ".join(f"{n} in [{lo:g}, {hi:g}] ({t})"
-                          for n, lo, hi, t in zip(self.names, self.lower, self.upper, self.transforms))
+        parts = ", ".join(
+            f"{n} in [{lo:g}, {hi:g}] ({t})"
+            for n, lo, hi, t in zip(self.names, self.lower, self.upper, self.transforms)
+        )
         return f"Problem({parts})"

@@ -76,9 +76,8 @@ import scipy.optimize
 import scipy.signal
 import scipy.stats
 
-from steerfeel import DataError, ParameterError
-
 from identification.metrics import vaf
+from steerfeel import DataError, ParameterError
 
 __all__ = ["BoxJenkinsResult", "WhitenessTest", "box_jenkins", "whiteness_test"]
 
@@ -289,13 +288,23 @@ class BoxJenkinsResult:
         C = _check_monic(np.asarray(C, float).ravel(), "C")
         D = _check_monic(np.asarray(D, float).ravel(), "D")
         nk = (0,) * m if delays is None else _int_tuple(delays, m, "delays", minimum=0)
-        st = _Structure(tuple(len(b) for b in B_list), tuple(len(f) - 1 for f in F_list), len(C) - 1,
-                        len(D) - 1, nk)
+        st = _Structure(tuple(len(b) for b in B_list), tuple(len(f) - 1 for f in F_list), len(C) - 1, len(D) - 1, nk)
         p = st.n_params
-        return cls(B=tuple(_ro(b) for b in B_list), F=tuple(_ro(f) for f in F_list), C=_ro(C), D=_ro(D),
-                   delays=nk, noise_variance=float(noise_variance), covariance=_ro(np.full((p, p), np.nan)),
-                   se=_ro(np.full(p, np.nan)), parameter_names=st.names(), loss=float("nan"), n_samples=0,
-                   whiteness=None, fit_info={})
+        return cls(
+            B=tuple(_ro(b) for b in B_list),
+            F=tuple(_ro(f) for f in F_list),
+            C=_ro(C),
+            D=_ro(D),
+            delays=nk,
+            noise_variance=float(noise_variance),
+            covariance=_ro(np.full((p, p), np.nan)),
+            se=_ro(np.full(p, np.nan)),
+            parameter_names=st.names(),
+            loss=float("nan"),
+            n_samples=0,
+            whiteness=None,
+            fit_info={},
+        )
 
     # ---------------------------------------------------------------- structure
 
@@ -307,8 +316,13 @@ class BoxJenkinsResult:
     @property
     def orders(self) -> dict:
         """MATLAB orders: ``nb``, ``nf``, ``nk`` (tuples per input), ``nc``, ``nd`` (ints)."""
-        return {"nb": tuple(len(b) for b in self.B), "nc": len(self.C) - 1, "nd": len(self.D) - 1,
-                "nf": tuple(len(f) - 1 for f in self.F), "nk": tuple(self.delays)}
+        return {
+            "nb": tuple(len(b) for b in self.B),
+            "nc": len(self.C) - 1,
+            "nd": len(self.D) - 1,
+            "nf": tuple(len(f) - 1 for f in self.F),
+            "nk": tuple(self.delays),
+        }
 
     @property
     def parameters(self) -> np.ndarray:
@@ -434,8 +448,13 @@ class BoxJenkinsResult:
         """
         y = _check_signal(y, "y")
         U = _check_inputs(u, self.n_inputs, n=len(y))
-        return whiteness_test(self.residuals(y, U), U, max_lag=max_lag, confidence=confidence,
-                              n_noise_params=len(self.C) + len(self.D) - 2)
+        return whiteness_test(
+            self.residuals(y, U),
+            U,
+            max_lag=max_lag,
+            confidence=confidence,
+            n_noise_params=len(self.C) + len(self.D) - 2,
+        )
 
     # ---------------------------------------------------------------- transfer functions
 
@@ -485,9 +504,26 @@ class BoxJenkinsResult:
 # --------------------------------------------------------------------------- public function
 
 
-def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40), delay_search="screen",
-                n_candidates=3, focus="prediction", initial="estimate", max_iter=200, tol=None,
-                stability_radius=0.9999, max_lag=25, confidence=0.99) -> BoxJenkinsResult:
+def box_jenkins(
+    y,
+    u,
+    nb=6,
+    nc=5,
+    nd=5,
+    nf=5,
+    delays=None,
+    *,
+    delay_range=(0, 40),
+    delay_search="screen",
+    n_candidates=3,
+    focus="prediction",
+    initial="estimate",
+    max_iter=200,
+    tol=None,
+    stability_radius=0.9999,
+    max_lag=25,
+    confidence=0.99,
+) -> BoxJenkinsResult:
     """Estimate a multi-input Box-Jenkins model by the prediction-error method.
 
     Parameters
@@ -646,8 +682,7 @@ def box_jenkins(y, u, nb=6, nc=5, nd=5, nf=5, delays=None, *, delay_range=(0, 40
     max_lag_model = max((hi if fixed[j] is None else fixed[j]) + nb_t[j] for j in range(m))
     n_min = max(max_lag_model, nc, nd) + max(4 * n_par, 20)
     if n < n_min:
-        raise DataError(f"too few samples: {n} for {n_par} parameters and delays up to {max_nk}; "
-                        f"need at least {n_min}")
+        raise DataError(f"too few samples: {n} for {n_par} parameters and delays up to {max_nk}; need at least {n_min}")
     if max_lag >= n // 2:
         raise ParameterError(f"max_lag {max_lag} must be below half the record length ({n // 2})")
 
@@ -708,9 +743,9 @@ def whiteness_test(residuals, u=None, *, max_lag=25, confidence=0.99, n_noise_pa
         raise DataError("residuals are constant")
     z = float(scipy.stats.norm.ppf(0.5 + confidence / 2))
     lags = np.arange(1, max_lag + 1)
-    full = scipy.signal.correlate(e, e, mode="full", method="fft")[n - 1:] / ee
-    r = full[1:max_lag + 1]
-    q = float(n * (n + 2) * np.sum(r ** 2 / (n - lags)))
+    full = scipy.signal.correlate(e, e, mode="full", method="fft")[n - 1 :] / ee
+    r = full[1 : max_lag + 1]
+    q = float(n * (n + 2) * np.sum(r**2 / (n - lags)))
     dof = max(max_lag - int(n_noise_params), 1)
     cross_lags = np.arange(-max_lag, max_lag + 1)
     m = U.shape[1]
@@ -723,18 +758,28 @@ def whiteness_test(residuals, u=None, *, max_lag=25, confidence=0.99, n_noise_pa
         if xx == 0.0:
             raise DataError(f"input {j} is constant")
         c = scipy.signal.correlate(e, x, mode="full", method="fft")
-        cc[j] = c[n - 1 - max_lag:n + max_lag] / np.sqrt(ee * xx)
-        rho = scipy.signal.correlate(x, x, mode="full", method="fft")[n - 1:n + 2 * max_lag] / xx
+        cc[j] = c[n - 1 - max_lag : n + max_lag] / np.sqrt(ee * xx)
+        rho = scipy.signal.correlate(x, x, mode="full", method="fft")[n - 1 : n + 2 * max_lag] / xx
         w, V = np.linalg.eigh(scipy.linalg.toeplitz(rho))
         keep = w > 1e-8 * w.max()
         proj = V[:, keep].T @ cc[j]
-        stat[j] = n * float(np.sum(proj ** 2 / w[keep]))
+        stat[j] = n * float(np.sum(proj**2 / w[keep]))
         cdof[j] = int(keep.sum())
     return WhitenessTest(
-        lags=_ro(lags), autocorrelation=_ro(r), bound=z / np.sqrt(n), ljung_box=q, dof=dof,
-        p_value=float(scipy.stats.chi2.sf(q, dof)), cross_lags=_ro(cross_lags), cross_correlation=_ro(cc),
-        cross_statistic=_ro(stat), cross_dof=_ro(cdof), cross_p_value=_ro(scipy.stats.chi2.sf(stat, cdof)),
-        confidence=float(confidence), n_samples=n)
+        lags=_ro(lags),
+        autocorrelation=_ro(r),
+        bound=z / np.sqrt(n),
+        ljung_box=q,
+        dof=dof,
+        p_value=float(scipy.stats.chi2.sf(q, dof)),
+        cross_lags=_ro(cross_lags),
+        cross_correlation=_ro(cc),
+        cross_statistic=_ro(stat),
+        cross_dof=_ro(cdof),
+        cross_p_value=_ro(scipy.stats.chi2.sf(stat, cdof)),
+        confidence=float(confidence),
+        n_samples=n,
+    )
 
 
 # --------------------------------------------------------------------------- structure and packing
@@ -788,14 +833,14 @@ class _Structure:
         k = 0
         Bs, Fs = [], []
         for nb in self.nb:
-            Bs.append(theta[k:k + nb])
+            Bs.append(theta[k : k + nb])
             k += nb
         for nf in self.nf:
-            Fs.append(np.concatenate([[1.0], theta[k:k + nf]]))
+            Fs.append(np.concatenate([[1.0], theta[k : k + nf]]))
             k += nf
-        C = np.concatenate([[1.0], theta[k:k + self.nc]])
+        C = np.concatenate([[1.0], theta[k : k + self.nc]])
         k += self.nc
-        D = np.concatenate([[1.0], theta[k:k + self.nd]])
+        D = np.concatenate([[1.0], theta[k : k + self.nd]])
         return Bs, Fs, C, D
 
     def unpack_ic(self, theta):
@@ -804,14 +849,20 @@ class _Structure:
         alphas = []
         for nf in self.nf:
             n = nf if self.ic else 0
-            alphas.append(theta[k:k + n])
+            alphas.append(theta[k : k + n])
             k += n
-        return alphas, theta[k:k + self.n_gamma]
+        return alphas, theta[k : k + self.n_gamma]
 
 
 def _pack(Bs, Fs, C, D):
-    return np.concatenate([*(np.asarray(b, float) for b in Bs), *(np.asarray(f, float)[1:] for f in Fs),
-                           np.asarray(C, float)[1:], np.asarray(D, float)[1:]])
+    return np.concatenate(
+        [
+            *(np.asarray(b, float) for b in Bs),
+            *(np.asarray(f, float)[1:] for f in Fs),
+            np.asarray(C, float)[1:],
+            np.asarray(D, float)[1:],
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -854,7 +905,7 @@ def _shift(x, s):
         return x
     out = np.zeros_like(x)
     if s < len(x):
-        out[s:] = x[:len(x) - s]
+        out[s:] = x[: len(x) - s]
     return out
 
 
@@ -864,7 +915,7 @@ def _lagged(x, lags):
     out = np.zeros((n, len(lags)))
     for c, lag in enumerate(lags):
         if lag < n:
-            out[lag:, c] = x[:n - lag]
+            out[lag:, c] = x[: n - lag]
     return out
 
 
@@ -938,17 +989,16 @@ class _Problem:
         Bs, Fs, C, D = st.unpack(theta)
         alphas, gamma = st.unpack_ic(theta)
         state = None
-        if all(_max_root(f) < self.radius for f in Fs) and _max_root(C) < self.radius \
-                and _max_root(D) < self.radius:
+        if all(_max_root(f) < self.radius for f in Fs) and _max_root(C) < self.radius and _max_root(D) < self.radius:
             n = len(self.y)
             w = np.zeros((st.m, n))
             for j in range(st.m):
                 x = scipy.signal.lfilter(_full_b(Bs[j], st.nk[j]), [1.0], self.U[:, j])
-                x[:len(alphas[j])] += alphas[j]
+                x[: len(alphas[j])] += alphas[j]
                 w[j] = scipy.signal.lfilter([1.0], Fs[j], x)
             v = self.y - w.sum(axis=0)
             x = scipy.signal.lfilter(np.convolve(D, self.A), [1.0], v)
-            x[:len(gamma)] += gamma
+            x[: len(gamma)] += gamma
             eps = scipy.signal.lfilter([1.0], C, x)
             if np.all(np.isfinite(eps)):
                 state = (Bs, Fs, C, D, w, v, eps)
@@ -964,7 +1014,7 @@ class _Problem:
         state = self._evaluate(theta)
         if state is None:
             return np.full(len(self.y) - self.st.n_skip, np.inf)
-        return state[-1][self.st.n_skip:]
+        return state[-1][self.st.n_skip :]
 
     def jac(self, theta):
         state = self._evaluate(theta)
@@ -972,7 +1022,7 @@ class _Problem:
         n = len(self.y)
         J = np.zeros((n, st.n_total))
         if state is None:
-            return J[st.n_skip:]
+            return J[st.n_skip :]
         Bs, Fs, C, D, w, v, eps = state
         DA = np.convolve(D, self.A)
         CFs = [np.convolve(C, f) for f in Fs]
@@ -1012,26 +1062,35 @@ class _Problem:
                 for i in range(st.n_gamma):
                     J[:, col] = _shift(h, i)
                     col += 1
-        return J[st.n_skip:]
+        return J[st.n_skip :]
 
 
 def _pem(y, U, st, theta0, opts, prefilter=None):
     """Prediction-error fit from stable model parameters ``theta0`` (initial state by linear LS)."""
     problem = _Problem(y, U, st, opts.radius, prefilter)
-    theta0 = np.concatenate([np.asarray(theta0, float)[:st.n_params], np.zeros(st.n_ic)])
+    theta0 = np.concatenate([np.asarray(theta0, float)[: st.n_params], np.zeros(st.n_ic)])
     if st.n_ic:
         # eps is affine in the initial-state parameters: one linear least-squares step
         eps0 = problem.fun(theta0)
-        Psi = problem.jac(theta0)[:, st.n_params:]
-        theta0[st.n_params:] = -np.linalg.lstsq(Psi, eps0, rcond=None)[0]
+        Psi = problem.jac(theta0)[:, st.n_params :]
+        theta0[st.n_params :] = -np.linalg.lstsq(Psi, eps0, rcond=None)[0]
     if st.n_total == 0:
         eps = problem.fun(theta0)
-        return _Fit(st, theta0, float(np.mean(eps ** 2)), None, problem)
-    ls = scipy.optimize.least_squares(problem.fun, theta0, jac=problem.jac, method="trf", x_scale="jac",
-                                      ftol=opts.ftol, xtol=opts.tol, gtol=opts.tol, max_nfev=opts.max_iter)
+        return _Fit(st, theta0, float(np.mean(eps**2)), None, problem)
+    ls = scipy.optimize.least_squares(
+        problem.fun,
+        theta0,
+        jac=problem.jac,
+        method="trf",
+        x_scale="jac",
+        ftol=opts.ftol,
+        xtol=opts.tol,
+        gtol=opts.tol,
+        max_nfev=opts.max_iter,
+    )
     theta = ls.x
     eps = problem.fun(theta)
-    return _Fit(st, theta, float(np.mean(eps ** 2)), ls, problem)
+    return _Fit(st, theta, float(np.mean(eps**2)), ls, problem)
 
 
 # --------------------------------------------------------------------------- initialisation
@@ -1066,7 +1125,7 @@ def _long_arx(y, U, lo, n_fir, L):
     A = np.r_[1.0, th[:L]]
     BL, k = [], L
     for j in range(m):
-        BL.append(np.r_[np.zeros(lo[j]), th[k:k + n_fir[j]]])
+        BL.append(np.r_[np.zeros(lo[j]), th[k : k + n_fir[j]]])
         k += n_fir[j]
     return A, BL
 
@@ -1115,7 +1174,7 @@ def _oe_init(r, u, nb, nf, nk, radius, skip, n_iter=8):
         Xuf = _lagged(uf, ucols)[skip:]
         phi = np.hstack([-_lagged(rf, range(1, nf + 1))[skip:], Xuf])
         zeta = np.hstack([-_lagged(xf, range(1, nf + 1))[skip:], Xuf])
-        scale = np.sqrt(np.mean(phi ** 2, axis=0))
+        scale = np.sqrt(np.mean(phi**2, axis=0))
         scale[scale == 0] = 1.0
         try:
             th_new = np.linalg.solve(zeta.T @ (phi / scale), zeta.T @ rf[skip:]) / scale
@@ -1142,7 +1201,7 @@ def _long_ar(v, order):
     X = -_lagged(v, range(1, order + 1))
     a = np.linalg.lstsq(X[order:], v[order:], rcond=None)[0]
     res = v[order:] - X[order:] @ a
-    return np.r_[1.0, a], float(np.mean(res ** 2))
+    return np.r_[1.0, a], float(np.mean(res**2))
 
 
 def _arma_fit(v, nc, nd, radius, opts, skip=0):
@@ -1161,7 +1220,7 @@ def _arma_fit(v, nc, nd, radius, opts, skip=0):
         e = np.zeros(n)
         e[skip:] = scipy.signal.lfilter(a, [1.0], v[skip:])
         X = np.hstack([-_lagged(v, range(1, nd + 1)), _lagged(e, range(1, nc + 1))])
-        th = np.linalg.lstsq(X[start + L:], v[start + L:], rcond=None)[0]
+        th = np.linalg.lstsq(X[start + L :], v[start + L :], rcond=None)[0]
         D = _stabilise(np.r_[1.0, th[:nd]], radius)
         C = _stabilise(np.r_[1.0, th[nd:]], radius)
     return _pem(v[skip:], np.zeros((n - skip, 0)), st, _pack([], [], C, D), opts)
@@ -1215,7 +1274,7 @@ def _initial_theta(y, U, st, opts, given=None):
     w = np.zeros((m, n))
     for j, (b, F) in fixed.items():
         w[j] = scipy.signal.lfilter(_full_b(b, st.nk[j]), F, UP[:, j])
-    for sweep in range(1 if m == 1 else _SWEEPS):
+    for _sweep in range(1 if m == 1 else _SWEEPS):
         for j in range(m):
             if j in fixed:
                 continue
@@ -1310,7 +1369,7 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
         st = st.with_delay(j, candidates[int(np.argmin(first[j][0]))])
     best = _fit(y, U, st, opts)
     scan = {}
-    for sweep in range(_SWEEPS if m > 1 else 1):
+    for _sweep in range(_SWEEPS if m > 1 else 1):
         changed = False
         for j in searched:
             Bs, Fs, _, _ = best.st.unpack(best.theta)
@@ -1319,8 +1378,7 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
             else:
                 parts = _simulate_parts(Bs, Fs, best.structure.nk, U)
                 r = y - parts.sum(axis=0) + parts[j]
-                scores, starts, _ = _screen(r, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip,
-                                            opts.focus)
+                scores, starts, _ = _screen(r, U[:, j], nb[j], nf[j], nc, nd, candidates, radius, skip, opts.focus)
             if how == "full":
                 chosen = [c for c in candidates if c in starts]
             else:
@@ -1337,8 +1395,11 @@ def _search_delays(y, U, st0, searched, candidates, how, n_candidates, opts):
                 if fit.loss < best.loss:
                     best = fit
             changed = changed or best.structure.nk[j] != current
-            scan[j] = {"candidates": tuple(candidates), "scores": tuple(float(x) for x in scores),
-                       "bj_loss": dict(sorted(losses.items()))}
+            scan[j] = {
+                "candidates": tuple(candidates),
+                "scores": tuple(float(x) for x in scores),
+                "bj_loss": dict(sorted(losses.items())),
+            }
         if not changed:
             break
     return best, scan
@@ -1371,7 +1432,7 @@ def _inverse_gram(J):
     p = J.shape[1]
     if p == 0:
         return np.zeros((0, 0)), False
-    scale = np.sqrt(np.sum(J ** 2, axis=0))
+    scale = np.sqrt(np.sum(J**2, axis=0))
     scale[scale == 0] = 1.0
     _, s, Vt = np.linalg.svd(J / scale, full_matrices=False)
     keep = s > 1e-10 * s[0] if s[0] > 0 else np.zeros_like(s, bool)
@@ -1396,7 +1457,7 @@ def _make_result(fit, y, U, scan, how, max_lag, confidence):
         inv, rank_deficient = _inverse_gram(_model_columns(fit.problem.jac(fit.theta), st.n_params))
         cov = sigma2 * inv
         Bs, Fs, C, D = st.unpack(fit.theta)
-        loss, ls, initial_state = fit.loss, fit.ls, fit.theta[st.n_params:]
+        loss, ls, initial_state = fit.loss, fit.ls, fit.theta[st.n_params :]
     else:
         # simulation focus: output-error B, F with the sandwich covariance under v = (C/D) e
         # ([2]_ section 9.3), block-diagonal with the ARMA covariance of C, D
@@ -1420,7 +1481,7 @@ def _make_result(fit, y, U, scan, how, max_lag, confidence):
         cov = scipy.linalg.block_diag(cov_g, sigma2 * inv_h)
         rank_deficient = rank_deficient or rd_h
         loss, ls = noise.loss, fit.ls
-        initial_state = np.concatenate([fit.theta[p_g:], noise.theta[noise.st.n_params:]])
+        initial_state = np.concatenate([fit.theta[p_g:], noise.theta[noise.st.n_params :]])
     diag = np.diag(cov).copy()
     diag[~(diag > 0)] = np.nan
     se = np.sqrt(diag)
@@ -1444,12 +1505,24 @@ def _make_result(fit, y, U, scan, how, max_lag, confidence):
         "rank_deficient": rank_deficient,
         "boundary": tuple(boundary),
     }
-    wt = whiteness_test(eps, U[len(y) - len(eps):], max_lag=max_lag, confidence=confidence,
-                        n_noise_params=st.nc + st.nd)
+    wt = whiteness_test(
+        eps, U[len(y) - len(eps) :], max_lag=max_lag, confidence=confidence, n_noise_params=st.nc + st.nd
+    )
     return BoxJenkinsResult(
-        B=tuple(_ro(np.array(b)) for b in Bs), F=tuple(_ro(f) for f in Fs), C=_ro(C), D=_ro(D),
-        delays=tuple(int(k) for k in st.nk), noise_variance=sigma2, covariance=_ro(cov), se=_ro(se),
-        parameter_names=st.names(), loss=float(loss), n_samples=len(y), whiteness=wt, fit_info=info)
+        B=tuple(_ro(np.array(b)) for b in Bs),
+        F=tuple(_ro(f) for f in Fs),
+        C=_ro(C),
+        D=_ro(D),
+        delays=tuple(int(k) for k in st.nk),
+        noise_variance=sigma2,
+        covariance=_ro(cov),
+        se=_ro(se),
+        parameter_names=st.names(),
+        loss=float(loss),
+        n_samples=len(y),
+        whiteness=wt,
+        fit_info=info,
+    )
 
 
 # --------------------------------------------------------------------------- validation helpers

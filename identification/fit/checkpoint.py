@@ -22,8 +22,7 @@ import numpy as np
 
 from steerfeel.files import atomic_write_json
 
-__all__ = ["VERSIONED_PACKAGES", "Checkpoint", "RestoredNoiseModel", "derived_seed", "fingerprint",
-           "software_versions"]
+__all__ = ["VERSIONED_PACKAGES", "Checkpoint", "RestoredNoiseModel", "derived_seed", "fingerprint", "software_versions"]
 
 VERSIONED_PACKAGES = ("steerfeel", "numpy", "scipy", "control", "casadi", "deap")
 """tuple of str: the packages whose versions a fit result records (:func:`software_versions`)."""
@@ -119,8 +118,9 @@ class Checkpoint:
     def save(self, stage, value) -> None:
         """Write ``value`` (JSON-serialisable) as ``stage``, atomically; nothing without a directory."""
         if self.dir is not None:
-            atomic_write_json(self.dir / f"{stage}.json", {"fingerprint": self.fingerprint, "value": value},
-                              parents=True)
+            atomic_write_json(
+                self.dir / f"{stage}.json", {"fingerprint": self.fingerprint, "value": value}, parents=True
+            )
 
 
 class RestoredNoiseModel:
@@ -142,8 +142,9 @@ class RestoredNoiseModel:
     def __init__(self, d):
         from identification.estimator.boxjenkins import BoxJenkinsResult
 
-        self._bj = BoxJenkinsResult.from_polynomials(d["B"], d["F"], d["C"], d["D"], d["delays"],
-                                                     noise_variance=d["noise_variance"])
+        self._bj = BoxJenkinsResult.from_polynomials(
+            d["B"], d["F"], d["C"], d["D"], d["delays"], noise_variance=d["noise_variance"]
+        )
         self.noise_variance = d["noise_variance"]
 
     def prewhiten(self, x):

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import steerfeel as sf
-
 from identification.engine.optimize import OptimizerConfig
 
 __all__ = ["FitConfig", "PROFILES", "load_config", "profile", "MAX_BJ_ORDER", "MAX_BJ_DELAY"]
@@ -119,21 +118,23 @@ class FitConfig:
                 raise sf.ParameterError(f"{name}: expected true or false, got {getattr(self, name)!r}")
         object.__setattr__(self, "later_n_gen", _whole(self.later_n_gen, "later_n_gen", low=0))
         if isinstance(self.profile_intervals, str) or not _is_list(self.profile_intervals):
-            raise sf.ParameterError(f"profile_intervals: expected a list of parameter names, "
-                                    f"got {self.profile_intervals!r}")
+            raise sf.ParameterError(
+                f"profile_intervals: expected a list of parameter names, got {self.profile_intervals!r}"
+            )
         names = tuple(self.profile_intervals)
         for name in names:
             if not isinstance(name, str) or name not in sf.IDENTIFIED or name == "W":
-                raise sf.ParameterError(f"profile_intervals: {name!r} is not an identified parameter other than W "
-                                        f"(known: {', '.join(n for n in sf.IDENTIFIED if n != 'W')})")
+                raise sf.ParameterError(
+                    f"profile_intervals: {name!r} is not an identified parameter other than W "
+                    f"(known: {', '.join(n for n in sf.IDENTIFIED if n != 'W')})"
+                )
         if len(set(names)) != len(names):
             raise sf.ParameterError(f"profile_intervals: a parameter is given twice in {list(names)}")
         object.__setattr__(self, "profile_intervals", names)
         if not _is_list(self.steps):
             raise sf.ParameterError(f"steps: expected an increasing subset of 1-4 starting at 1, got {self.steps!r}")
         steps = tuple(_whole(v, "steps", low=1) for v in self.steps)
-        if not steps or any(s not in (1, 2, 3, 4) for s in steps) or list(steps) != sorted(set(steps)) \
-                or steps[0] != 1:
+        if not steps or any(s not in (1, 2, 3, 4) for s in steps) or list(steps) != sorted(set(steps)) or steps[0] != 1:
             raise sf.ParameterError(f"steps: expected an increasing subset of 1-4 starting at 1, got {self.steps!r}")
         object.__setattr__(self, "steps", steps)
         if self.trials is not None:
@@ -141,8 +142,11 @@ class FitConfig:
             if not _is_list(trials):
                 raise sf.ParameterError(f"trials: expected a list of trial numbers, got {trials!r}")
             trials = tuple(trials)
-            if not trials or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in trials) \
-                    or len(set(trials)) != len(trials):
+            if (
+                not trials
+                or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in trials)
+                or len(set(trials)) != len(trials)
+            ):
                 raise sf.ParameterError(f"trials: expected distinct positive trial numbers, got {list(trials)!r}")
             object.__setattr__(self, "trials", trials)
         if self.bj_focus not in ("simulation", "prediction"):
@@ -150,21 +154,27 @@ class FitConfig:
         if self.averaged_W not in ("scaled", "mean"):
             raise sf.ParameterError(f"averaged_W: expected 'scaled' or 'mean', got {self.averaged_W!r}")
         if not _is_list(self.bj_orders) or len(self.bj_orders) != 4:
-            raise sf.ParameterError(f"bj_orders: expected [nb >= 1, nc, nd, nf] (whole numbers up to "
-                                    f"{MAX_BJ_ORDER}), got {self.bj_orders!r}")
+            raise sf.ParameterError(
+                f"bj_orders: expected [nb >= 1, nc, nd, nf] (whole numbers up to "
+                f"{MAX_BJ_ORDER}), got {self.bj_orders!r}"
+            )
         orders = tuple(_whole(o, "bj_orders", low=0, high=MAX_BJ_ORDER) for o in self.bj_orders)
         if orders[0] < 1:
             raise sf.ParameterError(f"bj_orders: nb must be >= 1, got {list(orders)}")
         object.__setattr__(self, "bj_orders", orders)
         if not _is_list(self.bj_delay_range) or len(self.bj_delay_range) != 2:
-            raise sf.ParameterError(f"bj_delay_range: expected [lowest, highest] in samples, got "
-                                    f"{self.bj_delay_range!r}")
+            raise sf.ParameterError(
+                f"bj_delay_range: expected [lowest, highest] in samples, got {self.bj_delay_range!r}"
+            )
         lo, hi = (_whole(v, "bj_delay_range", low=0, high=MAX_BJ_DELAY) for v in self.bj_delay_range)
         if lo > hi:
             raise sf.ParameterError(f"bj_delay_range: lowest {lo} is above highest {hi}")
         object.__setattr__(self, "bj_delay_range", (lo, hi))
-        if not isinstance(self.sensitivity_step, (int, float)) or isinstance(self.sensitivity_step, bool) \
-                or not 0.0 < self.sensitivity_step <= 0.1:
+        if (
+            not isinstance(self.sensitivity_step, (int, float))
+            or isinstance(self.sensitivity_step, bool)
+            or not 0.0 < self.sensitivity_step <= 0.1
+        ):
             raise sf.ParameterError(f"sensitivity_step: expected a number in (0, 0.1], got {self.sensitivity_step!r}")
         object.__setattr__(self, "sensitivity_step", float(self.sensitivity_step))
         if not isinstance(self.cutoff, dict):
@@ -176,8 +186,7 @@ class FitConfig:
                 n = int(key)
             if n is None or n < 1:
                 raise sf.ParameterError(f"cutoff: key {key!r} is not a trial number")
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or value <= 0:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise sf.ParameterError(f"cutoff {n}: expected a positive number of Hz, got {value!r}")
             cutoff[n] = float(value)
         object.__setattr__(self, "cutoff", cutoff)
@@ -185,8 +194,11 @@ class FitConfig:
             raise sf.ParameterError(f"bounds: expected a table of name = [low, high], got {self.bounds!r}")
         bounds = {}
         for name, bnd in self.bounds.items():
-            if not _is_list(bnd) or len(bnd) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float))
-                                                       for v in bnd):
+            if (
+                not _is_list(bnd)
+                or len(bnd) != 2
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in bnd)
+            ):
                 raise sf.ParameterError(f"bounds {name}: expected [low, high], got {bnd!r}")
             bounds[name] = (float(bnd[0]), float(bnd[1]))
         sf.default_bounds(**bounds)  # unknown names / lower >= upper: one-line error
@@ -198,7 +210,7 @@ class FitConfig:
                 raise sf.ParameterError(f"bounds: {exc}") from None
         object.__setattr__(self, "bounds", bounds)
 
-    def replace(self, **changes) -> "FitConfig":
+    def replace(self, **changes) -> FitConfig:
         """Copy with some settings changed."""
         return dataclasses.replace(self, **changes)
 
@@ -216,7 +228,7 @@ class FitConfig:
         return d
 
     @classmethod
-    def from_dict(cls, data, *, base=None, source="config") -> "FitConfig":
+    def from_dict(cls, data, *, base=None, source="config") -> FitConfig:
         """Settings from a dict (as written by :meth:`to_dict`), over ``base``."""
         base = FitConfig() if base is None else base
         known = {f.name for f in dataclasses.fields(cls)}
@@ -231,8 +243,9 @@ class FitConfig:
             merged = base.optimizer.to_dict()
             bad = sorted(set(opt) - set(merged))
             if bad:
-                raise sf.ParameterError(f"{source}: unknown optimizer setting '{bad[0]}' "
-                                        f"(known: {', '.join(sorted(merged))})")
+                raise sf.ParameterError(
+                    f"{source}: unknown optimizer setting '{bad[0]}' (known: {', '.join(sorted(merged))})"
+                )
             merged.update(opt)
             try:
                 changes["optimizer"] = OptimizerConfig.from_dict(merged)
@@ -247,12 +260,14 @@ class FitConfig:
 
 
 PROFILES = {
-    "paper": FitConfig(optimizer=OptimizerConfig(pop_size=100, n_gen=20, n_refine=3, sqp_max_iter=100),
-                       later_n_gen=8),
-    "quick": FitConfig(optimizer=OptimizerConfig(pop_size=30, n_gen=5, n_refine=1, sqp_max_iter=30),
-                       later_n_gen=2),
-    "ci": FitConfig(optimizer=OptimizerConfig(pop_size=16, n_gen=2, n_refine=1, sqp_max_iter=12),
-                    later_n_gen=1, bj_delay_range=(0, 30), snr=False),
+    "paper": FitConfig(optimizer=OptimizerConfig(pop_size=100, n_gen=20, n_refine=3, sqp_max_iter=100), later_n_gen=8),
+    "quick": FitConfig(optimizer=OptimizerConfig(pop_size=30, n_gen=5, n_refine=1, sqp_max_iter=30), later_n_gen=2),
+    "ci": FitConfig(
+        optimizer=OptimizerConfig(pop_size=16, n_gen=2, n_refine=1, sqp_max_iter=12),
+        later_n_gen=1,
+        bj_delay_range=(0, 30),
+        snr=False,
+    ),
 }
 """dict of str to FitConfig: named profiles.
 

@@ -103,8 +103,10 @@ def load_data(paths, *, experiment=None, sampling=None, only=None, trials=None) 
     if exp is None and carried:
         heads = {str(h.get("hash")) for _, h in carried}
         if len(heads) > 1:
-            raise sf.DataError(f"{carried[1][0]}: the cohorts carry different experiments; fit them separately or "
-                               f"give one --experiment")
+            raise sf.DataError(
+                f"{carried[1][0]}: the cohorts carry different experiments; fit them separately or "
+                f"give one --experiment"
+            )
         exp = sf.experiment_from_header(carried[0][1], source=str(carried[0][0]))
     reader = exp or sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
     out: dict = {}
@@ -112,12 +114,21 @@ def load_data(paths, *, experiment=None, sampling=None, only=None, trials=None) 
     for path, driver, number, kind in items:
         raw = kind == "csv" and reader.logs is not None
         try:
-            rec = sf.read_record(path, driver=driver, trial=number, experiment=reader if raw else None, raw=raw,
-                                 sampling=sampling, require_ids=kind is None)
+            rec = sf.read_record(
+                path,
+                driver=driver,
+                trial=number,
+                experiment=reader if raw else None,
+                raw=raw,
+                sampling=sampling,
+                require_ids=kind is None,
+            )
         except sf.DataError as exc:
             if kind == "csv" and not raw and "missing required column" in str(exc):
-                raise sf.DataError(f"{exc}; raw simulator logs are read through an experiment's [logs] table: "
-                                   f"give --experiment FILE.toml") from None
+                raise sf.DataError(
+                    f"{exc}; raw simulator logs are read through an experiment's [logs] table: "
+                    f"give --experiment FILE.toml"
+                ) from None
             raise
         if raw:
             logs.setdefault(driver, {})[number] = str(path)
@@ -197,16 +208,20 @@ def average_driver(records_by_driver: dict, *, rtol=1e-9) -> dict:
                 raise sf.DataError(f"{_name(rec)}: time base differs from {_name(first)}: cannot average drivers")
             for sig in inputs:
                 if sig not in rec:
-                    raise sf.DataError(f"{_name(rec)}: no column {sig!r}, which {_name(first)} has: cannot average "
-                                       f"drivers")
+                    raise sf.DataError(
+                        f"{_name(rec)}: no column {sig!r}, which {_name(first)} has: cannot average drivers"
+                    )
                 a, b = np.asarray(rec[sig]), np.asarray(first[sig])
                 scale = max(float(np.sqrt(np.mean(b**2))), 1e-12)
                 if np.max(np.abs(a - b)) > rtol * scale:
-                    raise sf.DataError(f"{_name(rec)}: disturbance '{sig}' differs from {_name(first)}: the averaged "
-                                       f"driver needs identical disturbance histories for every driver")
+                    raise sf.DataError(
+                        f"{_name(rec)}: disturbance '{sig}' differs from {_name(first)}: the averaged "
+                        f"driver needs identical disturbance histories for every driver"
+                    )
             thetas.append(np.asarray(rec.theta_sw, float))
         meta = {k: v for k, v in first.metadata.items() if k not in ("file", "sampling", "seed", "noise")}
         meta.update(driver=AVERAGED, trial=n, source=f"mean of theta_sw over drivers {', '.join(drivers)}")
-        out[n] = sf.TrialData.from_arrays(first.time, metadata=meta, **{sig: first[sig] for sig in inputs},
-                                          theta_sw=np.mean(thetas, axis=0))
+        out[n] = sf.TrialData.from_arrays(
+            first.time, metadata=meta, **{sig: first[sig] for sig in inputs}, theta_sw=np.mean(thetas, axis=0)
+        )
     return out

@@ -49,8 +49,7 @@ import scipy.optimize
 
 import steerfeel as sf
 
-__all__ = ["NoiseScaling", "noise_balance", "scale_process_noise", "sample_variance_se",
-           "propagate_W_uncertainty"]
+__all__ = ["NoiseScaling", "noise_balance", "scale_process_noise", "sample_variance_se", "propagate_W_uncertainty"]
 
 
 @dataclass(frozen=True)
@@ -93,7 +92,7 @@ def sample_variance_se(x, *, max_lag=None) -> float:
     n = len(x)
     m = min(n // 10, 2000) if max_lag is None else int(max_lag)
     f = np.fft.rfft(x, 2 * n)
-    acov = np.fft.irfft(f * np.conj(f))[:m + 1] / n
+    acov = np.fft.irfft(f * np.conj(f))[: m + 1] / n
     s = acov[0] ** 2 + 2.0 * np.sum(acov[1:] ** 2)
     return float(math.sqrt(2.0 * s / n))
 
@@ -148,19 +147,33 @@ def scale_process_noise(targets, params, *, bounds=None, rtol=1e-6) -> NoiseScal
     g_lo, g_hi = g(lo), g(hi)
     if not (math.isfinite(g_lo) and math.isfinite(g_hi)):
         W = float(params.W)
-        return NoiseScaling(W, float("nan"), False, "W not scaled: the closed loop is unstable at a bound of W",
-                            float("nan"), float("nan"))
+        return NoiseScaling(
+            W,
+            float("nan"),
+            False,
+            "W not scaled: the closed loop is unstable at a bound of W",
+            float("nan"),
+            float("nan"),
+        )
+
+    def kept_at(bound, message):
+        # no root in [lo, hi]: W stays at the bound, with the variances there
+        mv, rv, _ = noise_balance(targets, params.replace(W=bound))
+        return NoiseScaling(float(bound), float("nan"), False, message, mv, rv)
+
     if g_lo > 0:
-        mv, rv, _ = noise_balance(targets, params.replace(W=lo))
-        return NoiseScaling(float(lo), float("nan"), False,
-                            f"no root: the model's noise already exceeds the prediction-error variance at the "
-                            f"lower bound W = {lo:g} N m (measurement noise alone explains the residual); "
-                            f"W kept at the bound", mv, rv)
+        return kept_at(
+            lo,
+            f"no root: the model's noise already exceeds the prediction-error variance at the "
+            f"lower bound W = {lo:g} N m (measurement noise alone explains the residual); "
+            f"W kept at the bound",
+        )
     if g_hi < 0:
-        mv, rv, _ = noise_balance(targets, params.replace(W=hi))
-        return NoiseScaling(float(hi), float("nan"), False,
-                            f"no root: the prediction-error variance exceeds the model's noise even at the upper "
-                            f"bound W = {hi:g} N m; W kept at the bound", mv, rv)
+        return kept_at(
+            hi,
+            f"no root: the prediction-error variance exceeds the model's noise even at the upper "
+            f"bound W = {hi:g} N m; W kept at the bound",
+        )
     # solve in log W (the equation is smooth and monotone-ish there)
     z = scipy.optimize.brentq(lambda lz: g(math.exp(lz)), math.log(lo), math.log(hi), rtol=rtol, xtol=1e-12)
     W = math.exp(z)
@@ -169,8 +182,7 @@ def scale_process_noise(targets, params, *, bounds=None, rtol=1e-6) -> NoiseScal
     dg = (g(W + h) - g(W - h)) / (2 * h)
     se_r = math.sqrt(sum(sample_variance_se(r) ** 2 for r in residuals))
     se = se_r / abs(dg) if dg != 0 else float("inf")
-    return NoiseScaling(W, se, True, f"W scaled to {W:.4g} N m (model and prediction-error variances balanced)",
-                        mv, rv)
+    return NoiseScaling(W, se, True, f"W scaled to {W:.4g} N m (model and prediction-error variances balanced)", mv, rv)
 
 
 def _g(targets, params):
@@ -224,13 +236,16 @@ def propagate_W_uncertainty(targets, params, *, names, cov, bounds=None, step=1e
         lo, hi = bounds[name]
         d = step * (hi - lo) if lo <= 0.0 else step * abs(x)
         up, dn = min(x + d, hi), max(x - d, lo)
-        grad.append((_g(targets, params.replace(**{name: up})) - _g(targets, params.replace(**{name: dn})))
-                    / (up - dn))
+        grad.append((_g(targets, params.replace(**{name: up})) - _g(targets, params.replace(**{name: dn}))) / (up - dn))
     dW = -np.asarray(grad) / g_W
     cov = np.asarray(cov, float)
     var_par = float(dW @ cov @ dW) if cov.shape == (len(names), len(names)) else nan
     se_par = math.sqrt(var_par) if math.isfinite(var_par) and var_par >= 0.0 else nan
     resolved = scale_process_noise(targets, params, bounds=bounds["W"])
-    return {"se": math.hypot(se_sampling, se_par), "se_sampling": se_sampling, "se_parameters": se_par,
-            "dW_dtheta": dict(zip(names, dW.tolist())),
-            "W_resolved": resolved.W if resolved.bracketed else nan}
+    return {
+        "se": math.hypot(se_sampling, se_par),
+        "se_sampling": se_sampling,
+        "se_parameters": se_par,
+        "dW_dtheta": dict(zip(names, dW.tolist())),
+        "W_resolved": resolved.W if resolved.bracketed else nan,
+    }

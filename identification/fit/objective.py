@@ -32,13 +32,20 @@ import numpy as np
 import scipy.signal
 
 import steerfeel as sf
-from steerfeel.contract import build_driver_model
 
 # the engine owns the one penalty constant; PENALTY is its name here
 from identification.engine.problem import DEFAULT_PENALTY as PENALTY  # noqa: F401
+from steerfeel.contract import build_driver_model
 
-__all__ = ["lowpass_coefficients", "TrialTarget", "PredictionError", "trial_for_record", "identification_window",
-           "record_inputs"]
+__all__ = [
+    "lowpass_coefficients",
+    "TrialTarget",
+    "PredictionError",
+    "trial_for_record",
+    "identification_window",
+    "record_inputs",
+]
+
 
 def lowpass_coefficients(f_c: float, dt: float):
     """Second-order low-pass ``(w_c/(s + w_c))^2``, bilinear transform prewarped at ``f_c``.
@@ -103,8 +110,10 @@ def record_inputs(record, trial) -> dict:
     out = {"r": np.asarray(record.r, float), "T_d": np.asarray(record.T_d, float)}
     for name in ("F_y", "M_z"):
         if name in trial.excited_inputs and name not in record:
-            raise sf.DataError(f"{record.metadata.get('file', '<record>')}: trial {trial.number} excites {name} but "
-                               f"the record has no {name!r} column")
+            raise sf.DataError(
+                f"{record.metadata.get('file', '<record>')}: trial {trial.number} excites {name} but "
+                f"the record has no {name!r} column"
+            )
         if name in record:
             out[name] = np.asarray(record[name], float)
     return out
@@ -148,8 +157,9 @@ class TrialTarget:
     M_z: np.ndarray = None
 
     @classmethod
-    def from_record(cls, record, *, noise_model=None, innovation_variance=None, f_c=None, window="identification",
-                    experiment=None):
+    def from_record(
+        cls, record, *, noise_model=None, innovation_variance=None, f_c=None, window="identification", experiment=None
+    ):
         """Build from a :class:`steerfeel.io.TrialData` record.
 
         The trial and the default cut-off come from ``experiment`` (default:
@@ -160,11 +170,18 @@ class TrialTarget:
         if innovation_variance is None:
             innovation_variance = getattr(noise_model, "noise_variance", 1.0) if noise_model is not None else 1.0
         inputs = record_inputs(record, trial)
-        return cls(trial=trial, r=inputs["r"], T_d=inputs["T_d"],
-                   theta_sw=np.asarray(record.theta_sw, float), window=identification_window(record, window),
-                   noise_model=noise_model, innovation_variance=float(innovation_variance),
-                   f_c=exp.cutoff[trial.number] if f_c is None else float(f_c), F_y=inputs.get("F_y"),
-                   M_z=inputs.get("M_z"))
+        return cls(
+            trial=trial,
+            r=inputs["r"],
+            T_d=inputs["T_d"],
+            theta_sw=np.asarray(record.theta_sw, float),
+            window=identification_window(record, window),
+            noise_model=noise_model,
+            innovation_variance=float(innovation_variance),
+            f_c=exp.cutoff[trial.number] if f_c is None else float(f_c),
+            F_y=inputs.get("F_y"),
+            M_z=inputs.get("M_z"),
+        )
 
     def inputs(self) -> dict:
         """The measured plant inputs as a dict for :meth:`steerfeel.DriverModel.response`."""
@@ -218,7 +235,7 @@ class PredictionError:
         self.penalty = None if penalty is None else float(penalty)
         self.model = model
 
-    def params(self, values) -> "sf.DriverParams":
+    def params(self, values) -> sf.DriverParams:
         """The full parameter set for some free values."""
         return self.base.replace(**values) if values else self.base
 

@@ -44,22 +44,31 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.files import atomic_write_json, atomic_write_text, json_default
-from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
-
 from identification import metrics
+from identification.engine.optimize import FitResult, minimize
+from identification.engine.problem import Problem
 from identification.estimator.boxjenkins import box_jenkins
 from identification.fit.checkpoint import Checkpoint, RestoredNoiseModel, derived_seed, fingerprint, software_versions
 from identification.fit.config import FitConfig
 from identification.fit.noise import propagate_W_uncertainty, scale_process_noise
 from identification.fit.objective import PredictionError, TrialTarget, identification_window, trial_for_record
-from identification.engine.optimize import FitResult, minimize
-from identification.engine.problem import Problem
 from identification.fit.uncertainty import assess_uncertainty, profile_interval
 from identification.fit.validation import validation_table
+from steerfeel.files import atomic_write_json, atomic_write_text, json_default
+from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
-__all__ = ["STEP_FREE", "NEUROMUSCULAR", "identify", "IdentificationResult", "excited_inputs", "effective_config",
-           "fit_box_jenkins", "box_jenkins_summary", "local_problem", "validation_table"]
+__all__ = [
+    "STEP_FREE",
+    "NEUROMUSCULAR",
+    "identify",
+    "IdentificationResult",
+    "excited_inputs",
+    "effective_config",
+    "fit_box_jenkins",
+    "box_jenkins_summary",
+    "local_problem",
+    "validation_table",
+]
 
 NEUROMUSCULAR = ("c_a", "I_arm", "k_r")
 STEP_FREE = {
@@ -89,8 +98,17 @@ def fit_box_jenkins(record, config: FitConfig):
     nb, nc, nd, nf = config.bj_orders
     y = np.asarray(record.theta_sw, float)
     u = _bj_input(record, names)
-    res = box_jenkins(y[k0:k1], u[k0:k1], nb=nb, nc=nc, nd=nd, nf=nf, delays=None,
-                      delay_range=config.bj_delay_range, focus=config.bj_focus)
+    res = box_jenkins(
+        y[k0:k1],
+        u[k0:k1],
+        nb=nb,
+        nc=nc,
+        nd=nd,
+        nf=nf,
+        delays=None,
+        delay_range=config.bj_delay_range,
+        focus=config.bj_focus,
+    )
     return res, names[0] if len(names) == 1 else list(names)
 
 
@@ -124,9 +142,15 @@ def box_jenkins_summary(record, bj, name) -> dict:
     y = np.asarray(record.theta_sw, float)
     u = _bj_input(record, name)
     sim = bj.simulate(u)
-    out = {"input": name, "delays": list(bj.delays), "noise_variance": float(bj.noise_variance),
-           "B": [list(map(float, b)) for b in bj.B], "F": [list(map(float, f)) for f in bj.F],
-           "C": list(map(float, bj.C)), "D": list(map(float, bj.D))}
+    out = {
+        "input": name,
+        "delays": list(bj.delays),
+        "noise_variance": float(bj.noise_variance),
+        "B": [list(map(float, b)) for b in bj.B],
+        "F": [list(map(float, f)) for f in bj.F],
+        "C": list(map(float, bj.C)),
+        "D": list(map(float, bj.D)),
+    }
     for win in ("identification", "validation"):
         if win in (record.metadata.get("windows") or {}):
             k0, k1 = identification_window(record, win)
@@ -138,12 +162,16 @@ def profile_interval_text(name, iv) -> str:
     """One line for a profile interval of :attr:`IdentificationResult.profile_intervals`."""
     if "error" in iv:
         return f"{name}: {iv['error']}"
-    ends = (f"{iv['lower']:.4g}{' (open: bound)' if iv['lower_open'] else ''} .. "
-            f"{iv['upper']:.4g}{' (open: bound)' if iv['upper_open'] else ''}")
-    return (f"{name}: {100 * iv['level']:.0f} % profile-likelihood interval {ends} "
-            f"(linearised {iv['linear_lower']:.4g} .. {iv['linear_upper']:.4g})"
-            f"{', disjoint: the hull of several basins' if iv.get('disjoint') else ''}"
-            f"{'' if iv['converged'] else ', not converged'}")
+    ends = (
+        f"{iv['lower']:.4g}{' (open: bound)' if iv['lower_open'] else ''} .. "
+        f"{iv['upper']:.4g}{' (open: bound)' if iv['upper_open'] else ''}"
+    )
+    return (
+        f"{name}: {100 * iv['level']:.0f} % profile-likelihood interval {ends} "
+        f"(linearised {iv['linear_lower']:.4g} .. {iv['linear_upper']:.4g})"
+        f"{', disjoint: the hull of several basins' if iv.get('disjoint') else ''}"
+        f"{'' if iv['converged'] else ', not converged'}"
+    )
 
 
 @dataclass
@@ -214,9 +242,25 @@ class IdentificationResult:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (``params`` as a dict of every field)."""
-        out = {k: getattr(self, k) for k in ("driver", "se", "crb", "flags", "correlation", "vaf", "box_jenkins",
-                                              "steps", "config", "seed", "versions", "snr", "profile_intervals",
-                                              "experiment")}
+        out = {
+            k: getattr(self, k)
+            for k in (
+                "driver",
+                "se",
+                "crb",
+                "flags",
+                "correlation",
+                "vaf",
+                "box_jenkins",
+                "steps",
+                "config",
+                "seed",
+                "versions",
+                "snr",
+                "profile_intervals",
+                "experiment",
+            )
+        }
         out["params"] = self.params.as_dict()
         out["per_trial"] = {str(n): {**v, "params": v["params"].as_dict()} for n, v in self.per_trial.items()}
         out["vaf"] = {str(k): v for k, v in self.vaf.items()}
@@ -224,15 +268,27 @@ class IdentificationResult:
         return json.loads(json.dumps(out, default=json_default))
 
     @classmethod
-    def from_dict(cls, d) -> "IdentificationResult":
+    def from_dict(cls, d) -> IdentificationResult:
         """Inverse of :meth:`to_dict`."""
         per_trial = {int(n): {**v, "params": sf.DriverParams(**v["params"])} for n, v in d.get("per_trial", {}).items()}
-        return cls(driver=d["driver"], params=sf.DriverParams(**d["params"]), se=d["se"], crb=d["crb"],
-                   flags=d["flags"], correlation=d["correlation"], vaf={int(k): v for k, v in d["vaf"].items()},
-                   box_jenkins={int(k): v for k, v in d["box_jenkins"].items()}, steps=d["steps"],
-                   per_trial=per_trial, config=d.get("config", {}), seed=d.get("seed", 0),
-                   versions=d.get("versions", {}), snr=d.get("snr", {}),
-                   profile_intervals=d.get("profile_intervals", {}), experiment=d.get("experiment", {}))
+        return cls(
+            driver=d["driver"],
+            params=sf.DriverParams(**d["params"]),
+            se=d["se"],
+            crb=d["crb"],
+            flags=d["flags"],
+            correlation=d["correlation"],
+            vaf={int(k): v for k, v in d["vaf"].items()},
+            box_jenkins={int(k): v for k, v in d["box_jenkins"].items()},
+            steps=d["steps"],
+            per_trial=per_trial,
+            config=d.get("config", {}),
+            seed=d.get("seed", 0),
+            versions=d.get("versions", {}),
+            snr=d.get("snr", {}),
+            profile_intervals=d.get("profile_intervals", {}),
+            experiment=d.get("experiment", {}),
+        )
 
     def rebuild_experiment(self):
         """The :class:`steerfeel.Experiment` of the fit (``niu_cole_2024`` for results that predate experiments)."""
@@ -240,21 +296,30 @@ class IdentificationResult:
             return sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
         return sf.experiment_from_header(self.experiment, source=f"result of {self.driver}")
 
+    def _status(self, name, *, unseen, at_bound):
+        # a parameter's status, by the flags: the label given for unseen or at its bound, else "identified"
+        if name in self.flags.get("unseen", ()):
+            return unseen
+        if name in self.flags.get("at_bound", ()):
+            return at_bound
+        return "identified"
+
     def save(self, directory) -> None:
         """Write ``result.json`` and ``params.csv`` (name, value, se, crb, unit, status) atomically."""
         directory = Path(directory)
         atomic_write_json(directory / "result.json", self.to_dict(), parents=True)
         lines = ["name,value,se,crb,unit,status"]
         for name in sf.IDENTIFIED:
-            status = ("unseen" if name in self.flags.get("unseen", ()) else
-                      "at_bound" if name in self.flags.get("at_bound", ()) else "identified")
+            status = self._status(name, unseen="unseen", at_bound="at_bound")
             unit = sf.parameter_info(name)["unit"]
-            lines.append(f"{name},{getattr(self.params, name)!r},{self.se.get(name, float('nan'))!r},"
-                         f"{self.crb.get(name, float('nan'))!r},{unit},{status}")
+            lines.append(
+                f"{name},{getattr(self.params, name)!r},{self.se.get(name, float('nan'))!r},"
+                f"{self.crb.get(name, float('nan'))!r},{unit},{status}"
+            )
         atomic_write_text(directory / "params.csv", "\n".join(lines) + "\n")
 
     @classmethod
-    def load(cls, directory) -> "IdentificationResult":
+    def load(cls, directory) -> IdentificationResult:
         """Read ``result.json`` from a directory."""
         return cls.from_dict(json.loads((Path(directory) / "result.json").read_text()))
 
@@ -262,10 +327,11 @@ class IdentificationResult:
         """Plain-text table of the single set: value ± se, CRB, status."""
         rows = [f"{'name':12s} {'value':>12s} {'se':>10s} {'CRB':>10s}  status"]
         for name in sf.IDENTIFIED:
-            status = ("unseen (kept, not identified)" if name in self.flags.get("unseen", ()) else
-                      "at bound" if name in self.flags.get("at_bound", ()) else "identified")
-            rows.append(f"{name:12s} {getattr(self.params, name):12.5g} {self.se.get(name, float('nan')):10.3g} "
-                        f"{self.crb.get(name, float('nan')):10.3g}  {status}")
+            status = self._status(name, unseen="unseen (kept, not identified)", at_bound="at bound")
+            rows.append(
+                f"{name:12s} {getattr(self.params, name):12.5g} {self.se.get(name, float('nan')):10.3g} "
+                f"{self.crb.get(name, float('nan')):10.3g}  {status}"
+            )
         rows += [profile_interval_text(name, iv) for name, iv in self.profile_intervals.items()]
         return "\n".join(rows)
 
@@ -383,14 +449,28 @@ def _run_step(ctx: FitContext, stage, *, free, base, targets, seed_key, initial,
         ctx.report(stage, "start", free=list(free))
         _, problem = local_problem(targets, base, free, config)
         bounds = problem.bounds
-        fit = minimize(problem, seed=derived_seed(ctx.seed, seed_key), config=config.optimizer, n_gen=n_gen,
-                       initial=[{n: min(max(initial[n], bounds[n][0]), bounds[n][1]) for n in free}],
-                       engine=ctx.engine)
+        fit = minimize(
+            problem,
+            seed=derived_seed(ctx.seed, seed_key),
+            config=config.optimizer,
+            n_gen=n_gen,
+            initial=[{n: min(max(initial[n], bounds[n][0]), bounds[n][1]) for n in free}],
+            engine=ctx.engine,
+        )
         ckpt.save(stage, fit.to_dict())
     ctx.report(stage, "done", fun=fit.fun)
-    summary = {"stage": stage, "free": list(free), "x": fit.x, "fun": fit.fun, "source": fit.source,
-               "n_evaluations": fit.n_evaluations, "n_penalised": fit.n_penalised, "logbook": fit.logbook,
-               "sqp": fit.sqp, "ga_best": fit.ga_best}
+    summary = {
+        "stage": stage,
+        "free": list(free),
+        "x": fit.x,
+        "fun": fit.fun,
+        "source": fit.source,
+        "n_evaluations": fit.n_evaluations,
+        "n_penalised": fit.n_penalised,
+        "logbook": fit.logbook,
+        "sqp": fit.sqp,
+        "ga_best": fit.ga_best,
+    }
     return base.replace(**fit.x), summary
 
 
@@ -400,8 +480,14 @@ def _scale_W(ctx: FitContext, stage, *, targets, params):
     saved = ckpt.load(stage)
     if saved is None:
         ns = scale_process_noise(targets, params, bounds=sf.default_bounds(**ctx.config.bounds)["W"])
-        saved = {"W": ns.W, "se": ns.se, "bracketed": ns.bracketed, "message": ns.message,
-                 "model_variance": ns.model_variance, "residual_variance": ns.residual_variance}
+        saved = {
+            "W": ns.W,
+            "se": ns.se,
+            "bracketed": ns.bracketed,
+            "message": ns.message,
+            "model_variance": ns.model_variance,
+            "residual_variance": ns.residual_variance,
+        }
         ckpt.save(stage, saved)
     return saved
 
@@ -415,13 +501,24 @@ def _uncertainty(ctx: FitContext, stage, *, targets, params, free):
         values = {n: getattr(params, n) for n in free}
         try:
             unc = assess_uncertainty(objective, problem, values, step=config.sensitivity_step, engine=ctx.engine)
-            saved = {"se": unc.se, "crb": unc.crb, "unseen": list(unc.unseen), "at_bound": list(unc.at_bound),
-                     "correlation": {"names": list(unc.names), "matrix": np.asarray(unc.correlation).tolist()},
-                     "message": ""}
+            saved = {
+                "se": unc.se,
+                "crb": unc.crb,
+                "unseen": list(unc.unseen),
+                "at_bound": list(unc.at_bound),
+                "correlation": {"names": list(unc.names), "matrix": np.asarray(unc.correlation).tolist()},
+                "message": "",
+            }
         except ArithmeticError as exc:
             nan = {n: float("nan") for n in free}
-            saved = {"se": nan, "crb": nan, "unseen": [], "at_bound": [], "correlation": {"names": list(free),
-                     "matrix": []}, "message": f"uncertainty not computed: {exc}"}
+            saved = {
+                "se": nan,
+                "crb": nan,
+                "unseen": [],
+                "at_bound": [],
+                "correlation": {"names": list(free), "matrix": []},
+                "message": f"uncertainty not computed: {exc}",
+            }
         ckpt.save(stage, saved)
     return saved
 
@@ -437,13 +534,19 @@ def _W_uncertainty(ctx: FitContext, stage, *, targets, params, scaling, unc):
         corr = np.asarray(unc["correlation"]["matrix"], float)
         sd = np.array([unc["se"].get(n, float("nan")) for n in names], float)
         cov = corr * np.outer(sd, sd) if corr.shape == (len(names), len(names)) else np.full((0, 0), np.nan)
-        saved = propagate_W_uncertainty(targets, params, names=names, cov=np.nan_to_num(cov, nan=0.0)
-                                        if np.isfinite(sd).all() else cov,
-                                        bounds=sf.default_bounds(**ctx.config.bounds))
+        saved = propagate_W_uncertainty(
+            targets,
+            params,
+            names=names,
+            cov=np.nan_to_num(cov, nan=0.0) if np.isfinite(sd).all() else cov,
+            bounds=sf.default_bounds(**ctx.config.bounds),
+        )
         W, Wr = float(params.W), saved["W_resolved"]
-        saved["message"] = (f"se(W) {saved['se']:.3g} N m: {saved['se_sampling']:.3g} from the residual "
-                            f"variance, {saved['se_parameters']:.3g} propagated from the other estimates; the "
-                            f"equation at the final set gives W = {Wr:.4g} N m")
+        saved["message"] = (
+            f"se(W) {saved['se']:.3g} N m: {saved['se_sampling']:.3g} from the residual "
+            f"variance, {saved['se_parameters']:.3g} propagated from the other estimates; the "
+            f"equation at the final set gives W = {Wr:.4g} N m"
+        )
         if math.isfinite(saved["se"]) and math.isfinite(Wr) and abs(Wr - W) > 2.0 * saved["se"]:
             saved["message"] += f" ({abs(Wr - W) / saved['se']:.1f} se from the W kept since step 1)"
         ckpt.save(stage, saved)
@@ -467,11 +570,19 @@ def _correlated_pairs(correlation, *, profiled=()):
             if math.isfinite(c) and abs(c) > CORRELATED:
                 pair = [names[i], names[k]]
                 missing = [n for n in pair if n not in profiled]
-                hint = (f"; profile-likelihood intervals not computed for {', '.join(missing)} (config "
-                        f"profile_intervals)" if missing else "; see their profile-likelihood intervals")
-                out.append({"names": pair, "correlation": float(c),
-                            "message": f"{pair[0]} and {pair[1]} correlated ({c:+.3f}): their linearised "
-                                       f"intervals can be far too narrow (docs/validation.md){hint}"})
+                hint = (
+                    f"; profile-likelihood intervals not computed for {', '.join(missing)} (config profile_intervals)"
+                    if missing
+                    else "; see their profile-likelihood intervals"
+                )
+                out.append(
+                    {
+                        "names": pair,
+                        "correlation": float(c),
+                        "message": f"{pair[0]} and {pair[1]} correlated ({c:+.3f}): their linearised "
+                        f"intervals can be far too narrow (docs/validation.md){hint}",
+                    }
+                )
     return out
 
 
@@ -483,8 +594,14 @@ def _profile_interval(ctx: FitContext, stage, *, targets, params, free, name):
         ctx.report(stage, "start", free=[name])
         objective, problem = local_problem(targets, params, free, ctx.config)
         try:
-            saved = profile_interval(objective, problem, {n: getattr(params, n) for n in free}, name,
-                                     step=ctx.config.sensitivity_step, engine=ctx.engine).to_dict()
+            saved = profile_interval(
+                objective,
+                problem,
+                {n: getattr(params, n) for n in free},
+                name,
+                step=ctx.config.sensitivity_step,
+                engine=ctx.engine,
+            ).to_dict()
         except ArithmeticError as exc:
             saved = {"name": name, "error": f"profile interval not computed: {exc}"}
         ckpt.save(stage, saved)
@@ -495,8 +612,13 @@ def _profile_interval(ctx: FitContext, stage, *, targets, params, free, name):
 def _crb_unseen(ctx: FitContext, *, targets, params, candidates):
     """Parameters among ``candidates`` whose Cramér-Rao bound on these trials exceeds their magnitude."""
     objective, problem = local_problem(targets, params, candidates, ctx.config)
-    unc = assess_uncertainty(objective, problem, {n: getattr(params, n) for n in candidates},
-                             step=ctx.config.sensitivity_step, engine=ctx.engine)
+    unc = assess_uncertainty(
+        objective,
+        problem,
+        {n: getattr(params, n) for n in candidates},
+        step=ctx.config.sensitivity_step,
+        engine=ctx.engine,
+    )
     return list(unc.unseen), unc.crb
 
 
@@ -517,23 +639,36 @@ def effective_config(config: FitConfig, experiment) -> FitConfig:
     trials = experiment.fit_trials if config.trials is None else config.trials
     for n in trials:
         if n not in experiment.trials:
-            raise sf.ParameterError(f"config trials: trial {n} is not a trial of experiment {experiment.name!r} "
-                                    f"(trials: {', '.join(map(str, sorted(experiment.trials)))})")
+            raise sf.ParameterError(
+                f"config trials: trial {n} is not a trial of experiment {experiment.name!r} "
+                f"(trials: {', '.join(map(str, sorted(experiment.trials)))})"
+            )
     cutoff = dict(experiment.cutoff)
     for n, f in config.cutoff.items():
         if n not in experiment.trials:
             raise sf.ParameterError(f"config cutoff: trial {n} is not a trial of experiment {experiment.name!r}")
         if not 0.0 < f < 0.5 / experiment.dt:
-            raise sf.ParameterError(f"config cutoff {n} = {f:g} Hz: must lie in (0, Nyquist = "
-                                    f"{0.5 / experiment.dt:g} Hz)")
+            raise sf.ParameterError(
+                f"config cutoff {n} = {f:g} Hz: must lie in (0, Nyquist = {0.5 / experiment.dt:g} Hz)"
+            )
         cutoff[n] = f
     bounds = experiment.search_bounds(**config.bounds)
     return config.replace(trials=tuple(trials), cutoff=cutoff, bounds=bounds)
 
 
-def identify(records, *, experiment=None, config: FitConfig | None = None, seed: int = 0, engine=None,
-             progress=None, checkpoint=None, W_after_step1=None, driver=None,
-             blas_threads: int = DEFAULT_BLAS_THREADS) -> IdentificationResult:
+def identify(
+    records,
+    *,
+    experiment=None,
+    config: FitConfig | None = None,
+    seed: int = 0,
+    engine=None,
+    progress=None,
+    checkpoint=None,
+    W_after_step1=None,
+    driver=None,
+    blas_threads: int = DEFAULT_BLAS_THREADS,
+) -> IdentificationResult:
     """Identify one driver's parameters from their trial records.
 
     Parameters
@@ -577,8 +712,17 @@ def identify(records, *, experiment=None, config: FitConfig | None = None, seed:
     IdentificationResult
     """
     with blas_limits(blas_threads):
-        return _identify(records, experiment=experiment, config=config, seed=seed, engine=engine,
-                         progress=progress, checkpoint=checkpoint, W_after_step1=W_after_step1, driver=driver)
+        return _identify(
+            records,
+            experiment=experiment,
+            config=config,
+            seed=seed,
+            engine=engine,
+            progress=progress,
+            checkpoint=checkpoint,
+            W_after_step1=W_after_step1,
+            driver=driver,
+        )
 
 
 def _identify(records, *, experiment, config, seed, engine, progress, checkpoint, W_after_step1, driver):
@@ -617,83 +761,129 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
             ckpt.save(f"bj_trial{n}", saved)
         bj_summ[n] = saved
         noise_models[n] = RestoredNoiseModel(saved)
-    targets = {n: TrialTarget.from_record(rec, noise_model=noise_models[n], f_c=config.cutoff[n], experiment=exp)
-               for n, rec in records.items()}
+    targets = {
+        n: TrialTarget.from_record(rec, noise_model=noise_models[n], f_c=config.cutoff[n], experiment=exp)
+        for n, rec in records.items()
+    }
     all_targets = [targets[n] for n in config.trials]
 
     steps = []
     base = exp.params()
     # 1. all eleven
-    p, summ = _run_step(ctx, "step1", free=STEP_FREE[1], base=base, targets=all_targets, seed_key=1,
-                        initial=base.identified(), n_gen=None)
+    p, summ = _run_step(
+        ctx,
+        "step1",
+        free=STEP_FREE[1],
+        base=base,
+        targets=all_targets,
+        seed_key=1,
+        initial=base.identified(),
+        n_gen=None,
+    )
     steps.append(summ)
     if W_after_step1 is None:
         scaling = _scale_W(ctx, "step1_W", targets=all_targets, params=p)
     else:
-        scaling = {"W": float(W_after_step1), "se": float("nan"), "bracketed": False,
-                   "message": f"W fixed at {float(W_after_step1):.4g} N m (mean of the individual drivers' scaled W)"}
+        scaling = {
+            "W": float(W_after_step1),
+            "se": float("nan"),
+            "bracketed": False,
+            "message": f"W fixed at {float(W_after_step1):.4g} N m (mean of the individual drivers' scaled W)",
+        }
     p = p.replace(W=scaling["W"])
     steps[-1]["W_scaling"] = scaling
-    p2 = p3 = p
-    if 2 in config.steps:
-        p2, summ = _run_step(ctx, "step2", free=STEP_FREE[2], base=p, targets=all_targets, seed_key=2,
-                             initial=p.identified(), n_gen=config.later_n_gen)
-        steps.append(summ)
-        p3 = p2
-    if 3 in config.steps:
-        p3, summ = _run_step(ctx, "step3", free=STEP_FREE[3], base=p2, targets=all_targets, seed_key=3,
-                             initial=p2.identified(), n_gen=config.later_n_gen)
-        steps.append(summ)
-    final = p3
-    if 4 in config.steps:
-        final, summ = _run_step(ctx, "step4", free=STEP_FREE[4], base=p3, targets=all_targets, seed_key=4,
-                                initial=p3.identified(), n_gen=config.later_n_gen)
-        steps.append(summ)
+    # 2.-4. each later step starts from the previous one's result (a step not configured is skipped)
+    final = p
+    for k in (2, 3, 4):
+        if k in config.steps:
+            final, summ = _run_step(
+                ctx,
+                f"step{k}",
+                free=STEP_FREE[k],
+                base=final,
+                targets=all_targets,
+                seed_key=k,
+                initial=final.identified(),
+                n_gen=config.later_n_gen,
+            )
+            steps.append(summ)
 
     # uncertainty of the single set: every parameter but W jointly; W from its noise equation
     free = tuple(n for n in sf.IDENTIFIED if n != "W")
     unc = _uncertainty(ctx, "uncertainty", targets=all_targets, params=final, free=free)
     w_unc = _W_uncertainty(ctx, "uncertainty_W", targets=all_targets, params=final, scaling=scaling, unc=unc)
-    profiles = {name: _profile_interval(ctx, f"profile_{name}", targets=all_targets, params=final, free=free,
-                                        name=name)
-                for name in config.profile_intervals}
+    profiles = {
+        name: _profile_interval(ctx, f"profile_{name}", targets=all_targets, params=final, free=free, name=name)
+        for name in config.profile_intervals
+    }
     se = dict(unc["se"])
     se["W"] = w_unc["se"]
     crb = dict(unc["crb"])
     crb["W"] = float("nan")
-    flags = {"unseen": unc["unseen"], "at_bound": unc["at_bound"], "W_scaling": scaling["message"],
-             "W_uncertainty": w_unc["message"], "uncertainty": unc["message"],
-             "correlated": _correlated_pairs(unc["correlation"], profiled=config.profile_intervals)}
+    flags = {
+        "unseen": unc["unseen"],
+        "at_bound": unc["at_bound"],
+        "W_scaling": scaling["message"],
+        "W_uncertainty": w_unc["message"],
+        "uncertainty": unc["message"],
+        "correlated": _correlated_pairs(unc["correlation"], profiled=config.profile_intervals),
+    }
 
-    result = IdentificationResult(driver=driver, params=final, se=se, crb=crb, flags=flags,
-                                  correlation=unc["correlation"], vaf=validation_table(final, records, bj_summ),
-                                  box_jenkins=bj_summ, steps=steps, config=config.to_dict(), seed=int(seed),
-                                  versions=software_versions(), profile_intervals=profiles, experiment=exp_info)
+    result = IdentificationResult(
+        driver=driver,
+        params=final,
+        se=se,
+        crb=crb,
+        flags=flags,
+        correlation=unc["correlation"],
+        vaf=validation_table(final, records, bj_summ),
+        box_jenkins=bj_summ,
+        steps=steps,
+        config=config.to_dict(),
+        seed=int(seed),
+        versions=software_versions(),
+        profile_intervals=profiles,
+        experiment=exp_info,
+    )
 
     # 6. per-trial sets
     if config.per_trial:
         for n in config.trials:
-            result.per_trial[n] = _per_trial(ctx, n, target=targets[n], record=records[n], single=final,
-                                             bj_summ=bj_summ)
+            result.per_trial[n] = _per_trial(
+                ctx, n, target=targets[n], record=records[n], single=final, bj_summ=bj_summ
+            )
 
     # 8. SNR re-identification from the experiment's SNR trials (paper section 5: trials 2 and 3)
     snr_trials = tuple(n for n in exp.snr_trials if n in records)
     if config.snr and not snr_trials:
-        result.flags["snr"] = (f"SNR re-identification skipped: experiment {exp.name!r} declares no SNR trials among "
-                               f"the fitted ones ([fit] snr_trials; by default the trials exciting only r, when "
-                               f"there are at least two)")
+        result.flags["snr"] = (
+            f"SNR re-identification skipped: experiment {exp.name!r} declares no SNR trials among "
+            f"the fitted ones ([fit] snr_trials; by default the trials exciting only r, when "
+            f"there are at least two)"
+        )
     elif config.snr:
         from identification.fit.snr import identify_snr
 
-        unseen = sorted({x for n in snr_trials if n in result.per_trial for x in result.per_trial[n]["flags"]["unseen"]}
-                        or {"k_r", "tau_theta_a", "V_theta_a"})
+        unseen = sorted(
+            {x for n in snr_trials if n in result.per_trial for x in result.per_trial[n]["flags"]["unseen"]}
+            or {"k_r", "tau_theta_a", "V_theta_a"}
+        )
         unseen = [x for x in unseen if x not in ("W",)]
         if progress:
             progress({"driver": driver, "stage": "snr", "event": "start", "free": []})
         try:
-            snr = identify_snr({n: records[n] for n in snr_trials}, final, trials=snr_trials, unseen=unseen,
-                               targets={n: targets[n] for n in snr_trials}, bj_summaries=bj_summ, config=config,
-                               seed=derived_seed(seed, 30), engine=engine, checkpoint=checkpoint)
+            snr = identify_snr(
+                {n: records[n] for n in snr_trials},
+                final,
+                trials=snr_trials,
+                unseen=unseen,
+                targets={n: targets[n] for n in snr_trials},
+                bj_summaries=bj_summ,
+                config=config,
+                seed=derived_seed(seed, 30),
+                engine=engine,
+                checkpoint=checkpoint,
+            )
             result.snr = snr.to_dict()
         except (sf.SteerfeelError, ArithmeticError) as exc:
             result.snr = {"error": f"SNR re-identification failed: {str(exc).splitlines()[0]}"}
@@ -721,15 +911,34 @@ def _per_trial(ctx: FitContext, n, *, target, record, single, bj_summ):
         ckpt.save(f"{stage}_visible", saved)
     unseen = saved["unseen"]
     free = tuple(x for x in candidates if x not in unseen)
-    params, summ = _run_step(ctx, f"{stage}_fit", free=free, base=start, targets=[target], seed_key=20 + n,
-                             initial=start.identified(), n_gen=config.later_n_gen)
+    params, summ = _run_step(
+        ctx,
+        f"{stage}_fit",
+        free=free,
+        base=start,
+        targets=[target],
+        seed_key=20 + n,
+        initial=start.identified(),
+        n_gen=config.later_n_gen,
+    )
     unc = _uncertainty(ctx, f"{stage}_uncertainty", targets=[target], params=params, free=free)
     se = {x: float("nan") for x in sf.IDENTIFIED}
     se.update(unc["se"])
-    se["W"] = _W_uncertainty(ctx, f"{stage}_uncertainty_W", targets=[target], params=params, scaling=scaling,
-                             unc=unc)["se"]
-    flags = {"unseen": unseen + [x for x in unc["unseen"] if x not in unseen], "fixed": list(PER_TRIAL_FIXED),
-             "at_bound": unc["at_bound"], "W_scaling": scaling["message"]}
-    return {"params": params, "se": se, "crb": {**saved["crb"], **unc["crb"]}, "flags": flags,
-            "vaf": validation_table(params, {n: record}, bj_summ)[n], "fun": summ["fun"],
-            "n_evaluations": summ["n_evaluations"]}
+    se["W"] = _W_uncertainty(ctx, f"{stage}_uncertainty_W", targets=[target], params=params, scaling=scaling, unc=unc)[
+        "se"
+    ]
+    flags = {
+        "unseen": unseen + [x for x in unc["unseen"] if x not in unseen],
+        "fixed": list(PER_TRIAL_FIXED),
+        "at_bound": unc["at_bound"],
+        "W_scaling": scaling["message"],
+    }
+    return {
+        "params": params,
+        "se": se,
+        "crb": {**saved["crb"], **unc["crb"]},
+        "flags": flags,
+        "vaf": validation_table(params, {n: record}, bj_summ)[n],
+        "fun": summ["fun"],
+        "n_evaluations": summ["n_evaluations"],
+    }

@@ -38,15 +38,22 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.files import (LOCK_NAME, atomic_write_json, atomic_write_text, check_lock, loads_json, output_lock,
-                             remove_temporary_files, write_csv)
-from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
-
-from identification.fit.config import FitConfig
-from identification.fit.data import AVERAGED, average_driver, check_driver_records, load_data
 from identification.engine.parallel import SerialEngine, make_engine
 from identification.fit.checkpoint import software_versions
+from identification.fit.config import FitConfig
+from identification.fit.data import AVERAGED, average_driver, check_driver_records, load_data
 from identification.fit.procedure import IdentificationResult, effective_config, identify
+from steerfeel.files import (
+    LOCK_NAME,
+    atomic_write_json,
+    atomic_write_text,
+    check_lock,
+    loads_json,
+    output_lock,
+    remove_temporary_files,
+    write_csv,
+)
+from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
 
 __all__ = ["CohortFit", "fit_cohort", "summary_rows"]
 
@@ -95,14 +102,20 @@ def _relative(path, out_dir):
 
 
 def _fit_manifest(data, config, seed, drivers, notes, out_dir):
-    return {"seed": int(seed), "config": config.to_dict(), "drivers": list(drivers),
-            "experiment": {"name": data.experiment.name, "hash": data.experiment.hash,
-                           "toml": data.experiment.to_toml()},
-            "files": {d: {str(n): _relative(r.metadata.get("file", ""), out_dir) for n, r in sorted(recs.items())}
-                      for d, recs in data.records.items()},
-            "files_relative_to": "the results directory (the directory of this fit.json)",
-            "logs": {d: {str(n): _relative(f, out_dir) for n, f in sorted(v.items())} for d, v in data.logs.items()},
-            "notes": list(notes), "versions": software_versions()}
+    return {
+        "seed": int(seed),
+        "config": config.to_dict(),
+        "drivers": list(drivers),
+        "experiment": {"name": data.experiment.name, "hash": data.experiment.hash, "toml": data.experiment.to_toml()},
+        "files": {
+            d: {str(n): _relative(r.metadata.get("file", ""), out_dir) for n, r in sorted(recs.items())}
+            for d, recs in data.records.items()
+        },
+        "files_relative_to": "the results directory (the directory of this fit.json)",
+        "logs": {d: {str(n): _relative(f, out_dir) for n, f in sorted(v.items())} for d, v in data.logs.items()},
+        "notes": list(notes),
+        "versions": software_versions(),
+    }
 
 
 class _DriverTask:
@@ -117,9 +130,18 @@ class _DriverTask:
 
     def __call__(self, item):
         driver, records, W_fixed = item
-        return _fit_one(driver, records, out_dir=Path(self.out_dir), config=self.config, seed=self.seed,
-                        engine=None, progress=None, W_fixed=W_fixed, experiment=self.experiment,
-                        blas_threads=self.blas_threads)
+        return _fit_one(
+            driver,
+            records,
+            out_dir=Path(self.out_dir),
+            config=self.config,
+            seed=self.seed,
+            engine=None,
+            progress=None,
+            W_fixed=W_fixed,
+            experiment=self.experiment,
+            blas_threads=self.blas_threads,
+        )
 
 
 def _fit_one(driver, records, *, out_dir, config, seed, engine, progress, experiment, blas_threads, W_fixed=None):
@@ -129,9 +151,18 @@ def _fit_one(driver, records, *, out_dir, config, seed, engine, progress, experi
     if ddir.resolve().parent != root or root not in (ddir / "checkpoints").resolve().parents:
         raise sf.DataError(f"{ddir}: would write outside {out_dir} (a symbolic link?); refusing")
     try:
-        res = identify(records, experiment=experiment, config=config, seed=seed, engine=engine, progress=progress,
-                       checkpoint=ddir / "checkpoints", driver=driver, W_after_step1=W_fixed,
-                       blas_threads=blas_threads)
+        res = identify(
+            records,
+            experiment=experiment,
+            config=config,
+            seed=seed,
+            engine=engine,
+            progress=progress,
+            checkpoint=ddir / "checkpoints",
+            driver=driver,
+            W_after_step1=W_fixed,
+            blas_threads=blas_threads,
+        )
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failed driver is reported; the others go on
@@ -155,8 +186,13 @@ def summary_rows(results: dict) -> list:
         for name in sf.IDENTIFIED:
             row[name] = getattr(res.params, name)
             row[f"se_{name}"] = res.se.get(name, float("nan"))
-            row[f"status_{name}"] = ("unseen" if name in res.flags.get("unseen", ()) else
-                                     "at_bound" if name in res.flags.get("at_bound", ()) else "identified")
+            row[f"status_{name}"] = (
+                "unseen"
+                if name in res.flags.get("unseen", ())
+                else "at_bound"
+                if name in res.flags.get("at_bound", ())
+                else "identified"
+            )
         for n, v in sorted(res.vaf.items()):
             for key in ("vaf_identification", "vaf_validation", "bj_vaf_identification", "bj_vaf_validation"):
                 if key in v:
@@ -175,9 +211,22 @@ def _write_summary(out_dir, results, failed):
         write_csv(out_dir / "summary.csv", cols, ([r.get(c) for c in cols] for r in rows))
 
 
-def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int = 0, workers: int = 1,
-               scheduler=None, resume: bool = False, only=None, sampling=None, progress=None,
-               blas_threads: int = DEFAULT_BLAS_THREADS, security=None) -> CohortFit:
+def fit_cohort(
+    data,
+    out_dir,
+    *,
+    config: FitConfig,
+    experiment=None,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler=None,
+    resume: bool = False,
+    only=None,
+    sampling=None,
+    progress=None,
+    blas_threads: int = DEFAULT_BLAS_THREADS,
+    security=None,
+) -> CohortFit:
     """Fit every driver of a cohort (and the averaged driver).
 
     Parameters
@@ -216,13 +265,39 @@ def fit_cohort(data, out_dir, *, config: FitConfig, experiment=None, seed: int =
     CohortFit
     """
     with blas_limits(blas_threads):
-        return _fit_cohort(data, out_dir, config=config, experiment=experiment, seed=seed, workers=workers,
-                           scheduler=scheduler, resume=resume, only=only, sampling=sampling, progress=progress,
-                           blas_threads=blas_threads, security=security)
+        return _fit_cohort(
+            data,
+            out_dir,
+            config=config,
+            experiment=experiment,
+            seed=seed,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+            only=only,
+            sampling=sampling,
+            progress=progress,
+            blas_threads=blas_threads,
+            security=security,
+        )
 
 
-def _fit_cohort(data, out_dir, *, config, experiment, seed, workers, scheduler, resume, only, sampling, progress,
-                blas_threads, security):
+def _fit_cohort(
+    data,
+    out_dir,
+    *,
+    config,
+    experiment,
+    seed,
+    workers,
+    scheduler,
+    resume,
+    only,
+    sampling,
+    progress,
+    blas_threads,
+    security,
+):
     out_dir = Path(out_dir)
     loaded = load_data(data, experiment=experiment, sampling=sampling, only=only)
     exp, records = loaded.experiment, loaded.records
@@ -249,14 +324,32 @@ def _fit_cohort(data, out_dir, *, config, experiment, seed, workers, scheduler, 
             if resume:
                 remove_temporary_files(out_dir, what=what)
             atomic_write_json(out_dir / "fit.json", manifest, parents=True)
-            results, failed, resumed = _fit_drivers(out_dir, records, averaged, drivers, config=config, seed=seed,
-                                                    exp=exp, engine=engine, resume=resume, progress=progress,
-                                                    blas_threads=blas_threads)
+            results, failed, resumed = _fit_drivers(
+                out_dir,
+                records,
+                averaged,
+                drivers,
+                config=config,
+                seed=seed,
+                exp=exp,
+                engine=engine,
+                resume=resume,
+                progress=progress,
+                blas_threads=blas_threads,
+            )
             _write_summary(out_dir, results, failed)
-            _write_figures(out_dir, results,
-                           {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed)
-    return CohortFit(out_dir=out_dir, results=results, failed=failed, resumed=tuple(resumed), experiment=exp,
-                     notes=tuple(notes), config=config)
+            _write_figures(
+                out_dir, results, {**records, **({AVERAGED: averaged} if averaged is not None else {})}, failed
+            )
+    return CohortFit(
+        out_dir=out_dir,
+        results=results,
+        failed=failed,
+        resumed=tuple(resumed),
+        experiment=exp,
+        notes=tuple(notes),
+        config=config,
+    )
 
 
 def _check_out_dir(out_dir, resume, manifest, exp, what):
@@ -269,21 +362,23 @@ def _check_out_dir(out_dir, resume, manifest, exp, what):
     if not entries:
         return
     if not resume:
-        raise sf.SteerfeelError(f"{out_dir}: results directory exists and is not empty (use --resume to "
-                                f"continue that run, or choose another --out)")
+        raise sf.SteerfeelError(
+            f"{out_dir}: results directory exists and is not empty (use --resume to "
+            f"continue that run, or choose another --out)"
+        )
     if not fit_json.exists():
         raise sf.SteerfeelError(f"{out_dir}: not a steerfeel fit directory (no fit.json); cannot resume")
     try:
         old = loads_json(fit_json.read_text(encoding="utf-8"), source=str(fit_json))
     except (OSError, ValueError) as exc:
-        raise sf.SteerfeelError(f"{fit_json}: unreadable ({' '.join(str(exc).split())[:100]}); cannot resume") \
-            from None
+        raise sf.SteerfeelError(f"{fit_json}: unreadable ({' '.join(str(exc).split())[:100]}); cannot resume") from None
     for key in ("seed", "config", "drivers"):
         if old.get(key) != json.loads(json.dumps(manifest[key])):
             raise sf.SteerfeelError(f"{out_dir}: --resume with a different {key} than the interrupted run")
     if (old.get("experiment") or {}).get("hash") != exp.hash:
-        raise sf.SteerfeelError(f"{out_dir}: --resume with a different experiment than the interrupted run "
-                                f"({exp.name!r} {exp.short_hash})")
+        raise sf.SteerfeelError(
+            f"{out_dir}: --resume with a different experiment than the interrupted run ({exp.name!r} {exp.short_hash})"
+        )
 
 
 def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engine, resume, progress, blas_threads):
@@ -305,6 +400,23 @@ def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engi
     # task beside them (otherwise it runs last, on the W of their results)
     parallel_averaged = not averaged_done and config.averaged_W == "scaled"
     n_tasks = len(todo) + parallel_averaged
+
+    def fit_here(d, recs, *, engine, W_fixed=None):
+        # one driver in this process, its outcome collected
+        d_, res, msg = _fit_one(
+            d,
+            recs,
+            out_dir=out_dir,
+            config=config,
+            seed=seed,
+            engine=engine,
+            progress=progress,
+            experiment=exp,
+            blas_threads=blas_threads,
+            W_fixed=W_fixed,
+        )
+        _collect(d_, res, msg, results, failed, progress)
+
     if n_tasks > 1 and engine.n_workers > 1:
         task = _DriverTask(out_dir, config=config, seed=seed, experiment=exp, blas_threads=blas_threads)
         items = [(d, records[d], None) for d in todo]
@@ -315,10 +427,7 @@ def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engi
             _collect(d, res, msg, results, failed, progress)
     else:
         for d in todo:
-            inner = engine if engine.n_workers > 1 else SerialEngine(blas_threads=blas_threads)
-            d_, res, msg = _fit_one(d, records[d], out_dir=out_dir, config=config, seed=seed, engine=inner,
-                                    progress=progress, experiment=exp, blas_threads=blas_threads)
-            _collect(d_, res, msg, results, failed, progress)
+            fit_here(d, records[d], engine=engine if engine.n_workers > 1 else SerialEngine(blas_threads=blas_threads))
     if not averaged_done:
         W_fixed = None
         if config.averaged_W == "mean":
@@ -328,14 +437,12 @@ def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engi
                 failed[AVERAGED] = "no individual driver's scaled W to average"
             W_fixed = float(np.mean(Ws)) if Ws else None
         if AVERAGED not in failed:
-            d_, res, msg = _fit_one(AVERAGED, averaged, out_dir=out_dir, config=config, seed=seed, engine=engine,
-                                    progress=progress, experiment=exp, blas_threads=blas_threads, W_fixed=W_fixed)
-            _collect(d_, res, msg, results, failed, progress)
+            fit_here(AVERAGED, averaged, engine=engine, W_fixed=W_fixed)
     return results, failed, resumed
 
 
 def _write_figures(out_dir, results, records, failed):
-    """Figures of the fit (:func:`identification.report.results.write_fit_figures`); a failure is reported, never raised.
+    """Figures of the fit (:func:`identification.report.results.write_fit_figures`); a failure is reported.
 
     The results are on disk before this runs.  A figure that cannot be made
     is listed in ``OUT/figures/error.txt`` and reported as ``failed["figures"]``.

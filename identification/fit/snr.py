@@ -101,18 +101,30 @@ import scipy.linalg
 import scipy.optimize
 
 import steerfeel as sf
-from steerfeel.files import json_default
-
+from identification.engine.optimize import FitResult, minimize
+from identification.engine.problem import Problem
 from identification.fit.checkpoint import Checkpoint, derived_seed, fingerprint
 from identification.fit.noise import noise_balance, sample_variance_se
 from identification.fit.objective import PredictionError, TrialTarget, identification_window
-from identification.engine.optimize import FitResult, minimize
-from identification.engine.problem import Problem
 from identification.fit.validation import validation_table
+from steerfeel.files import json_default
 
-__all__ = ["SNR_NAMES", "STD_NAMES", "CHANNELS", "SNR_BOUNDS", "SNRSolution", "snr_fixed_point", "implied_snr",
-           "snr_limits", "snr_bounds", "SNRPredictionError", "snr_problem", "scale_snr_W", "SNRResult",
-           "identify_snr"]
+__all__ = [
+    "SNR_NAMES",
+    "STD_NAMES",
+    "CHANNELS",
+    "SNR_BOUNDS",
+    "SNRSolution",
+    "snr_fixed_point",
+    "implied_snr",
+    "snr_limits",
+    "snr_bounds",
+    "SNRPredictionError",
+    "snr_problem",
+    "scale_snr_W",
+    "SNRResult",
+    "identify_snr",
+]
 
 SNR_NAMES = ("SNR_W", "SNR_e", "SNR_psi", "SNR_theta_a")
 """tuple of str: the SNR parameters of [1]_ eq. (5), in the order of :data:`STD_NAMES`."""
@@ -124,8 +136,7 @@ _NOISE_INPUTS = ("w", "v_e", "v_psi", "v_theta_a")
 _STD_OF = dict(zip(SNR_NAMES, STD_NAMES))
 _SNR_OF = dict(zip(STD_NAMES, SNR_NAMES))
 
-SNR_BOUNDS = {"SNR_W": (0.05, 100.0), "SNR_e": (0.05, 1000.0), "SNR_psi": (0.05, 1000.0),
-              "SNR_theta_a": (0.05, 1000.0)}
+SNR_BOUNDS = {"SNR_W": (0.05, 100.0), "SNR_e": (0.05, 1000.0), "SNR_psi": (0.05, 1000.0), "SNR_theta_a": (0.05, 1000.0)}
 """dict of str to tuple: floor of the lower bound and the upper bound of each SNR [-].
 
 The lower bound used by :func:`snr_bounds` is the larger of the floor and
@@ -146,11 +157,12 @@ LIMIT_FACTOR = 1e6
 # ---------------------------------------------------------------------------
 # one evaluation of the channels at some stds
 
+
 @dataclass(frozen=True)
 class _Point:
-    stds: np.ndarray          # (4,) [W, V_e, V_psi, V_theta_a]
-    mean_square: np.ndarray   # (4,) mean(x_det^2) over the window per channel
-    unit_var: np.ndarray      # (4, 4) variance of channel x per unit variance of source j
+    stds: np.ndarray  # (4,) [W, V_e, V_psi, V_theta_a]
+    mean_square: np.ndarray  # (4,) mean(x_det^2) over the window per channel
+    unit_var: np.ndarray  # (4, 4) variance of channel x per unit variance of source j
 
     @property
     def noise_var(self):
@@ -180,8 +192,10 @@ def _check_target(target):
     k0, k1 = (int(k) for k in target.window)
     n = len(target.r)
     if not 0 <= k0 < k1 <= n:
-        raise sf.DataError(f"trial {target.trial.number}: identification window {target.window} is not inside "
-                           f"the record of {n} samples")
+        raise sf.DataError(
+            f"trial {target.trial.number}: identification window {target.window} is not inside "
+            f"the record of {n} samples"
+        )
     return k0, k1
 
 
@@ -218,8 +232,12 @@ def _check_snr(snr):
     for name, value in snr.items():
         if name not in SNR_NAMES:
             raise sf.ParameterError(f"unknown SNR '{name}' (known: {', '.join(SNR_NAMES)})")
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(float(value)) or float(value) <= 0.0:
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(float(value))
+            or float(value) <= 0.0
+        ):
             raise sf.ParameterError(f"{name} must be a positive finite number, got {value!r}")
         out[name] = float(value)
     return out
@@ -231,6 +249,7 @@ def _fmt_stds(stds):
 
 # ---------------------------------------------------------------------------
 # the fixed point
+
 
 @dataclass(frozen=True)
 class SNRSolution:
@@ -271,17 +290,23 @@ class SNRSolution:
     n_models: int = 0
     residual: float = float("nan")
 
-    def params(self, base) -> "sf.DriverParams":
+    def params(self, base) -> sf.DriverParams:
         """``base`` with these stds."""
         return base.replace(**self.stds)
 
 
 def _solution(point, converged, message, it, resid):
     rms = point.rms
-    return SNRSolution(stds={n: float(v) for n, v in zip(STD_NAMES, point.stds)}, converged=bool(converged),
-                       message=message, rms={c: float(v) for c, v in zip(CHANNELS, rms)},
-                       snr={n: float(r / s) for n, r, s in zip(SNR_NAMES, rms, point.stds)}, n_iter=int(it),
-                       n_models=int(it), residual=float(resid))
+    return SNRSolution(
+        stds={n: float(v) for n, v in zip(STD_NAMES, point.stds)},
+        converged=bool(converged),
+        message=message,
+        rms={c: float(v) for c, v in zip(CHANNELS, rms)},
+        snr={n: float(r / s) for n, r, s in zip(SNR_NAMES, rms, point.stds)},
+        n_iter=int(it),
+        n_models=int(it),
+        residual=float(resid),
+    )
 
 
 def _perron(K):
@@ -291,8 +316,7 @@ def _perron(K):
     return float(np.abs(w[i])), v / max(np.linalg.norm(v), 1e-300)
 
 
-def snr_fixed_point(params, target, snr, *, tol: float = 1e-8, max_iter: int = 100,
-                    start=None) -> SNRSolution:
+def snr_fixed_point(params, target, snr, *, tol: float = 1e-8, max_iter: int = 100, start=None) -> SNRSolution:
     """The noise stds of one trial that realise given SNRs ([1]_ eq. 5).
 
     Parameters
@@ -349,8 +373,11 @@ def snr_fixed_point(params, target, snr, *, tol: float = 1e-8, max_iter: int = 1
         for n, v in dict(start).items():
             if n not in STD_NAMES:
                 raise sf.ParameterError(f"start: unknown std '{n}' (known: {', '.join(STD_NAMES)})")
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not (math.isfinite(float(v)) and float(v) > 0):
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float, np.integer, np.floating))
+                or not (math.isfinite(float(v)) and float(v) > 0)
+            ):
                 raise sf.ParameterError(f"start: {n} must be positive and finite, got {v!r}")
             if _SNR_OF[n] in snr:
                 s[STD_NAMES.index(n)] = float(v)
@@ -365,7 +392,7 @@ class _FixedPoint:
         self.f = np.array([n in snr for n in SNR_NAMES])
         self.snr = np.array([snr.get(n, np.nan) for n in SNR_NAMES])
         self.n_models = 0
-        self.best = None          # (resid, point, G)
+        self.best = None  # (resid, point, G)
         self.trial = target.trial.number
 
     # -- evaluations ------------------------------------------------------
@@ -393,19 +420,24 @@ class _FixedPoint:
 
     def converged(self):
         resid = self.best[0]
-        return self.done(True, f"SNR fixed point found with {self.n_models} models "
-                               f"(max relative std error {resid:.1e})")
+        return self.done(
+            True, f"SNR fixed point found with {self.n_models} models (max relative std error {resid:.1e})"
+        )
 
     # -- the solve ------------------------------------------------------------
     def solve(self, s):
         f = self.f
         point, G = self.evaluate(s)
         if isinstance(point, str):
-            return SNRSolution(stds={n: float(v) for n, v in zip(STD_NAMES, s)}, converged=False,
-                               message=f"trial {self.trial}: closed loop unusable at the starting stds "
-                                       f"{_fmt_stds(s)} ({point})",
-                               rms={c: float("nan") for c in CHANNELS}, snr={n: float("nan") for n in SNR_NAMES},
-                               n_iter=1, n_models=1)
+            return SNRSolution(
+                stds={n: float(v) for n, v in zip(STD_NAMES, s)},
+                converged=False,
+                message=f"trial {self.trial}: closed loop unusable at the starting stds {_fmt_stds(s)} ({point})",
+                rms={c: float("nan") for c in CHANNELS},
+                snr={n: float("nan") for n in SNR_NAMES},
+                n_iter=1,
+                n_models=1,
+            )
         if not f.any():
             return self.done(True, "no SNR given, stds kept")
         s_first = s.copy()
@@ -415,8 +447,9 @@ class _FixedPoint:
         while True:
             if isinstance(point, str):
                 if backtracks >= 4 or self.n_models >= self.max_iter:
-                    return self.done(False, f"closed loop unusable during the SNR fixed point at {_fmt_stds(s)} "
-                                            f"({point})")
+                    return self.done(
+                        False, f"closed loop unusable during the SNR fixed point at {_fmt_stds(s)} ({point})"
+                    )
                 backtracks += 1
                 s = np.exp(0.5 * (np.log(s) + np.log(last_good.stds)))
                 hist_u.clear()
@@ -429,8 +462,11 @@ class _FixedPoint:
             if resid <= self.tol:
                 return self.converged()
             if self.n_models >= self.max_iter:
-                return self.done(False, f"SNR fixed point not converged in {self.max_iter} iterations "
-                                        f"(max relative std error {self.best[0]:.2e})")
+                return self.done(
+                    False,
+                    f"SNR fixed point not converged in {self.max_iter} iterations "
+                    f"(max relative std error {self.best[0]:.2e})",
+                )
             resids.append(resid)
             sn2 = self.snr[f] ** 2
             V = point.unit_var
@@ -444,8 +480,9 @@ class _FixedPoint:
                     return self.robust()  # no progress in three iterations
                 q = np.linalg.solve(np.eye(int(f.sum())) - K, rhs)
                 if not (np.all(np.isfinite(q)) and np.all(q > 0)):
-                    return self.done(False, "no SNR fixed point: the signals have no deterministic part to scale "
-                                            "the noise on", point)
+                    return self.done(
+                        False, "no SNR fixed point: the signals have no deterministic part to scale the noise on", point
+                    )
                 u_plain = 0.5 * np.log(q)
                 r = u_plain - u
                 hist_u.append(u)
@@ -484,21 +521,35 @@ class _FixedPoint:
             i = int(idx[0])
             self.n_models += 1
             try:
-                lim = snr_limits(self.params.replace(**{n: float(v) for n, v in zip(STD_NAMES, point.stds)
-                                                        if n != STD_NAMES[i]}), self.target,
-                                 names=(SNR_NAMES[i],))[SNR_NAMES[i]]
+                lim = snr_limits(
+                    self.params.replace(**{n: float(v) for n, v in zip(STD_NAMES, point.stds) if n != STD_NAMES[i]}),
+                    self.target,
+                    names=(SNR_NAMES[i],),
+                )[SNR_NAMES[i]]
                 what = f"its limit {lim:.4g}"
             except sf.SteerfeelError:
-                what = f"RMS({CHANNELS[i]})/{STD_NAMES[i]} = {rms[i] / point.stds[i]:.4g} at " \
-                       f"{STD_NAMES[i]} = {point.stds[i]:.4g}"
-            return self.done(False, f"no SNR fixed point: {SNR_NAMES[i]} = {self.snr[i]:.4g} is below {what} "
-                                    f"(RMS({CHANNELS[i]})/{STD_NAMES[i]} as {STD_NAMES[i]} -> inf: the {CHANNELS[i]} "
-                                    f"noise that {_NOISE_INPUTS[i]} alone causes per unit {STD_NAMES[i]})", point)
-        parts = [f"{SNR_NAMES[i]} = {self.snr[i]:.4g} vs RMS({CHANNELS[i]})/{STD_NAMES[i]} -> "
-                 f"{rms[i] / point.stds[i]:.4g}" for k, i in enumerate(idx) if G[k] < 0] or \
-                [f"{SNR_NAMES[i]} = {self.snr[i]:.4g}" for i in idx]
-        return self.done(False, f"no SNR fixed point: the noise alone outgrows the signal as the stds grow "
-                                f"(spectral radius {rho:.4f} >= 1; {'; '.join(parts)})", point)
+                what = (
+                    f"RMS({CHANNELS[i]})/{STD_NAMES[i]} = {rms[i] / point.stds[i]:.4g} at "
+                    f"{STD_NAMES[i]} = {point.stds[i]:.4g}"
+                )
+            return self.done(
+                False,
+                f"no SNR fixed point: {SNR_NAMES[i]} = {self.snr[i]:.4g} is below {what} "
+                f"(RMS({CHANNELS[i]})/{STD_NAMES[i]} as {STD_NAMES[i]} -> inf: the {CHANNELS[i]} "
+                f"noise that {_NOISE_INPUTS[i]} alone causes per unit {STD_NAMES[i]})",
+                point,
+            )
+        parts = [
+            f"{SNR_NAMES[i]} = {self.snr[i]:.4g} vs RMS({CHANNELS[i]})/{STD_NAMES[i]} -> {rms[i] / point.stds[i]:.4g}"
+            for k, i in enumerate(idx)
+            if G[k] < 0
+        ] or [f"{SNR_NAMES[i]} = {self.snr[i]:.4g}" for i in idx]
+        return self.done(
+            False,
+            f"no SNR fixed point: the noise alone outgrows the signal as the stds grow "
+            f"(spectral radius {rho:.4f} >= 1; {'; '.join(parts)})",
+            point,
+        )
 
     def robust(self):
         """Hybrid Powell on G(u) from the best point, within the remaining budget."""
@@ -523,19 +574,32 @@ class _FixedPoint:
         x0 = np.full(int(f.sum()), offset)
         stalled = False
         try:
-            scipy.optimize.root(fun, x0, method="hybr",
-                                options={"xtol": self.tol / (10.0 * offset), "factor": 0.1,
-                                         "maxfev": max(self.max_iter - self.n_models, 1)})
+            scipy.optimize.root(
+                fun,
+                x0,
+                method="hybr",
+                options={
+                    "xtol": self.tol / (10.0 * offset),
+                    "factor": 0.1,
+                    "maxfev": max(self.max_iter - self.n_models, 1),
+                },
+            )
             stalled = True
         except (_Done, _Budget):
             pass
         if self.best[0] <= self.tol:
             return self.converged()
         if stalled and self.best[0] <= ROUNDOFF_FLOOR:
-            return self.done(True, f"SNR fixed point found with {self.n_models} models to the round-off floor of "
-                                   f"the model (max relative std error {self.best[0]:.1e} > tol {self.tol:.1e})")
-        return self.done(False, f"SNR fixed point not converged in {self.n_models} iterations "
-                                f"(max relative std error {self.best[0]:.2e}; close to the SNR limit?)")
+            return self.done(
+                True,
+                f"SNR fixed point found with {self.n_models} models to the round-off floor of "
+                f"the model (max relative std error {self.best[0]:.1e} > tol {self.tol:.1e})",
+            )
+        return self.done(
+            False,
+            f"SNR fixed point not converged in {self.n_models} iterations "
+            f"(max relative std error {self.best[0]:.2e}; close to the SNR limit?)",
+        )
 
 
 class _Done(Exception):
@@ -606,8 +670,9 @@ def snr_limits(params, target, *, names=SNR_NAMES, factor: float = LIMIT_FACTOR)
                 break
             fac /= 10.0
             if fac < 10.0:
-                raise sf.UnstableClosedLoop(f"trial {target.trial.number}: the limit of {name} is not computable "
-                                            f"({point})")
+                raise sf.UnstableClosedLoop(
+                    f"trial {target.trial.number}: the limit of {name} is not computable ({point})"
+                )
     return out
 
 
@@ -649,14 +714,17 @@ def snr_bounds(params, targets, *, lower_margin: float = 1.05, upper=None, names
         hi = float(upper.get(n, hi))
         lo = max(floor, float(lower_margin) * limits[n])
         if not lo < hi:
-            raise sf.ParameterError(f"{n}: lower bound {lo:.4g} (limit {limits[n]:.4g} x {lower_margin:g}) is not "
-                                    f"below the upper bound {hi:.4g}")
+            raise sf.ParameterError(
+                f"{n}: lower bound {lo:.4g} (limit {limits[n]:.4g} x {lower_margin:g}) is not "
+                f"below the upper bound {hi:.4g}"
+            )
         out[n] = (float(lo), hi)
     return out
 
 
 # ---------------------------------------------------------------------------
 # the objective
+
 
 class SNRPredictionError:
     """Weighted prediction error (eq. 3) with the noise given as SNRs, over trials.
@@ -735,8 +803,10 @@ class SNRPredictionError:
         """The fixed point of each trial (:class:`SNRSolution`) at some values."""
         snr, phys = self.split(values)
         base = self.base.replace(**phys) if phys else self.base
-        return [snr_fixed_point(base, tg, snr, tol=self.tol, max_iter=self.max_iter, start=st)
-                for tg, st in zip(self.targets, self.starts)]
+        return [
+            snr_fixed_point(base, tg, snr, tol=self.tol, max_iter=self.max_iter, start=st)
+            for tg, st in zip(self.targets, self.starts)
+        ]
 
     def trial_params(self, values) -> list:
         """One ``DriverParams`` per trial (its stds from its fixed point).
@@ -836,13 +906,15 @@ def snr_problem(free, *, targets, base, bounds=None, snr=None, starts=None, tol:
         lower.append(lo)
         upper.append(hi)
         transforms.append("log" if n in SNR_NAMES else sf.parameter_info(n)["transform"])
-    objective = SNRPredictionError(targets, base=base, snr={k: v for k, v in (snr or {}).items() if k not in free},
-                                   starts=starts, tol=tol)
+    objective = SNRPredictionError(
+        targets, base=base, snr={k: v for k, v in (snr or {}).items() if k not in free}, starts=starts, tol=tol
+    )
     return Problem(free, lower, upper, transforms=transforms, objective=objective)
 
 
 # ---------------------------------------------------------------------------
 # scaling SNR_W to the measured noise
+
 
 def scale_snr_W(targets, params, snr, *, bounds, rtol: float = 1e-6, tol: float = 1e-9, starts=None) -> dict:
     """Solve the noise-variance equation (issue item 4) for SNR_W, the other SNRs fixed.
@@ -891,19 +963,40 @@ def scale_snr_W(targets, params, snr, *, bounds, rtol: float = 1e-6, tol: float 
     g_hi = g(zu)
     nan = float("nan")
     if not (math.isfinite(g_lo) and math.isfinite(g_hi)):
-        return {"SNR_W": nan, "se": nan, "bracketed": False, "model_variance": nan, "residual_variance": nan,
-                "message": "SNR_W not scaled: no fixed point at a bound of SNR_W"}
+        return {
+            "SNR_W": nan,
+            "se": nan,
+            "bracketed": False,
+            "model_variance": nan,
+            "residual_variance": nan,
+            "message": "SNR_W not scaled: no fixed point at a bound of SNR_W",
+        }
+
+    def kept_at(bound, message):
+        # no root in [exp(zl), exp(zu)]: SNR_W stays at the bound, with the variances there
+        mv, rv, _ = balance(bound)
+        return {
+            "SNR_W": bound,
+            "se": nan,
+            "bracketed": False,
+            "model_variance": mv,
+            "residual_variance": rv,
+            "message": message,
+        }
+
     if g_hi > 0:
-        mv, rv, _ = balance(math.exp(zu))
-        return {"SNR_W": math.exp(zu), "se": nan, "bracketed": False, "model_variance": mv, "residual_variance": rv,
-                "message": f"no root: the model's noise exceeds the prediction-error variance even at the upper bound "
-                           f"SNR_W = {math.exp(zu):.4g} (measurement noise alone explains the residual); SNR_W kept at "
-                           f"the bound"}
+        return kept_at(
+            math.exp(zu),
+            f"no root: the model's noise exceeds the prediction-error variance even at the upper bound "
+            f"SNR_W = {math.exp(zu):.4g} (measurement noise alone explains the residual); SNR_W kept at "
+            f"the bound",
+        )
     if g_lo < 0:
-        mv, rv, _ = balance(math.exp(zl))
-        return {"SNR_W": math.exp(zl), "se": nan, "bracketed": False, "model_variance": mv, "residual_variance": rv,
-                "message": f"no root: the prediction-error variance exceeds the model's noise even at the lower bound "
-                           f"SNR_W = {math.exp(zl):.4g}; SNR_W kept at the bound"}
+        return kept_at(
+            math.exp(zl),
+            f"no root: the prediction-error variance exceeds the model's noise even at the lower bound "
+            f"SNR_W = {math.exp(zl):.4g}; SNR_W kept at the bound",
+        )
     z = scipy.optimize.brentq(g, zl, zu, rtol=rtol, xtol=1e-12)
     x = math.exp(z)
     mv, rv, residuals = balance(x)
@@ -911,12 +1004,19 @@ def scale_snr_W(targets, params, snr, *, bounds, rtol: float = 1e-6, tol: float 
     dg = (g(z + h) - g(z - h)) / (2 * h) / x  # d g / d SNR_W
     se_r = math.sqrt(sum(sample_variance_se(r) ** 2 for r in residuals))
     se = se_r / abs(dg) if dg != 0 and math.isfinite(dg) else float("inf")
-    return {"SNR_W": x, "se": se, "bracketed": True, "model_variance": mv, "residual_variance": rv,
-            "message": f"SNR_W scaled to {x:.4g} (model and prediction-error variances balanced)"}
+    return {
+        "SNR_W": x,
+        "se": se,
+        "bracketed": True,
+        "model_variance": mv,
+        "residual_variance": rv,
+        "message": f"SNR_W scaled to {x:.4g} (model and prediction-error variances balanced)",
+    }
 
 
 # ---------------------------------------------------------------------------
 # the section-5 re-identification
+
 
 @dataclass
 class SNRResult:
@@ -975,22 +1075,36 @@ class SNRResult:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (trial keys as strings, params as dicts of every field)."""
-        out = {k: getattr(self, k) for k in ("snr", "se", "crb", "fit", "flags", "start", "trials", "cost",
-                                              "config", "seed")}
+        out = {
+            k: getattr(self, k)
+            for k in ("snr", "se", "crb", "fit", "flags", "start", "trials", "cost", "config", "seed")
+        }
         out["params"] = {str(n): p.as_dict() for n, p in self.params.items()}
         for k in ("implied_snr", "rms", "vaf", "fixed_point"):
             out[k] = {str(n): v for n, v in getattr(self, k).items()}
         return json.loads(json.dumps(out, default=json_default))
 
     @classmethod
-    def from_dict(cls, d) -> "SNRResult":
+    def from_dict(cls, d) -> SNRResult:
         """Inverse of :meth:`to_dict`."""
         per = {k: {int(n): v for n, v in d.get(k, {}).items()} for k in ("implied_snr", "rms", "vaf", "fixed_point")}
-        return cls(snr=d["snr"], params={int(n): sf.DriverParams(**v) for n, v in d["params"].items()},
-                   implied_snr=per["implied_snr"], rms=per["rms"], vaf=per["vaf"], se=d["se"], crb=d["crb"],
-                   fit=d["fit"], flags=d["flags"], start=d["start"], trials=list(d["trials"]),
-                   fixed_point=per["fixed_point"], cost=d.get("cost", {}), config=d.get("config", {}),
-                   seed=d.get("seed", 0))
+        return cls(
+            snr=d["snr"],
+            params={int(n): sf.DriverParams(**v) for n, v in d["params"].items()},
+            implied_snr=per["implied_snr"],
+            rms=per["rms"],
+            vaf=per["vaf"],
+            se=d["se"],
+            crb=d["crb"],
+            fit=d["fit"],
+            flags=d["flags"],
+            start=d["start"],
+            trials=list(d["trials"]),
+            fixed_point=per["fixed_point"],
+            cost=d.get("cost", {}),
+            config=d.get("config", {}),
+            seed=d.get("seed", 0),
+        )
 
 
 def _normalise_records(records):
@@ -1009,9 +1123,23 @@ def _geomean(xs):
     return float(math.exp(sum(math.log(x) for x in xs) / len(xs)))
 
 
-def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a", "V_theta_a"), fixed=(),
-                 targets=None, bj_summaries=None, snr_W: str = "scaled", config=None, seed: int = 0, engine=None,
-                 checkpoint=None, uncertainty: bool = True, progress=None) -> SNRResult:
+def identify_snr(
+    records,
+    params,
+    *,
+    trials=(2, 3),
+    unseen=("k_r", "tau_theta_a", "V_theta_a"),
+    fixed=(),
+    targets=None,
+    bj_summaries=None,
+    snr_W: str = "scaled",
+    config=None,
+    seed: int = 0,
+    engine=None,
+    checkpoint=None,
+    uncertainty: bool = True,
+    progress=None,
+) -> SNRResult:
     """Re-identify one driver with SNR noise parameters from some trials ([1]_ section 5).
 
     Parameters
@@ -1095,8 +1223,9 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
     fixed_names = []
     for name in fixed:
         if name not in sf.IDENTIFIED and name not in SNR_NAMES:
-            raise sf.ParameterError(f"fixed: unknown parameter '{name}' "
-                                    f"(known: {', '.join(sf.IDENTIFIED + SNR_NAMES)})")
+            raise sf.ParameterError(
+                f"fixed: unknown parameter '{name}' (known: {', '.join(sf.IDENTIFIED + SNR_NAMES)})"
+            )
         fixed_names.append(name)
     kept_std = unseen_std + [n for n in fixed_names if n in STD_NAMES]
     if targets is None:
@@ -1108,8 +1237,9 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
                 raise sf.UnstableClosedLoop(f"trial {n}: the closed loop of the starting parameters is unstable")
             k0, k1 = tg.window
             var = float(np.var(sims[0][k0:k1] - tg.theta_sw[k0:k1]))
-            targets[n] = TrialTarget.from_record(rec, f_c=config.cutoff.get(n),
-                                                 innovation_variance=var if var > 0 else 1.0)
+            targets[n] = TrialTarget.from_record(
+                rec, f_c=config.cutoff.get(n), innovation_variance=var if var > 0 else 1.0
+            )
     else:
         targets = {int(n): tg for n, tg in dict(targets).items()}
         missing = [n for n in trials if n not in targets]
@@ -1136,15 +1266,27 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
         starts.append(sol.stds if sol.converged else None)
 
     h = hashlib.sha256(fingerprint(records, config, seed).encode())
-    h.update(json.dumps({"params": params.as_dict(), "trials": trials, "unseen": list(unseen), "fixed": fixed_names,
-                         "snr_W": snr_W, "uncertainty": bool(uncertainty),
-                         "innovation": [tg.innovation_variance for tg in tlist]}, sort_keys=True).encode())
+    h.update(
+        json.dumps(
+            {
+                "params": params.as_dict(),
+                "trials": trials,
+                "unseen": list(unseen),
+                "fixed": fixed_names,
+                "snr_W": snr_W,
+                "uncertainty": bool(uncertainty),
+                "innovation": [tg.innovation_variance for tg in tlist],
+            },
+            sort_keys=True,
+        ).encode()
+    )
     ckpt = Checkpoint(checkpoint, h.hexdigest())
 
     # the fit
     if free:
-        problem = snr_problem(free, targets=tlist, base=params, bounds={n: bounds[n] for n in free}, snr=fixed_snr,
-                              starts=starts)
+        problem = snr_problem(
+            free, targets=tlist, base=params, bounds={n: bounds[n] for n in free}, snr=fixed_snr, starts=starts
+        )
     saved = ckpt.load("snr_fit") if free else None
     if not free:
         fit = None
@@ -1153,16 +1295,21 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
     else:
         if progress:
             progress({"stage": "snr_fit", "event": "start", "free": list(free)})
-        x0 = {n: start[n] if n in SNR_NAMES else min(max(getattr(params, n), bounds[n][0]), bounds[n][1])
-              for n in free}
+        x0 = {n: start[n] if n in SNR_NAMES else min(max(getattr(params, n), bounds[n][0]), bounds[n][1]) for n in free}
         initial = [x0]
         for n in trials:  # each trial's own implied SNRs as further starting points
             xi = dict(x0)
             xi.update({k: min(max(implied[n][k], bounds[k][0]), bounds[k][1]) for k in snr_free})
             if xi != x0:
                 initial.append(xi)
-        fit = minimize(problem, seed=derived_seed(seed, 30), config=config.optimizer, n_gen=config.later_n_gen,
-                       initial=initial, engine=engine)
+        fit = minimize(
+            problem,
+            seed=derived_seed(seed, 30),
+            config=config.optimizer,
+            n_gen=config.later_n_gen,
+            initial=initial,
+            engine=engine,
+        )
         ckpt.save("snr_fit", fit.to_dict())
     if progress and fit is not None:
         progress({"stage": "snr_fit", "event": "done", "fun": fit.fun})
@@ -1188,8 +1335,11 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
     elif "SNR_W" not in snr:
         w_message = "W kept (unseen): the SNR_W it implies is reported per trial"
     else:
-        w_message = "SNR_W identified with the other parameters" if snr_W == "free" else \
-            f"SNR_W kept at the value the single set implies ({snr['SNR_W']:.4g})"
+        w_message = (
+            "SNR_W identified with the other parameters"
+            if snr_W == "free"
+            else f"SNR_W kept at the value the single set implies ({snr['SNR_W']:.4g})"
+        )
 
     # per-trial parameter sets at the result
     objective = SNRPredictionError(tlist, base=base, snr=snr, starts=starts)
@@ -1205,28 +1355,48 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
     t0 = time.perf_counter()
     if ok:
         objective({})
-    cost = {"models_per_evaluation": int(sum(s.n_models for s in sols) + len(trials)),
-            "seconds_per_evaluation": time.perf_counter() - t0 if ok else float("nan")}
+    cost = {
+        "models_per_evaluation": int(sum(s.n_models for s in sols) + len(trials)),
+        "seconds_per_evaluation": time.perf_counter() - t0 if ok else float("nan"),
+    }
 
-    flags = {"unseen": list(unseen_other) + list(unseen_std), "fixed": list(fixed_names),
-             "kept": {n: getattr(params, n) for n in unseen_other + [n for n in fixed_names if n in sf.IDENTIFIED]
-                      + unseen_std},
-             "kept_stds": {n: getattr(params, n) for n in kept_std}, "snr_W": w_message, "at_bound": [],
-             "poorly_identified": [], "uncertainty": "not computed"}
+    flags = {
+        "unseen": list(unseen_other) + list(unseen_std),
+        "fixed": list(fixed_names),
+        "kept": {
+            n: getattr(params, n) for n in unseen_other + [n for n in fixed_names if n in sf.IDENTIFIED] + unseen_std
+        },
+        "kept_stds": {n: getattr(params, n) for n in kept_std},
+        "snr_W": w_message,
+        "at_bound": [],
+        "poorly_identified": [],
+        "uncertainty": "not computed",
+    }
     if uncertainty and ok and free:
         saved = ckpt.load("snr_uncertainty")
         if saved is None:
             if progress:
                 progress({"stage": "snr_uncertainty", "event": "start"})
-            unc_obj = SNRPredictionError(tlist, base=base, snr={k: v for k, v in snr.items() if k not in free},
-                                         starts=starts)
-            unc_problem = Problem(free, [bounds[n][0] for n in free], [bounds[n][1] for n in free],
-                                  transforms=problem.transforms, objective=unc_obj)
+            unc_obj = SNRPredictionError(
+                tlist, base=base, snr={k: v for k, v in snr.items() if k not in free}, starts=starts
+            )
+            unc_problem = Problem(
+                free,
+                [bounds[n][0] for n in free],
+                [bounds[n][1] for n in free],
+                transforms=problem.transforms,
+                objective=unc_obj,
+            )
             values = {n: (snr[n] if n in SNR_NAMES else getattr(base, n)) for n in free}
             try:
                 unc = assess_uncertainty(unc_obj, unc_problem, values, step=config.sensitivity_step, engine=engine)
-                saved = {"se": unc.se, "crb": unc.crb, "at_bound": list(unc.at_bound), "unseen": list(unc.unseen),
-                         "message": ""}
+                saved = {
+                    "se": unc.se,
+                    "crb": unc.crb,
+                    "at_bound": list(unc.at_bound),
+                    "unseen": list(unc.unseen),
+                    "message": "",
+                }
             except (ArithmeticError, sf.SteerfeelError) as exc:
                 saved = {"se": {}, "crb": {}, "at_bound": [], "unseen": [], "message": f"not computed: {exc}"}
             ckpt.save("snr_uncertainty", saved)
@@ -1235,6 +1405,20 @@ def identify_snr(records, params, *, trials=(2, 3), unseen=("k_r", "tau_theta_a"
         flags["at_bound"] = saved["at_bound"]
         flags["poorly_identified"] = saved["unseen"]
         flags["uncertainty"] = saved["message"] or "sandwich standard errors and Cramér-Rao bounds"
-    return SNRResult(snr=snr, params=per_params, implied_snr=implied_out, rms=rms, vaf=vaf, se=se, crb=crb,
-                     fit={} if fit is None else fit.to_dict(), flags=flags, start=start, trials=list(trials),
-                     fixed_point=fixed_point, cost=cost, config=config.to_dict(), seed=int(seed))
+    return SNRResult(
+        snr=snr,
+        params=per_params,
+        implied_snr=implied_out,
+        rms=rms,
+        vaf=vaf,
+        se=se,
+        crb=crb,
+        fit={} if fit is None else fit.to_dict(),
+        flags=flags,
+        start=start,
+        trials=list(trials),
+        fixed_point=fixed_point,
+        cost=cost,
+        config=config.to_dict(),
+        seed=int(seed),
+    )

@@ -34,10 +34,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-
-__all__ = ["Sensitivities", "prediction_sensitivities", "sandwich_covariance", "fisher_information",
-           "ProfileInterval", "profile_interval",
-           "Uncertainty", "assess_uncertainty"]
+__all__ = [
+    "Sensitivities",
+    "prediction_sensitivities",
+    "sandwich_covariance",
+    "fisher_information",
+    "ProfileInterval",
+    "profile_interval",
+    "Uncertainty",
+    "assess_uncertainty",
+]
 
 
 @dataclass(frozen=True)
@@ -123,7 +129,7 @@ def _dx_dz(transform, x):
 def _autocovariance(x, max_lag):
     n = len(x)
     f = np.fft.rfft(x - x.mean(), 2 * n)
-    return np.fft.irfft(f * np.conj(f))[:max_lag + 1] / n
+    return np.fft.irfft(f * np.conj(f))[: max_lag + 1] / n
 
 
 def _toeplitz_apply(acov, X):
@@ -132,7 +138,7 @@ def _toeplitz_apply(acov, X):
     m = len(acov) - 1
     kernel = np.concatenate([acov[::-1], acov[1:]])  # lags -m..m
     out = scipy.signal.fftconvolve(X, kernel[:, None], mode="full", axes=0)
-    return out[m:m + n]
+    return out[m : m + n]
 
 
 def sandwich_covariance(jacobians, residuals, *, max_lag=200):
@@ -241,8 +247,7 @@ def assess_uncertainty(objective, problem, values, *, step=1e-4, max_lag=200, en
     -------
     Uncertainty
     """
-    sens, cov_z, _, _ = _search_covariances(objective, problem, values, step=step, max_lag=max_lag,
-                                            engine=engine)
+    sens, cov_z, _, _ = _search_covariances(objective, problem, values, step=step, max_lag=max_lag, engine=engine)
     D = np.diag(sens.dx_dz)
     cov = D @ cov_z @ D
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -262,8 +267,14 @@ def assess_uncertainty(objective, problem, values, *, step=1e-4, max_lag=200, en
             unseen.append(n)
         if min(z[j] - zlo[j], zhi[j] - z[j]) < 1e-3 * (zhi[j] - zlo[j]):
             at_bound.append(n)
-    return Uncertainty(names=names, se=dict(zip(names, sd.tolist())), crb=dict(zip(names, crb.tolist())),
-                       correlation=corr, unseen=tuple(unseen), at_bound=tuple(at_bound))
+    return Uncertainty(
+        names=names,
+        se=dict(zip(names, sd.tolist())),
+        crb=dict(zip(names, crb.tolist())),
+        correlation=corr,
+        unseen=tuple(unseen),
+        at_bound=tuple(at_bound),
+    )
 
 
 @dataclass(frozen=True)
@@ -382,15 +393,38 @@ def _minimise(resid, z_full, free, lo, hi, *, max_nfev):
             cols.append((fun(xh) - f0) / (xh[i] - x[i]))
         return np.column_stack(cols)
 
-    sol = scipy.optimize.least_squares(fun, x0, jac=jac, bounds=(lo_f, hi_f), method="trf", x_scale="jac",
-                                       ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+    sol = scipy.optimize.least_squares(
+        fun,
+        x0,
+        jac=jac,
+        bounds=(lo_f, hi_f),
+        method="trf",
+        x_scale="jac",
+        ftol=1e-12,
+        xtol=1e-12,
+        gtol=1e-12,
+        max_nfev=max_nfev,
+    )
     z_full[free] = sol.x
     r = resid(z_full)
     return float(r @ r), z_full
 
 
-def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4, max_lag=200, rtol=0.05,
-                     max_points=12, max_nfev=100, max_rebase=2, engine=None) -> ProfileInterval:
+def profile_interval(
+    objective,
+    problem,
+    values,
+    name,
+    *,
+    level=0.95,
+    step=1e-4,
+    max_lag=200,
+    rtol=0.05,
+    max_points=12,
+    max_nfev=100,
+    max_rebase=2,
+    engine=None,
+) -> ProfileInterval:
     """Profile-likelihood confidence interval of one free parameter.
 
     The linearised interval ``estimate -+ z se`` fails where the criterion
@@ -453,8 +487,9 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level!r}")
     j = list(problem.names).index(name)
-    sens, cov_z, jtj_inv, res = _search_covariances(objective, problem, values, step=step, max_lag=max_lag,
-                                                    engine=engine)
+    sens, cov_z, jtj_inv, res = _search_covariances(
+        objective, problem, values, step=step, max_lag=max_lag, engine=engine
+    )
     k = float(scipy.stats.chi2.ppf(level, 1))
     adjustment = float(cov_z[j, j] / jtj_inv[j, j]) if jtj_inv[j, j] > 0 else float("nan")
     if not (math.isfinite(adjustment) and adjustment > 0):
@@ -463,7 +498,7 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
     lo, hi = (np.asarray(b, float) for b in problem.search_bounds)
     z_hat = np.asarray(problem.to_search(values), float)
     r0 = np.concatenate(res)
-    resid = _Residuals(objective, problem, 10.0 * np.abs(r0) + 10.0 * np.sqrt(np.mean(r0 ** 2)))
+    resid = _Residuals(objective, problem, 10.0 * np.abs(r0) + 10.0 * np.sqrt(np.mean(r0**2)))
     all_free = np.ones(len(z_hat), bool)
     others = all_free.copy()
     others[j] = False
@@ -471,6 +506,26 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
     sd = math.sqrt(cov_z[j, j])
     points = []  # (value, criterion S, search vector)
     record = lambda z, s_: points.append((value_of(z), s_, z))  # noqa: E731
+
+    def search_side(z_from, s_ref, side, delta0):
+        # one end of the interval, searched out from z_from (criterion s_ref at the minimum)
+        return _profile_side(
+            resid,
+            z_from,
+            s_ref,
+            j,
+            side,
+            others,
+            lo,
+            hi,
+            threshold,
+            delta0=delta0,
+            rtol=rtol,
+            max_points=max_points,
+            max_nfev=max_nfev,
+            record=record,
+        )
+
     z_start = z_hat
     for _ in range(max_rebase + 1):
         s_min, z_min = _minimise(resid, z_start, all_free, lo, hi, max_nfev=4 * max_nfev)
@@ -478,9 +533,7 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
         located, lowest = True, (s_min, z_min)
         ends, open_ = {}, {}
         for side in (-1, 1):
-            end, is_open, ok, low = _profile_side(resid, z_min, s_min, j, side, others, lo, hi, threshold,
-                                                  delta0=math.sqrt(k) * sd, rtol=rtol, max_points=max_points,
-                                                  max_nfev=max_nfev, record=record)
+            end, is_open, ok, low = search_side(z_min, s_min, side, math.sqrt(k) * sd)
             located &= ok
             if low[0] < lowest[0]:
                 lowest = low
@@ -497,27 +550,37 @@ def profile_interval(objective, problem, values, name, *, level=0.95, step=1e-4,
             continue
         disjoint = True
         z_out = max(beyond, key=lambda z: side * z[j])
-        end, is_open, ok, _ = _profile_side(resid, z_out, s_min, j, side, others, lo, hi, threshold,
-                                            delta0=0.5 * math.sqrt(k) * sd, rtol=rtol, max_points=max_points,
-                                            max_nfev=max_nfev, record=record)
+        end, is_open, ok, _ = search_side(z_out, s_min, side, 0.5 * math.sqrt(k) * sd)
         located &= ok
         ends[side], open_[side] = z_out[j] + side * end, is_open
-    at = lambda zj: value_of(np.concatenate([z_min[:j], [zj], z_min[j + 1:]]))  # noqa: E731
+    at = lambda zj: value_of(np.concatenate([z_min[:j], [zj], z_min[j + 1 :]]))  # noqa: E731
     estimate = value_of(z_min)
     min_rise = min(s_ for _, s_, _ in points) - s_min
     converged = located and min_rise >= -rtol * threshold
     se = sd * _dx_dz(problem.transforms[j], values[name])
-    return ProfileInterval(name=name, level=level, estimate=estimate, lower=at(ends[-1]), upper=at(ends[1]),
-                           lower_open=open_[-1], upper_open=open_[1],
-                           linear_lower=values[name] - math.sqrt(k) * se,
-                           linear_upper=values[name] + math.sqrt(k) * se,
-                           threshold=threshold, adjustment=adjustment, min_rise=min_rise, disjoint=disjoint,
-                           points=tuple(sorted((v, s_ - s_min) for v, s_, _ in points)),
-                           converged=converged, n_evaluations=resid.n_evaluations)
+    return ProfileInterval(
+        name=name,
+        level=level,
+        estimate=estimate,
+        lower=at(ends[-1]),
+        upper=at(ends[1]),
+        lower_open=open_[-1],
+        upper_open=open_[1],
+        linear_lower=values[name] - math.sqrt(k) * se,
+        linear_upper=values[name] + math.sqrt(k) * se,
+        threshold=threshold,
+        adjustment=adjustment,
+        min_rise=min_rise,
+        disjoint=disjoint,
+        points=tuple(sorted((v, s_ - s_min) for v, s_, _ in points)),
+        converged=converged,
+        n_evaluations=resid.n_evaluations,
+    )
 
 
-def _profile_side(resid, z_min, s_min, j, side, others, lo, hi, threshold, *, delta0, rtol, max_points, max_nfev,
-                  record):
+def _profile_side(
+    resid, z_min, s_min, j, side, others, lo, hi, threshold, *, delta0, rtol, max_points, max_nfev, record
+):
     """One end of a profile interval: ``(delta, open, located, (lowest S, its z))``.
 
     Steps out from ``z_min`` along coordinate ``j`` by a scaled-quadratic

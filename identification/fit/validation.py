@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 import steerfeel as sf
-
 from identification import metrics
 from identification.fit.objective import identification_window, record_inputs, trial_for_record
 

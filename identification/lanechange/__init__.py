@@ -5,7 +5,8 @@
 * :mod:`~identification.lanechange.study`: the studies of papers 000 and 001.
 """
 
-from identification.lanechange.fit import (
+from identification.lanechange import fit
+from identification.lanechange.fit import (  # noqa: F401 (the names of __all__, taken from fit below)
     METHODS,
     CrossValidation,
     LaneChangeConfig,
@@ -17,5 +18,5 @@ from identification.lanechange.fit import (
     prepare,
 )
 
-__all__ = ["LaneChangeConfig", "LaneChangeData", "LaneChangeFit", "CrossValidation", "METHODS",
-           "prepare", "fit_lanechange", "evaluate", "cross_validate"]
+# the public names of ``fit`` but its studies' helper ``simulate_segment``
+__all__ = [name for name in fit.__all__ if name != "simulate_segment"]

@@ -57,18 +57,27 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from identification.engine.optimize import refine_least_squares
+from identification.engine.problem import Problem
+from identification.metrics import model_efficiency
 from steerfeel.errors import DataError, ParameterError, SteerfeelError
 from steerfeel.files import to_jsonable
 from steerfeel.io import LaneChangeRecord
 from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_stability, open_loop
 from steerfeel.lanechange.forcing import trim_start
 
-from identification.metrics import model_efficiency
-from identification.engine.optimize import refine_least_squares
-from identification.engine.problem import Problem
-
-__all__ = ["LaneChangeConfig", "LaneChangeData", "LaneChangeFit", "CrossValidation", "METHODS",
-           "prepare", "fit_lanechange", "evaluate", "cross_validate", "simulate_segment"]
+__all__ = [
+    "LaneChangeConfig",
+    "LaneChangeData",
+    "LaneChangeFit",
+    "CrossValidation",
+    "METHODS",
+    "prepare",
+    "fit_lanechange",
+    "evaluate",
+    "cross_validate",
+    "simulate_segment",
+]
 
 METHODS = ("direct", "indirect")
 """tuple of str: identification methods."""
@@ -183,8 +192,10 @@ def prepare(record: LaneChangeRecord, *, n_removed=2, change_times=None) -> Lane
     try:
         t_keep = trim_start(list(change_times), n_removed=n_removed) if n_removed else 0.0
     except ParameterError:
-        raise DataError(f"{src}: column 'lane': found {len(change_times)} lane change(s); "
-                        f"{n_removed + 1} or more are needed to remove the first {n_removed}") from None
+        raise DataError(
+            f"{src}: column 'lane': found {len(change_times)} lane change(s); "
+            f"{n_removed + 1} or more are needed to remove the first {n_removed}"
+        ) from None
     Ts = float(record.dt)
     start = int(np.searchsorted(t - t[0], t_keep - 1e-9 * Ts))
     n = t.size
@@ -197,12 +208,24 @@ def prepare(record: LaneChangeRecord, *, n_removed=2, change_times=None) -> Lane
     error = np.asarray(record["error"], float)
     recon = plant.reconstruct(theta + wind, lane - error, stop=n)
     jitter = float((record.metadata.get("sampling") or {}).get("jitter", np.std(np.diff(t)) / Ts if n > 2 else 0.0))
-    return LaneChangeData(lane=lane, wind=wind, error=error, theta_sw=theta, psi=recon["psi"], plant=plant, Ts=Ts,
-                          jitter=jitter, start=start, folds=[(start, mid), (mid, n)], source=str(src))
+    return LaneChangeData(
+        lane=lane,
+        wind=wind,
+        error=error,
+        theta_sw=theta,
+        psi=recon["psi"],
+        plant=plant,
+        Ts=Ts,
+        jitter=jitter,
+        start=start,
+        folds=[(start, mid), (mid, n)],
+        source=str(src),
+    )
 
 
 # ---------------------------------------------------------------------------
 # criteria
+
 
 def _me_pair(data, segment, sim):
     a, b = segment
@@ -241,9 +264,18 @@ def simulate_segment(model, params, delay, data, segment, loop, *, check_stabili
     a, b = segment
     if loop == "open":
         return {"theta_sw": open_loop(poly, error=data.error, theta_sw=data.theta_sw, psi=data.psi, start=a, stop=b)}
-    return closed_loop(poly, plant=data.plant, lane=data.lane, wind=data.wind, error=data.error,
-                       theta_sw=data.theta_sw, start=a, stop=b, reconstruction=data.reconstruction(a),
-                       check_stability=check_stability)
+    return closed_loop(
+        poly,
+        plant=data.plant,
+        lane=data.lane,
+        wind=data.wind,
+        error=data.error,
+        theta_sw=data.theta_sw,
+        start=a,
+        stop=b,
+        reconstruction=data.reconstruction(a),
+        check_stability=check_stability,
+    )
 
 
 class _Criterion:
@@ -266,12 +298,15 @@ class _Criterion:
             if self.method == "direct":
                 sim = simulate_segment(model, values, self.delay, self.data, self.segment, "open")
                 return (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(self._sst_t)
-            sim = simulate_segment(model, values, self.delay, self.data, self.segment, "closed",
-                                   check_stability=False)
+            sim = simulate_segment(model, values, self.delay, self.data, self.segment, "closed", check_stability=False)
             if sim["diverged"]:
                 raise Diverged("closed loop diverged")
-            return np.concatenate([(sim["error"] - self.data.error[a:b]) / math.sqrt(2.0 * self._sst_e),
-                                   (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(2.0 * self._sst_t)])
+            return np.concatenate(
+                [
+                    (sim["error"] - self.data.error[a:b]) / math.sqrt(2.0 * self._sst_e),
+                    (sim["theta_sw"] - self.data.theta_sw[a:b]) / math.sqrt(2.0 * self._sst_t),
+                ]
+            )
 
     def __call__(self, values):
         r = self.residuals(values)
@@ -312,9 +347,11 @@ def _arx_start(model, delay, data, segment):
 
 # a generic stable driver of each structure (crossover near 1 rad/s with the papers' plant): the
 # second start of every indirect fit, besides the direct estimate
-_PRIOR = {"donges": {"K_Y": 0.005, "T": 0.3, "K_psi": 0.4, "tau": 0.2},
-          "mcruer": {"K_R": 0.005, "T_R": 0.4, "zeta": 0.7, "tau": 0.2},
-          "mcruer1": {"K_R": 0.005, "T_R": 0.4, "tau": 0.2}}
+_PRIOR = {
+    "donges": {"K_Y": 0.005, "T": 0.3, "K_psi": 0.4, "tau": 0.2},
+    "mcruer": {"K_R": 0.005, "T_R": 0.4, "zeta": 0.7, "tau": 0.2},
+    "mcruer1": {"K_R": 0.005, "T_R": 0.4, "tau": 0.2},
+}
 
 
 def _prior_start(model, Ts):
@@ -352,8 +389,9 @@ def _fit_delay(model, delay, data, segment, method, config, starts, max_iter=Non
     criterion = _Criterion(model.name, delay, data, segment, method)
     problem = Problem(names, [bounds[n][0] for n in names], [bounds[n][1] for n in names], objective=criterion)
     z0 = [problem.to_search(_clip_into(s, bounds)) for s in starts]
-    results = refine_least_squares(problem, z0, residuals=criterion.residuals,
-                                   max_iter=config.max_iter if max_iter is None else max_iter)
+    results = refine_least_squares(
+        problem, z0, residuals=criterion.residuals, max_iter=config.max_iter if max_iter is None else max_iter
+    )
     best = min(results, key=lambda r: r.fun)
     return problem.from_search(best.x), float(best.fun), int(sum(r.n_evaluations for r in results))
 
@@ -412,9 +450,23 @@ class LaneChangeFit:
         return get_model(self.model).polynomials(self.params, self.delay_steps)
 
     def to_dict(self):
-        d = {k: getattr(self, k) for k in ("model", "method", "params", "delay_steps", "Ts", "criterion", "me_train",
-                                           "continuous", "stable", "spectral_radius", "n_evaluations",
-                                           "at_delay_bound")}
+        d = {
+            k: getattr(self, k)
+            for k in (
+                "model",
+                "method",
+                "params",
+                "delay_steps",
+                "Ts",
+                "criterion",
+                "me_train",
+                "continuous",
+                "stable",
+                "spectral_radius",
+                "n_evaluations",
+                "at_delay_bound",
+            )
+        }
         d["segment"] = list(self.segment)
         d["scan"] = {str(k): v for k, v in self.scan.items()}
         return to_jsonable(d, nonfinite="null")
@@ -468,6 +520,7 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
         fits = {d: p for d, (p, _) in direct.items()}
         best = min(scan, key=scan.get)
     else:
+
         def at(delay, max_iter, extra_starts=()):
             nonlocal n_eval
             if delay in fits and max_iter <= cfg.coarse_iter:
@@ -512,11 +565,22 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
     if method == "indirect":
         train.update(error=me["closed"]["error"], mean=me["closed"]["mean"])
     stab = loop_stability(m.polynomials(params, best), data.plant)
-    return LaneChangeFit(model=m.name, method=method, params=params, delay_steps=int(best), Ts=data.Ts,
-                         criterion=scan[best], me_train=train, scan=dict(sorted(scan.items())),
-                         continuous=m.continuous(params, best, data.Ts), stable=stab.stable,
-                         spectral_radius=stab.spectral_radius, segment=seg, n_evaluations=n_eval,
-                         at_delay_bound=bool(best in (lo, hi) and lo != hi))
+    return LaneChangeFit(
+        model=m.name,
+        method=method,
+        params=params,
+        delay_steps=int(best),
+        Ts=data.Ts,
+        criterion=scan[best],
+        me_train=train,
+        scan=dict(sorted(scan.items())),
+        continuous=m.continuous(params, best, data.Ts),
+        stable=stab.stable,
+        spectral_radius=stab.spectral_radius,
+        segment=seg,
+        n_evaluations=n_eval,
+        at_delay_bound=bool(best in (lo, hi) and lo != hi),
+    )
 
 
 def evaluate(model, params, delay, data: LaneChangeData, segment, *, loops=("closed", "open")) -> dict:
@@ -552,11 +616,22 @@ def evaluate(model, params, delay, data: LaneChangeData, segment, *, loops=("clo
                 me_t = model_efficiency(data.theta_sw[a:b][finite], sim["theta_sw"][finite])
                 raw = {"error": me_e, "theta_sw": me_t}
         if unstable:
-            out["closed"] = {"error": None, "theta_sw": None, "mean": None, "stable": False,
-                             "diverged": bool(sim["diverged"]), "raw": raw}
+            out["closed"] = {
+                "error": None,
+                "theta_sw": None,
+                "mean": None,
+                "stable": False,
+                "diverged": bool(sim["diverged"]),
+                "raw": raw,
+            }
         else:
-            out["closed"] = {"error": raw["error"], "theta_sw": raw["theta_sw"],
-                             "mean": 0.5 * (raw["error"] + raw["theta_sw"]), "stable": True, "diverged": False}
+            out["closed"] = {
+                "error": raw["error"],
+                "theta_sw": raw["theta_sw"],
+                "mean": 0.5 * (raw["error"] + raw["theta_sw"]),
+                "stable": True,
+                "diverged": False,
+            }
     return out
 
 
@@ -587,9 +662,17 @@ class CrossValidation:
     n_unstable: int
 
     def to_dict(self):
-        return to_jsonable({"model": self.model, "method": self.method, "fits": [f.to_dict() for f in self.fits],
-                            "validation": self.validation, "me": self.me, "n_unstable": self.n_unstable},
-                           nonfinite="null")
+        return to_jsonable(
+            {
+                "model": self.model,
+                "method": self.method,
+                "fits": [f.to_dict() for f in self.fits],
+                "validation": self.validation,
+                "me": self.me,
+                "n_unstable": self.n_unstable,
+            },
+            nonfinite="null",
+        )
 
 
 def cross_validate(data: LaneChangeData, *, model, method, config=None) -> CrossValidation:
@@ -607,5 +690,6 @@ def cross_validate(data: LaneChangeData, *, model, method, config=None) -> Cross
         closed[key] = None if any(x is None for x in vals) else float(np.mean(vals))
     ol = [v["open"]["theta_sw"] for v in val]
     me = {"closed": closed, "open": {"theta_sw": None if any(x is None for x in ol) else float(np.mean(ol))}}
-    return CrossValidation(model=get_model(model).name, method=method, fits=fits, validation=val, me=me,
-                           n_unstable=n_unstable)
+    return CrossValidation(
+        model=get_model(model).name, method=method, fits=fits, validation=val, me=me, n_unstable=n_unstable
+    )

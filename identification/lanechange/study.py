@@ -33,16 +33,30 @@ from pathlib import Path
 
 import numpy as np
 
-from steerfeel.errors import ParameterError
-from steerfeel.files import (LOCK_NAME, atomic_write_json, atomic_write_text, check_lock, output_lock,
-                             remove_temporary_files)
-from steerfeel.lanechange.virtual import FAMILIES, draw_virtual_drivers, simulate_lanechange
-
 from identification.engine.parallel import SerialEngine
 from identification.lanechange.fit import LaneChangeConfig, cross_validate, prepare, simulate_segment
+from steerfeel.errors import ParameterError
+from steerfeel.files import (
+    LOCK_NAME,
+    atomic_write_json,
+    atomic_write_text,
+    check_lock,
+    output_lock,
+    remove_temporary_files,
+)
+from steerfeel.lanechange.virtual import FAMILIES, draw_virtual_drivers, simulate_lanechange
 
-__all__ = ["DESIGNS", "StudySpec", "run_study", "summarize", "summary_markdown", "summary_latex", "task_name",
-           "record_for", "write_report"]
+__all__ = [
+    "DESIGNS",
+    "StudySpec",
+    "run_study",
+    "summarize",
+    "summary_markdown",
+    "summary_latex",
+    "task_name",
+    "record_for",
+    "write_report",
+]
 
 DESIGNS = {
     "000": {"models": ("donges", "mcruer", "mcruer1"), "methods": ("indirect",), "n_drivers": 12},
@@ -88,8 +102,9 @@ class StudySpec:
         if self.paper not in DESIGNS:
             raise ParameterError(f"--paper: unknown comparison {self.paper!r} (known: {', '.join(DESIGNS)})")
         if self.family not in FAMILIES:
-            raise ParameterError(f"--family: unknown virtual-driver family {self.family!r} "
-                                 f"(known: {', '.join(FAMILIES)})")
+            raise ParameterError(
+                f"--family: unknown virtual-driver family {self.family!r} (known: {', '.join(FAMILIES)})"
+            )
         if not (isinstance(self.n_drivers, int) and self.n_drivers >= 1):
             raise ParameterError(f"--drivers: expected an integer >= 1, got {self.n_drivers!r}")
         bad = [s for s in self.scenarios if s not in (1, 2, 3, 4)]
@@ -109,8 +124,13 @@ class StudySpec:
         return LaneChangeConfig(delays=tuple(self.delays), delay_step=self.delay_step)
 
     def tasks(self):
-        return [(d, s, m, meth) for d in range(self.n_drivers) for s in self.scenarios
-                for m in self.models for meth in self.methods]
+        return [
+            (d, s, m, meth)
+            for d in range(self.n_drivers)
+            for s in self.scenarios
+            for m in self.models
+            for meth in self.methods
+        ]
 
     def to_dict(self):
         d = asdict(self)
@@ -153,8 +173,14 @@ class _Task:
         data = prepare(rec)
         cv = cross_validate(data, model=m, method=meth, config=spec.config)
         out = cv.to_dict()
-        out.update(driver=driver.driver_id, driver_index=d, scenario=s, family=spec.family,
-                   truth=dict(driver.params), seconds=time.perf_counter() - t0)
+        out.update(
+            driver=driver.driver_id,
+            driver_index=d,
+            scenario=s,
+            family=spec.family,
+            truth=dict(driver.params),
+            seconds=time.perf_counter() - t0,
+        )
         return out
 
 
@@ -246,17 +272,27 @@ def summarize(out) -> dict:
                 sel = [r for r in results if r["scenario"] == s and r["model"] == m and r["method"] == meth]
                 if not sel:
                     continue
-                rows.append({
-                    "scenario": s, "model": m, "method": meth, "n": len(sel),
-                    "n_unstable": sum(r["n_unstable"] > 0 for r in sel),
-                    "closed_error": _mean(r["me"]["closed"]["error"] for r in sel),
-                    "closed_theta_sw": _mean(r["me"]["closed"]["theta_sw"] for r in sel),
-                    "closed_mean": _mean(r["me"]["closed"]["mean"] for r in sel),
-                    "open_theta_sw": _mean(r["me"]["open"]["theta_sw"] for r in sel),
-                    "no_continuous": sum(not f["continuous"]["exists"] for r in sel for f in r["fits"]),
-                })
-    return {"spec": spec.to_dict(), "n_tasks": len(spec.tasks()), "n_done": len(results), "rows": rows,
-            "seconds": float(sum(r["seconds"] for r in results))}
+                rows.append(
+                    {
+                        "scenario": s,
+                        "model": m,
+                        "method": meth,
+                        "n": len(sel),
+                        "n_unstable": sum(r["n_unstable"] > 0 for r in sel),
+                        "closed_error": _mean(r["me"]["closed"]["error"] for r in sel),
+                        "closed_theta_sw": _mean(r["me"]["closed"]["theta_sw"] for r in sel),
+                        "closed_mean": _mean(r["me"]["closed"]["mean"] for r in sel),
+                        "open_theta_sw": _mean(r["me"]["open"]["theta_sw"] for r in sel),
+                        "no_continuous": sum(not f["continuous"]["exists"] for r in sel for f in r["fits"]),
+                    }
+                )
+    return {
+        "spec": spec.to_dict(),
+        "n_tasks": len(spec.tasks()),
+        "n_done": len(results),
+        "rows": rows,
+        "seconds": float(sum(r["seconds"] for r in results)),
+    }
 
 
 def _pct(v):
@@ -266,32 +302,44 @@ def _pct(v):
 def summary_markdown(summary) -> str:
     """The summary as a Markdown table (ME in %)."""
     spec = summary["spec"]
-    lines = [f"Paper {spec['paper']} comparison, {spec['family']} virtual drivers, {spec['n_drivers']} drivers, "
-             f"seed {spec['seed']} ({summary['n_done']} of {summary['n_tasks']} tasks)", "",
-             "| scenario | model | method | ME closed loop, mean [%] | error [%] | theta_sw [%] | "
-             "ME open loop, theta_sw [%] | drivers unstable in closed loop | fits without continuous equivalent |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Paper {spec['paper']} comparison, {spec['family']} virtual drivers, {spec['n_drivers']} drivers, "
+        f"seed {spec['seed']} ({summary['n_done']} of {summary['n_tasks']} tasks)",
+        "",
+        "| scenario | model | method | ME closed loop, mean [%] | error [%] | theta_sw [%] | "
+        "ME open loop, theta_sw [%] | drivers unstable in closed loop | fits without continuous equivalent |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in summary["rows"]:
         ol = _pct(r["open_theta_sw"]) if r["method"] == "direct" else "-"
-        lines.append(f"| {r['scenario']} | {r['model']} | {r['method']} | {_pct(r['closed_mean'])} | "
-                     f"{_pct(r['closed_error'])} | {_pct(r['closed_theta_sw'])} | {ol} | {r['n_unstable']} of {r['n']} | "
-                     f"{r['no_continuous']} of {2 * r['n']} |")
+        lines.append(
+            f"| {r['scenario']} | {r['model']} | {r['method']} | {_pct(r['closed_mean'])} | "
+            f"{_pct(r['closed_error'])} | {_pct(r['closed_theta_sw'])} | {ol} | {r['n_unstable']} of {r['n']} | "
+            f"{r['no_continuous']} of {2 * r['n']} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def summary_latex(summary) -> str:
     """The summary as a booktabs LaTeX table (ME in %)."""
     spec = summary["spec"]
-    out = [r"\begin{table}", r"\centering",
-           rf"\caption{{Mean ME per scenario (paper {spec['paper']} comparison, {spec['family']} virtual drivers, "
-           rf"{spec['n_drivers']} drivers, seed {spec['seed']}).}}",
-           r"\begin{tabular}{rllrrrrr}", r"\toprule",
-           r"Scenario & Model & Method & ME CL mean (\%) & ME CL error (\%) & ME CL $\theta_{sw}$ (\%) & "
-           r"ME OL $\theta_{sw}$ (\%) & Unstable \\", r"\midrule"]
+    out = [
+        r"\begin{table}",
+        r"\centering",
+        rf"\caption{{Mean ME per scenario (paper {spec['paper']} comparison, {spec['family']} virtual drivers, "
+        rf"{spec['n_drivers']} drivers, seed {spec['seed']}).}}",
+        r"\begin{tabular}{rllrrrrr}",
+        r"\toprule",
+        r"Scenario & Model & Method & ME CL mean (\%) & ME CL error (\%) & ME CL $\theta_{sw}$ (\%) & "
+        r"ME OL $\theta_{sw}$ (\%) & Unstable \\",
+        r"\midrule",
+    ]
     for r in summary["rows"]:
         ol = _pct(r["open_theta_sw"]) if r["method"] == "direct" else "--"
-        out.append(f"{r['scenario']} & {r['model']} & {r['method']} & {_pct(r['closed_mean'])} & "
-                   f"{_pct(r['closed_error'])} & {_pct(r['closed_theta_sw'])} & {ol} & {r['n_unstable']}/{r['n']} \\\\")
+        out.append(
+            f"{r['scenario']} & {r['model']} & {r['method']} & {_pct(r['closed_mean'])} & "
+            f"{_pct(r['closed_error'])} & {_pct(r['closed_theta_sw'])} & {ol} & {r['n_unstable']}/{r['n']} \\\\"
+        )
     out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
     return "\n".join(out) + "\n"
 
@@ -342,9 +390,12 @@ def write_report(out, *, time_history_drivers=1) -> list:
         series += [(m, "direct", "open") for m in spec.models]
     for output in ("mean", "theta_sw"):
         ser = series if output == "theta_sw" else [s for s in series if s[2] == "closed"]
-        fig = plot_me_bars(results, series=ser, output=output,
-                           title=f"Paper {spec.paper} comparison ({spec.family} virtual drivers): ME of {output} "
-                                 "on validation data")
+        fig = plot_me_bars(
+            results,
+            series=ser,
+            output=output,
+            title=f"Paper {spec.paper} comparison ({spec.family} virtual drivers): ME of {output} on validation data",
+        )
         p = figdir / f"me_{output}.png"
         save_figure(fig, p)
         written.append(p)
@@ -369,9 +420,12 @@ def write_report(out, *, time_history_drivers=1) -> list:
                 continue
             t, meas = base
             k = slice(0, min(t.size, int(round(40.0 / spec.Ts))))  # 40 s of the validation fold
-            fig = plot_lanechange_validation(t[k], {n: v[k] for n, v in meas.items()},
-                                             {lab: {n: v[k] for n, v in p.items()} for lab, p in preds.items()},
-                                             title=f"driver {d + 1:02d}, scenario {s}: validation fold (model of fold 1)")
+            fig = plot_lanechange_validation(
+                t[k],
+                {n: v[k] for n, v in meas.items()},
+                {lab: {n: v[k] for n, v in p.items()} for lab, p in preds.items()},
+                title=f"driver {d + 1:02d}, scenario {s}: validation fold (model of fold 1)",
+            )
             p = figdir / f"validation_driver_{d + 1:02d}_scenario{s}.png"
             save_figure(fig, p)
             written.append(p)

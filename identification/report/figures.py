@@ -11,10 +11,9 @@
 
 The figures take ``driver -> result`` where a result is an
 :class:`identification.IdentificationResult` (or anything with a
-``to_dict()``) or the dict it writes to ``result.json``.  They are built on
-:class:`matplotlib.figure.Figure` with the Agg canvas, so nothing here needs
-a display or the pyplot state; save them with
-:func:`steerfeel.plots.time_history.save_figure`.
+``to_dict()``) or the dict it writes to ``result.json``.  They are built as
+those of :mod:`steerfeel.plots.time_history` are; save them with its
+:func:`~steerfeel.plots.time_history.save_figure`.
 
 References
 ----------
@@ -33,14 +32,22 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from identification import metrics
 from steerfeel.errors import DataError, ParameterError
 from steerfeel.plots.time_history import SIGNAL_LABELS
 from steerfeel.signals import SIGNAL_UNITS
 
-from identification import metrics
-
-__all__ = ["AVERAGED_DRIVER", "SNR_PARAMETERS", "plot_fit_time_history", "plot_parameter_sets", "plot_signal_noise",
-           "plot_snr_parameters", "plot_validation_vaf", "plot_vaf", "validation_vaf"]
+__all__ = [
+    "AVERAGED_DRIVER",
+    "SNR_PARAMETERS",
+    "plot_fit_time_history",
+    "plot_parameter_sets",
+    "plot_signal_noise",
+    "plot_snr_parameters",
+    "plot_validation_vaf",
+    "plot_vaf",
+    "validation_vaf",
+]
 
 AVERAGED_DRIVER = "averaged"
 """str: driver id of the averaged driver (drawn last in :func:`plot_vaf`, as a line in :func:`plot_parameter_sets`)."""
@@ -75,8 +82,8 @@ def _driver_labels(drivers) -> list:
     while prefix and prefix[-1].isdigit():
         prefix = prefix[:-1]
     short = {}
-    if prefix and all(d[len(prefix):].isdigit() for d in plain):
-        short = {d: str(int(d[len(prefix):])) for d in plain}
+    if prefix and all(d[len(prefix) :].isdigit() for d in plain):
+        short = {d: str(int(d[len(prefix) :])) for d in plain}
     return [short.get(d, d) for d in drivers]
 
 
@@ -163,8 +170,17 @@ def plot_vaf(results, *, ax=None) -> Figure:
             if not keep.any():
                 continue
             dx = 0.0 if filled else _VALIDATION_OFFSET
-            a.plot(x[keep] + dx, y[keep], linestyle="none", marker=marker, markersize=6 if filled else 5,
-                   color=colour, markerfacecolor=colour if filled else "none", markeredgewidth=1.2, label=label)
+            a.plot(
+                x[keep] + dx,
+                y[keep],
+                linestyle="none",
+                marker=marker,
+                markersize=6 if filled else 5,
+                color=colour,
+                markerfacecolor=colour if filled else "none",
+                markeredgewidth=1.2,
+                label=label,
+            )
             lowest = min(lowest, float(np.min(y[keep])))
         a.set_ylabel(f"trial {n}\nVAF [%]")
         a.grid(True, linewidth=0.4, alpha=0.6)
@@ -181,11 +197,22 @@ def plot_vaf(results, *, ax=None) -> Figure:
     if handles:
         order = [s[2] for s in _VAF_SERIES if s[2] in handles]
         if ax is None:
-            fig.legend([handles[k] for k in order], order, loc="outside lower center", fontsize="small",
-                       ncol=min(len(order), 3))
+            fig.legend(
+                [handles[k] for k in order],
+                order,
+                loc="outside lower center",
+                fontsize="small",
+                ncol=min(len(order), 3),
+            )
         else:
-            axes[0].legend([handles[k] for k in order], order, loc="lower left", fontsize="small",
-                           ncol=min(len(order), 3), framealpha=0.8)
+            axes[0].legend(
+                [handles[k] for k in order],
+                order,
+                loc="lower left",
+                fontsize="small",
+                ncol=min(len(order), 3),
+                framealpha=0.8,
+            )
     if ax is None:
         fig.suptitle("VAF: identification window (filled), validation window (open)", fontsize="medium")
     return fig
@@ -210,14 +237,26 @@ def _set_value(res, name):
     return _finite(res["params"][name]), _finite((res.get("se") or {}).get(name)), _status(res, name)
 
 
-_DRIVER_MARKER = {"linestyle": "none", "marker": "x", "color": "k", "markersize": 6, "markeredgewidth": 1.2,
-                  "label": "driver"}
-_UNSEEN_MARKER = {"linestyle": "none", "marker": "o", "markersize": 5, "markerfacecolor": "none",
-                  "markeredgecolor": "0.6", "color": "0.6", "label": "unseen"}
+_DRIVER_MARKER = {
+    "linestyle": "none",
+    "marker": "x",
+    "color": "k",
+    "markersize": 6,
+    "markeredgewidth": 1.2,
+    "label": "driver",
+}
+_UNSEEN_MARKER = {
+    "linestyle": "none",
+    "marker": "o",
+    "markersize": 5,
+    "markerfacecolor": "none",
+    "markeredgecolor": "0.6",
+    "color": "0.6",
+    "label": "unseen",
+}
 
 
-def _parameter_panels(fig, names, units, individual, averaged, value_of, *, top, skip_nan, grouped,
-                      panel_extra=None):
+def _parameter_panels(fig, names, units, individual, averaged, value_of, *, top, skip_nan, grouped, panel_extra=None):
     """The grid of parameter panels of :func:`plot_parameter_sets` and :func:`plot_snr_parameters`.
 
     One panel per parameter, at most four a row, the individual drivers
@@ -283,14 +322,14 @@ def _parameter_panels(fig, names, units, individual, averaged, value_of, *, top,
                 (h,) = ax.plot([xi], [value], **(_UNSEEN_MARKER if unseen else _DRIVER_MARKER))
                 legend.setdefault(h.get_label(), h)
             if unseen:
-                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6,
-                            color="0.5")
+                ax.annotate("unseen", (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6, color="0.5")
                 continue
             if math.isfinite(se):
                 ax.errorbar([xi], [value], yerr=[1.96 * se], fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
             if status != "identified":
-                ax.annotate(status.replace("_", " "), (xi, value), textcoords="offset points", xytext=(4, 3),
-                            fontsize=6)
+                ax.annotate(
+                    status.replace("_", " "), (xi, value), textcoords="offset points", xytext=(4, 3), fontsize=6
+                )
         for style in (_DRIVER_MARKER, _UNSEEN_MARKER):
             xs, ys = points[style["label"]]
             if xs:
@@ -300,11 +339,24 @@ def _parameter_panels(fig, names, units, individual, averaged, value_of, *, top,
             value, se, status = value_of(averaged, name)
             if not skip_nan or math.isfinite(value):
                 unseen = status == "unseen"
-                h = ax.axhline(value, color="0.6" if unseen else "k", linestyle="--" if unseen else "-",
-                               linewidth=1.2, label="averaged, unseen" if unseen else "averaged")
+                h = ax.axhline(
+                    value,
+                    color="0.6" if unseen else "k",
+                    linestyle="--" if unseen else "-",
+                    linewidth=1.2,
+                    label="averaged, unseen" if unseen else "averaged",
+                )
                 if unseen:
-                    ax.annotate("averaged: unseen", (0.0, value), xycoords=("axes fraction", "data"),
-                                textcoords="offset points", xytext=(3, -8), ha="left", fontsize=6, color="0.5")
+                    ax.annotate(
+                        "averaged: unseen",
+                        (0.0, value),
+                        xycoords=("axes fraction", "data"),
+                        textcoords="offset points",
+                        xytext=(3, -8),
+                        ha="left",
+                        fontsize=6,
+                        color="0.5",
+                    )
                 elif math.isfinite(se) and se > 0:
                     ax.axhspan(value - 1.96 * se, value + 1.96 * se, color="k", alpha=0.08, linewidth=0)
                 legend.setdefault(h.get_label(), h)
@@ -368,11 +420,11 @@ def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
         if missing:
             raise DataError(f"result of driver {d}: no value of parameter '{missing[0]}'")
     individual = {d: res[d] for d in _driver_order(d for d in res if d != AVERAGED_DRIVER)}
-    fig, legend = _parameter_panels(fig, names, units, individual, res.get(AVERAGED_DRIVER), _set_value,
-                                    top=0.6, skip_nan=False, grouped=True)
+    fig, legend = _parameter_panels(
+        fig, names, units, individual, res.get(AVERAGED_DRIVER), _set_value, top=0.6, skip_nan=False, grouped=True
+    )
     if legend and len(names) > 1:
-        fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=len(legend),
-                   fontsize="small")
+        fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=len(legend), fontsize="small")
     title = "identified single parameter sets (bars: ±1.96 standard errors)"
     fig.suptitle(title, fontsize="medium")
     return fig
@@ -386,8 +438,9 @@ def _vaf_percent(measured, simulated) -> float:
         return float("nan")
 
 
-def plot_fit_time_history(time, measured, simulated, *, window=None, title=None, fig=None,
-                          linewidth: float = 0.8) -> Figure:
+def plot_fit_time_history(
+    time, measured, simulated, *, window=None, title=None, fig=None, linewidth: float = 0.8
+) -> Figure:
     """Measured against simulated handwheel angle, like Figure 11 of [1]_.
 
     The simulated curve's legend gives the VAF (eq. 4 of [1]_) over the
@@ -425,8 +478,9 @@ def plot_fit_time_history(time, measured, simulated, *, window=None, title=None,
     y = np.asarray(measured, dtype=float)
     s = np.asarray(simulated, dtype=float)
     if t.ndim != 1 or y.shape != t.shape or s.shape != t.shape:
-        raise ParameterError(f"time, measured, simulated: expected 1-D arrays of one length, got shapes "
-                             f"{t.shape}, {y.shape}, {s.shape}")
+        raise ParameterError(
+            f"time, measured, simulated: expected 1-D arrays of one length, got shapes {t.shape}, {y.shape}, {s.shape}"
+        )
     if window is not None:
         try:
             start, end = (float(v) for v in window)
@@ -446,8 +500,13 @@ def plot_fit_time_history(time, measured, simulated, *, window=None, title=None,
     ax = fig.subplots()
     vaf = _vaf_percent(y, s)
     ax.plot(t, y, color="k", linewidth=linewidth, label="measured")
-    ax.plot(t, s, color="tab:red", linewidth=linewidth,
-            label="simulated" + (f" (VAF {vaf:.1f} %)" if math.isfinite(vaf) else ""))
+    ax.plot(
+        t,
+        s,
+        color="tab:red",
+        linewidth=linewidth,
+        label="simulated" + (f" (VAF {vaf:.1f} %)" if math.isfinite(vaf) else ""),
+    )
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{SIGNAL_LABELS['theta_sw']}\ntheta_sw [{SIGNAL_UNITS.get('theta_sw', 'rad')}]")
     ax.grid(True, linewidth=0.4, alpha=0.6)
@@ -538,7 +597,7 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
     if trials:
         grid = fig.add_gridspec(2, 6)
         ax_a, ax_b = fig.add_subplot(grid[0, :3]), fig.add_subplot(grid[0, 3:])
-        ax_c = [fig.add_subplot(grid[1, 2 * i:2 * i + 2]) for i in range(3)]
+        ax_c = [fig.add_subplot(grid[1, 2 * i : 2 * i + 2]) for i in range(3)]
     else:
         ax_a, ax_b = fig.subplots(1, 2)
         ax_c = []
@@ -583,12 +642,12 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
         for ax, (channel, std, what, unit) in zip(ax_c, _NOISE_CHANNELS):
             xs = np.array([_finite((t.get("rms") or {}).get(channel)) for t in trials])
             ys = np.array([_finite((t.get("stds") or {}).get(std)) for t in trials])
-            ax.plot(xs, ys, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3,
-                    label="trial")
+            ax.plot(xs, ys, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3, label="trial")
             for t, xi, yi in zip(trials, xs, ys):
                 if math.isfinite(xi) and math.isfinite(yi):
-                    ax.annotate(f"trial {t.get('trial')}", (xi, yi), textcoords="offset points", xytext=(4, 3),
-                                fontsize=7)
+                    ax.annotate(
+                        f"trial {t.get('trial')}", (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7
+                    )
             fx = xs[np.isfinite(xs)]
             _origin_line(ax, lines.get(channel), 1.1 * float(fx.max()) if fx.size else 0.0)
             ax.set_xlim(left=0.0)
@@ -618,8 +677,11 @@ def _snr_value(block, name):
     flags = block.get("flags") or {}
     unseen = set(flags.get("unseen") or ())
     se = _finite((block.get("se") or {}).get(name))
-    status = "at_bound" if name in (flags.get("at_bound") or ()) else (
-        "poorly identified" if name in (flags.get("poorly_identified") or ()) else "identified")
+    status = (
+        "at_bound"
+        if name in (flags.get("at_bound") or ())
+        else ("poorly identified" if name in (flags.get("poorly_identified") or ()) else "identified")
+    )
     if name in SNR_PARAMETERS:
         value = _finite((block.get("snr") or {}).get(name))
         if not math.isfinite(value):
@@ -676,8 +738,11 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
     from steerfeel.parameters import IDENTIFIED, parameter_info
 
     res = _result_dicts(results)
-    names = [_SNR_OF_STD.get(n, n) for n in IDENTIFIED] if names is None else \
-        ([names] if isinstance(names, str) else list(names))
+    names = (
+        [_SNR_OF_STD.get(n, n) for n in IDENTIFIED]
+        if names is None
+        else ([names] if isinstance(names, str) else list(names))
+    )
     if not names:
         raise ParameterError("names: no parameter given")
     units = {}
@@ -695,16 +760,32 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
             vals = [_snr_value(b, name) for b in individual.values()]
             vals = [v for v, _, s in vals if math.isfinite(v) and s != "unseen"]
             if vals:
-                h = ax.axhline(float(np.mean(vals)), color="tab:red", linestyle="--", linewidth=1.2,
-                               label="mean of the drivers' SNR_W")
+                h = ax.axhline(
+                    float(np.mean(vals)),
+                    color="tab:red",
+                    linestyle="--",
+                    linewidth=1.2,
+                    label="mean of the drivers' SNR_W",
+                )
                 legend.setdefault(h.get_label(), h)
         ax.margins(y=0.12)  # room for the "unseen" / "at bound" labels
 
-    fig, legend = _parameter_panels(fig, names, units, individual, have.get(AVERAGED_DRIVER), _snr_value,
-                                    top=0.9, skip_nan=True, grouped=False, panel_extra=mean_snr_w)
+    fig, legend = _parameter_panels(
+        fig,
+        names,
+        units,
+        individual,
+        have.get(AVERAGED_DRIVER),
+        _snr_value,
+        top=0.9,
+        skip_nan=True,
+        grouped=False,
+        panel_extra=mean_snr_w,
+    )
     if legend:
-        fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=min(len(legend), 4),
-                   fontsize="small")
+        fig.legend(
+            list(legend.values()), list(legend), loc="outside lower center", ncol=min(len(legend), 4), fontsize="small"
+        )
     trials = sorted({int(n) for b in have.values() for n in (b.get("trials") or ())})
     title = "parameter sets with SNR noise parameters" + (f", trials {', '.join(map(str, trials))}" if trials else "")
     title += " (bars: ±1.96 standard errors)"
@@ -751,9 +832,14 @@ def validation_vaf(results, *, source="snr") -> dict:
         rows = _by_trial(table)
         if not rows:
             continue
-        entry = {"trials": sorted(rows), "unstable": sorted(n for n, v in rows.items()
-                                                            if (v or {}).get("vaf_identification", 0.0) is None
-                                                            or (v or {}).get("vaf_validation", 0.0) is None)}
+        entry = {
+            "trials": sorted(rows),
+            "unstable": sorted(
+                n
+                for n, v in rows.items()
+                if (v or {}).get("vaf_identification", 0.0) is None or (v or {}).get("vaf_validation", 0.0) is None
+            ),
+        }
         for key, *_ in _VALIDATION_SERIES:
             vals = [_finite((rows[n] or {}).get(key)) for n in sorted(rows)]
             entry[key] = float(np.mean(vals)) if vals and all(math.isfinite(v) for v in vals) else float("nan")
@@ -809,14 +895,31 @@ def plot_validation_vaf(results, *, source="snr", ax=None) -> Figure:
     lowest = 0.0
     for key, label, marker, colour, style in _VALIDATION_SERIES:
         y = np.array([table[d][key] for d in drivers])
-        ax.plot(x, y, linestyle=style, marker=marker, color=colour, markersize=6, markeredgewidth=1.2,
-                markerfacecolor="none" if marker == "^" else colour, linewidth=1.0, label=label)
+        ax.plot(
+            x,
+            y,
+            linestyle=style,
+            marker=marker,
+            color=colour,
+            markersize=6,
+            markeredgewidth=1.2,
+            markerfacecolor="none" if marker == "^" else colour,
+            linewidth=1.0,
+            label=label,
+        )
         if np.isfinite(y).any():
             lowest = min(lowest, float(np.nanmin(y)))
     for xi, d in zip(x, drivers):
         if table[d]["unstable"]:
-            ax.annotate("unstable: trial " + ", ".join(map(str, table[d]["unstable"])), (xi, 2.0), rotation=90,
-                        ha="center", va="bottom", fontsize=7, color="tab:red")
+            ax.annotate(
+                "unstable: trial " + ", ".join(map(str, table[d]["unstable"])),
+                (xi, 2.0),
+                rotation=90,
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color="tab:red",
+            )
     ax.set_xlim(-0.6, len(drivers) - 0.4)
     ax.set_ylim(lowest - 5.0 if lowest < 0 else 0.0, 103.0)
     ax.set_xticks(x)
@@ -827,7 +930,8 @@ def plot_validation_vaf(results, *, source="snr", ax=None) -> Figure:
     ax.legend(loc="lower left", fontsize="small", framealpha=0.8)
     trials = sorted({n for d in drivers for n in table[d]["trials"]})
     sets = "SNR noise parameters" if source == "snr" else "single parameter sets"
-    fig.suptitle(f"validation of the parametric model ({sets}), mean over trials {', '.join(map(str, trials))}",
-                 fontsize="medium")
+    fig.suptitle(
+        f"validation of the parametric model ({sets}), mean over trials {', '.join(map(str, trials))}",
+        fontsize="medium",
+    )
     return fig
-

@@ -54,16 +54,26 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from identification.report.figures import AVERAGED_DRIVER, plot_parameter_sets, plot_signal_noise, plot_snr_parameters, plot_validation_vaf, plot_vaf
-from steerfeel.plots.time_history import save_figure
-
 from identification.fit.data import average_driver
 from identification.fit.procedure import IdentificationResult, profile_interval_text
-from identification.report.results import (MAX_TIME_HISTORY_DRIVERS, fitted_trials, safe_name, time_history_drivers,
-                                           time_history_figure)
+from identification.report.figures import (
+    AVERAGED_DRIVER,
+    plot_parameter_sets,
+    plot_signal_noise,
+    plot_snr_parameters,
+    plot_vaf,
+    plot_validation_vaf,
+)
+from identification.report.results import (
+    MAX_TIME_HISTORY_DRIVERS,
+    fitted_trials,
+    safe_name,
+    time_history_drivers,
+    time_history_figure,
+)
+from steerfeel.plots.time_history import save_figure
 
-__all__ = ["REPORT_PAGE", "REPORT_MARKER", "FIGURE_FORMATS", "write_report", "load_fit_records",
-           "markdown_table_html"]
+__all__ = ["REPORT_PAGE", "REPORT_MARKER", "FIGURE_FORMATS", "write_report", "load_fit_records", "markdown_table_html"]
 
 REPORT_PAGE = "index.html"
 """str: the report page inside the report directory."""
@@ -76,6 +86,7 @@ _PAPER = "Niu &amp; Cole (2024)"
 
 
 # -- loading ------------------------------------------------------------------------------------------------
+
 
 def _one_line(exc) -> str:
     text = str(exc).splitlines()[0] if str(exc) else ""
@@ -165,8 +176,10 @@ def load_fit_records(results_dir, *, drivers=None) -> tuple:
         return {}, [f"{fit_json}: unreadable ({_one_line(exc) if not isinstance(exc, AssertionError) else 'no files'})"]
     records, notes = {}, []
     try:
-        exp = sf.experiment_from_header(manifest.get("experiment"), source=str(fit_json)) \
+        exp = (
+            sf.experiment_from_header(manifest.get("experiment"), source=str(fit_json))
             or sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
+        )
     except sf.SteerfeelError as exc:
         return {}, [f"{fit_json}: experiment unreadable ({_one_line(exc)})"]
     logs = manifest.get("logs") or {}
@@ -211,6 +224,7 @@ def _read_manifest(root: Path) -> dict:
 
 
 # -- HTML helpers -------------------------------------------------------------------------------------------
+
 
 def _e(text) -> str:
     return html.escape(str(text), quote=True)
@@ -264,12 +278,18 @@ def markdown_table_html(text: str, *, caption: str | None = None) -> str:
     out = ["<div class='tablewrap'><table>"]
     if caption:
         out.append(f"<caption>{_e(caption)}</caption>")
-    out.append("<thead><tr>" + "".join(f"<th style='text-align:{a}'>{_inline_md(h)}</th>"
-                                       for h, a in zip(header, aligns)) + "</tr></thead><tbody>")
-    for ln in lines[start + 2:end]:
+    out.append(
+        "<thead><tr>"
+        + "".join(f"<th style='text-align:{a}'>{_inline_md(h)}</th>" for h, a in zip(header, aligns))
+        + "</tr></thead><tbody>"
+    )
+    for ln in lines[start + 2 : end]:
         cells = _split_row(ln)
-        out.append("<tr>" + "".join(f"<td style='text-align:{a}'>{_inline_md(c)}</td>"
-                                    for c, a in zip(cells, aligns)) + "</tr>")
+        out.append(
+            "<tr>"
+            + "".join(f"<td style='text-align:{a}'>{_inline_md(c)}</td>" for c, a in zip(cells, aligns))
+            + "</tr>"
+        )
     out.append("</tbody></table></div>")
     for ln in lines[:start] + lines[end:]:
         if ln.strip():
@@ -278,8 +298,11 @@ def markdown_table_html(text: str, *, caption: str | None = None) -> str:
 
 
 def _plain_table(header, rows, *, cls="") -> str:
-    out = [f"<div class='tablewrap'><table class='{cls}'><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in header)
-           + "</tr></thead><tbody>"]
+    out = [
+        f"<div class='tablewrap'><table class='{cls}'><thead><tr>"
+        + "".join(f"<th>{_e(h)}</th>" for h in header)
+        + "</tr></thead><tbody>"
+    ]
     for row in rows:
         out.append("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>")
     out.append("</tbody></table></div>")
@@ -311,13 +334,14 @@ dl.meta dd{margin:0}
 
 # -- the figures --------------------------------------------------------------------------------------------
 
+
 class _Figures:
     """Make, save (PNG and PDF) and embed figures; a failure is recorded, never raised."""
 
     def __init__(self, fig_dir: Path):
         self.dir = fig_dir
-        self.made = []       # stems of the figures on the page
-        self.failed = []     # (stem, one-line reason, traceback)
+        self.made = []  # stems of the figures on the page
+        self.failed = []  # (stem, one-line reason, traceback)
 
     def attempt(self, stem, build):
         try:
@@ -337,13 +361,17 @@ class _Figures:
     def html(self, stem, png, alt, caption) -> str:
         if png is None:
             reason = next(r for s, r, _ in self.failed if s == stem)
-            return (f"<div class='fail' id='fig-{_e(stem)}'>Figure <code>{_e(stem)}</code> could not be made: "
-                    f"{_e(reason)} (details in <code>figures/error.txt</code>)</div>")
+            return (
+                f"<div class='fail' id='fig-{_e(stem)}'>Figure <code>{_e(stem)}</code> could not be made: "
+                f"{_e(reason)} (details in <code>figures/error.txt</code>)</div>"
+            )
         data = base64.b64encode(png).decode("ascii")
         self.made.append(stem)
         links = " · ".join(f"<a href='figures/{_e(stem)}{ext}'>{ext[1:].upper()}</a>" for ext in FIGURE_FORMATS)
-        return (f"<figure id='fig-{_e(stem)}'><img src='data:image/png;base64,{data}' alt='{_e(alt)}'>"
-                f"<figcaption>{caption} [{links}]</figcaption></figure>")
+        return (
+            f"<figure id='fig-{_e(stem)}'><img src='data:image/png;base64,{data}' alt='{_e(alt)}'>"
+            f"<figcaption>{caption} [{links}]</figcaption></figure>"
+        )
 
 
 def _missing(text) -> str:
@@ -356,8 +384,12 @@ def _fitted_trials(res) -> list:
 
 def _signal_noise(results, records):
     """(SignalDependentNoise, MeasurementNoiseSignal or None, section notes) for Figure 8."""
-    from identification.studies.signal_noise import (SignalDependentNoise, fit_origin_line, measurement_noise_vs_signal,
-                               signal_dependent_noise)
+    from identification.studies.signal_noise import (
+        SignalDependentNoise,
+        fit_origin_line,
+        measurement_noise_vs_signal,
+        signal_dependent_noise,
+    )
 
     individual = [d for d in results if d != AVERAGED_DRIVER and d in records]
     pool = individual or [d for d in results if d in records]
@@ -377,53 +409,76 @@ def _signal_noise(results, records):
     if not drivers:
         raise sf.DataError("no driver with records and a stable closed loop for Figure 8")
     snrs = np.array([d.snr for d in drivers])
-    noise = SignalDependentNoise(drivers=tuple(drivers), line=fit_origin_line([d.rms_T_a for d in drivers],
-                                                                              [d.W for d in drivers]),
-                                 mean_snr=float(snrs.mean()),
-                                 snr_std=float(snrs.std(ddof=1)) if snrs.size > 1 else float("nan"))
+    noise = SignalDependentNoise(
+        drivers=tuple(drivers),
+        line=fit_origin_line([d.rms_T_a for d in drivers], [d.W for d in drivers]),
+        mean_snr=float(snrs.mean()),
+        snr_std=float(snrs.std(ddof=1)) if snrs.size > 1 else float("nan"),
+    )
     src = AVERAGED_DRIVER if AVERAGED_DRIVER in results else (next(iter(results)) if len(results) == 1 else None)
     measurement = None
     variants = [n for n in (3, 4, 5) if src is not None and n in results[src].per_trial and n in records.get(src, {})]
     if len(variants) >= 2:
         try:
-            measurement = measurement_noise_vs_signal({n: (results[src].per_trial[n]["params"], records[src][n])
-                                                       for n in variants})
+            measurement = measurement_noise_vs_signal(
+                {n: (results[src].per_trial[n]["params"], records[src][n]) for n in variants}
+            )
         except (sf.SteerfeelError, ArithmeticError) as exc:
             section.append(f"panel (c) left out: {_one_line(exc)}")
     else:
         have = sorted(results[src].per_trial) if src is not None else []
-        section.append("panel (c) (measurement noise against RMS signal) needs per-trial sets of at least two of "
-                       "trial 3 and its variants 4 and 5"
-                       + ((f" for the {src} driver; this fit has per-trial sets of trials "
-                           f"{', '.join(map(str, have))}" if have else f" for the {src} driver; this fit has no "
-                           f"per-trial sets") if src else " of the averaged driver")
-                       + ": left out")
+        section.append(
+            "panel (c) (measurement noise against RMS signal) needs per-trial sets of at least two of "
+            "trial 3 and its variants 4 and 5"
+            + (
+                (
+                    f" for the {src} driver; this fit has per-trial sets of trials {', '.join(map(str, have))}"
+                    if have
+                    else f" for the {src} driver; this fit has no per-trial sets"
+                )
+                if src
+                else " of the averaged driver"
+            )
+            + ": left out"
+        )
     return noise, measurement, section
 
 
 # -- optional parts written by other modules ------------------------------------------------------------------
+
 
 def _tables_section(results, out_tables: Path):
     """(html, notes): the tables of identification.report.tables, rendered from their Markdown."""
     try:
         from identification.report import tables
     except Exception as exc:  # the module is optional for the report
-        return _missing(f"Tables left out: identification.report.tables does not import ({_e(_one_line(exc))})."), \
-            [f"tables left out: identification.report.tables does not import ({_one_line(exc)})"]
+        return _missing(f"Tables left out: identification.report.tables does not import ({_e(_one_line(exc))})."), [
+            f"tables left out: identification.report.tables does not import ({_one_line(exc)})"
+        ]
     parts, notes = [], []
-    has_snr = any(isinstance(r.snr, dict) and isinstance(r.snr.get("snr"), dict) and "error" not in r.snr
-                  for r in results.values())
-    specs = [("Parameters (Table 3 layout), single parameter sets",
-              lambda: tables.parameter_table(results, fmt="markdown"))]
+    has_snr = any(
+        isinstance(r.snr, dict) and isinstance(r.snr.get("snr"), dict) and "error" not in r.snr
+        for r in results.values()
+    )
+    specs = [
+        ("Parameters (Table 3 layout), single parameter sets", lambda: tables.parameter_table(results, fmt="markdown"))
+    ]
     if has_snr:
-        specs.append(("Parameters (Table 3 layout), SNR re-identification (trials 2 and 3)",
-                      lambda: tables.parameter_table(results, fmt="markdown", sets="snr")))
+        specs.append(
+            (
+                "Parameters (Table 3 layout), SNR re-identification (trials 2 and 3)",
+                lambda: tables.parameter_table(results, fmt="markdown", sets="snr"),
+            )
+        )
     specs += [("Parameter set of every driver", lambda: tables.driver_table(results, fmt="markdown"))]
     if has_snr:
-        specs.append(("SNR parameter set of every driver",
-                      lambda: tables.driver_table(results, fmt="markdown", sets="snr")))
-    specs += [("VAF per driver and trial", lambda: tables.vaf_table(results, fmt="markdown")),
-              ("SNR parameters per driver", lambda: tables.snr_table(results, fmt="markdown"))]
+        specs.append(
+            ("SNR parameter set of every driver", lambda: tables.driver_table(results, fmt="markdown", sets="snr"))
+        )
+    specs += [
+        ("VAF per driver and trial", lambda: tables.vaf_table(results, fmt="markdown")),
+        ("SNR parameters per driver", lambda: tables.snr_table(results, fmt="markdown")),
+    ]
     for title, make in specs:
         try:
             parts.append(f"<h3>{_e(title)}</h3>" + markdown_table_html(make()))
@@ -432,8 +487,11 @@ def _tables_section(results, out_tables: Path):
             notes.append(f"table '{title}' failed: {_one_line(exc)}")
     try:
         written = tables.write_tables(results, out_tables)
-        parts.append("<p class='note'>The tables as LaTeX, Markdown and CSV: "
-                     + ", ".join(f"<a href='tables/{_e(p.name)}'>{_e(p.name)}</a>" for p in written) + "</p>")
+        parts.append(
+            "<p class='note'>The tables as LaTeX, Markdown and CSV: "
+            + ", ".join(f"<a href='tables/{_e(p.name)}'>{_e(p.name)}</a>" for p in written)
+            + "</p>"
+        )
     except Exception as exc:  # the files are an extra; the page has the tables
         notes.append(f"table files not written: {_one_line(exc)}")
     return "".join(parts), notes
@@ -457,8 +515,10 @@ def _band_notes(bands) -> list:
         where = f"trial {b.trial}" if b.trial is not None else "band"
         bits = list(b.notes)
         if b.n_draws and not any("draws unstable" in t for t in bits):
-            bits.append(f"{b.n_unstable} of {b.n_draws} draws unstable and {b.n_invalid} outside the parameter "
-                        f"domain, left out of the band")
+            bits.append(
+                f"{b.n_unstable} of {b.n_draws} draws unstable and {b.n_invalid} outside the parameter "
+                f"domain, left out of the band"
+            )
         out.append(f"{where}: " + "; ".join(bits) if bits else f"{where}: -")
     return out
 
@@ -475,23 +535,32 @@ def _margins_rows(results):
             except (sf.SteerfeelError, ArithmeticError, ValueError) as exc:
                 rows.append([_e(d), str(n), f"<span class='flag'>{_e(_one_line(exc))}</span>", "", "", "", ""])
                 continue
+
             def fmt(v, scale=1.0, spec=".3g"):
                 return "–" if v is None or not np.isfinite(v) else format(v * scale, spec)
+
             stable = "yes" if m.closed_loop_stable else "<span class='flag'>NO (unstable)</span>"
-            rows.append([_e(d), str(n), fmt(m.crossover_frequency),
-                         fmt(m.phase_margin, 180.0 / math.pi, ".1f"), fmt(m.gain_margin),
-                         fmt(m.stability_margin), stable + (f" – {_e(m.reason)}" if m.reason else "")])
+            rows.append(
+                [
+                    _e(d),
+                    str(n),
+                    fmt(m.crossover_frequency),
+                    fmt(m.phase_margin, 180.0 / math.pi, ".1f"),
+                    fmt(m.gain_margin),
+                    fmt(m.stability_margin),
+                    stable + (f" – {_e(m.reason)}" if m.reason else ""),
+                ]
+            )
     return rows
 
 
 def _frequency_section(results, figures, workers=1):
     """HTML of the frequency responses (identification.studies.frequency, steerfeel.plots.frequency)."""
     try:
-        from steerfeel.frequency import frequency_grid
-        from steerfeel.plots.frequency import plot_frequency_responses
-
         from identification.engine.parallel import make_engine
         from identification.studies.frequency import DEFAULT_KEYS, box_jenkins_response, response_band
+        from steerfeel.frequency import frequency_grid
+        from steerfeel.plots.frequency import plot_frequency_responses
     except Exception as exc:  # the modules are optional for the report
         text = f"frequency responses left out: the frequency-response modules do not import ({_one_line(exc)})"
         return _missing(_e(text[0].upper() + text[1:]) + "."), [text]
@@ -512,19 +581,42 @@ def _frequency_section(results, figures, workers=1):
                 bj = box_jenkins_response(res, t, omega=w)
                 bjs.append(bj)
                 key = bj.keys()[0]
-            bands.append(response_band(res, t, omega=w, kind="closed_loop", keys=(key,), n_draws=FREQUENCY_DRAWS,
-                                       level=FREQUENCY_LEVEL, seed=seed, engine=engine))
+            bands.append(
+                response_band(
+                    res,
+                    t,
+                    omega=w,
+                    kind="closed_loop",
+                    keys=(key,),
+                    n_draws=FREQUENCY_DRAWS,
+                    level=FREQUENCY_LEVEL,
+                    seed=seed,
+                    engine=engine,
+                )
+            )
         info["closed"] = (bands, [n for n in trials if n not in res.box_jenkins])
-        return plot_frequency_responses(bands, responses=bjs or None,
-                                        title=f"{driver}: closed-loop handwheel angle responses, model "
-                                              f"{100 * FREQUENCY_LEVEL:.0f} % band and Box-Jenkins model")
+        return plot_frequency_responses(
+            bands,
+            responses=bjs or None,
+            title=f"{driver}: closed-loop handwheel angle responses, model "
+            f"{100 * FREQUENCY_LEVEL:.0f} % band and Box-Jenkins model",
+        )
 
     def driver_alone():
         n = 3 if 3 in trials else trials[-1]
         t = res.rebuild_experiment().trial(n)
         w = frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
-        band = response_band(res, t, omega=w, kind="driver", keys=DEFAULT_KEYS["driver"], n_draws=FREQUENCY_DRAWS,
-                             level=FREQUENCY_LEVEL, seed=seed, engine=engine)
+        band = response_band(
+            res,
+            t,
+            omega=w,
+            kind="driver",
+            keys=DEFAULT_KEYS["driver"],
+            n_draws=FREQUENCY_DRAWS,
+            level=FREQUENCY_LEVEL,
+            seed=seed,
+            engine=engine,
+        )
         info["driver"] = [band]
         return plot_frequency_responses(band, title=f"{driver}: the driver alone (visual loops cut), trial {n}")
 
@@ -532,42 +624,66 @@ def _frequency_section(results, figures, workers=1):
     with make_engine(workers=workers) as engine:
         png = figures.attempt(stem, closed_loop)
         png_driver = figures.attempt(f"frequency_driver_{safe_name(driver)}", driver_alone)
-    caption = (f"Closed-loop frequency responses of the identified single parameter set of {_e(driver)}: handwheel "
-               "angle to the input each trial excites (column torque disturbance in trial 1, target path in "
-               f"the others), nominal response and {100 * FREQUENCY_LEVEL:.0f} % band from the parameter "
-               f"covariance ({FREQUENCY_DRAWS} seeded Monte Carlo draws, seed {seed}, the fit's), beside the "
-               "Box-Jenkins model's response for the same driver and trial (dashed).")
+    caption = (
+        f"Closed-loop frequency responses of the identified single parameter set of {_e(driver)}: handwheel "
+        "angle to the input each trial excites (column torque disturbance in trial 1, target path in "
+        f"the others), nominal response and {100 * FREQUENCY_LEVEL:.0f} % band from the parameter "
+        f"covariance ({FREQUENCY_DRAWS} seeded Monte Carlo draws, seed {seed}, the fit's), beside the "
+        "Box-Jenkins model's response for the same driver and trial (dashed)."
+    )
     parts.append(figures.html(stem, png, f"closed-loop frequency responses of {driver}", caption))
     if "closed" in info:
         bands, no_bj = info["closed"]
         if no_bj:
-            parts.append(f"<p class='note'>No Box-Jenkins model stored for trial(s) {_e(', '.join(map(str, no_bj)))}"
-                         ": model band only.</p>")
+            parts.append(
+                f"<p class='note'>No Box-Jenkins model stored for trial(s) {_e(', '.join(map(str, no_bj)))}"
+                ": model band only.</p>"
+            )
         parts += [f"<p class='note'>{_e(t)}</p>" for t in _band_notes(bands)]
     stem = f"frequency_driver_{safe_name(driver)}"
     png = png_driver
-    parts.append(figures.html(stem, png, f"driver-alone frequency responses of {driver}",
-                              f"The driver alone (visual loops cut): handwheel angle per perceived path error and "
-                              f"heading, {_e(driver)}, with the {100 * FREQUENCY_LEVEL:.0f} % band from the "
-                              "parameter covariance."))
+    parts.append(
+        figures.html(
+            stem,
+            png,
+            f"driver-alone frequency responses of {driver}",
+            f"The driver alone (visual loops cut): handwheel angle per perceived path error and "
+            f"heading, {_e(driver)}, with the {100 * FREQUENCY_LEVEL:.0f} % band from the "
+            "parameter covariance.",
+        )
+    )
     if "driver" in info:
         parts += [f"<p class='note'>{_e(t)}</p>" for t in _band_notes(info["driver"])]
     try:
         rows = _margins_rows(results)
-        parts.append("<h3>Crossover and margins of the path-following loop</h3>"
-                     "<p class='note'>Loop broken at the driver's lateral-error input; principal gain crossover, "
-                     "phase margin there, gain margin at the phase crossover nearest to gain 1, stability margin "
-                     "min |1 + L|. Single parameter sets.</p>"
-                     + _plain_table(["driver", "trial", "crossover [rad/s]", "phase margin [deg]", "gain margin [-]",
-                                     "stability margin [-]", "closed loop stable"], rows))
+        parts.append(
+            "<h3>Crossover and margins of the path-following loop</h3>"
+            "<p class='note'>Loop broken at the driver's lateral-error input; principal gain crossover, "
+            "phase margin there, gain margin at the phase crossover nearest to gain 1, stability margin "
+            "min |1 + L|. Single parameter sets.</p>"
+            + _plain_table(
+                [
+                    "driver",
+                    "trial",
+                    "crossover [rad/s]",
+                    "phase margin [deg]",
+                    "gain margin [-]",
+                    "stability margin [-]",
+                    "closed loop stable",
+                ],
+                rows,
+            )
+        )
     except Exception as exc:  # the table is one part of the section
         parts.append(f"<div class='fail'>Loop margins could not be computed: {_e(_one_line(exc))}</div>")
         notes.append(f"loop margins failed: {_one_line(exc)}")
     others = [d for d in results if d != driver]
     if others:
-        parts.append(f"<p class='note'>Frequency-response bands are drawn for the {_e(driver)} driver only (each "
-                     f"band costs {FREQUENCY_DRAWS} closed loops per trial); the margins table covers every "
-                     "driver.</p>")
+        parts.append(
+            f"<p class='note'>Frequency-response bands are drawn for the {_e(driver)} driver only (each "
+            f"band costs {FREQUENCY_DRAWS} closed loops per trial); the margins table covers every "
+            "driver.</p>"
+        )
     return "".join(parts), notes
 
 
@@ -594,29 +710,48 @@ def _sensitivity_table(d) -> str:
             ind = (d.get("indices") or {}).get(o) or {}
             for j, name in enumerate(d.get("names") or ()):
                 if sobol:
-                    cells = [f"{_fmt(ind['S1'][j])} ± {_fmt(ind['S1_conf'][j], 2)}",
-                             f"{_fmt(ind['ST'][j])} ± {_fmt(ind['ST_conf'][j], 2)}"]
+                    cells = [
+                        f"{_fmt(ind['S1'][j])} ± {_fmt(ind['S1_conf'][j], 2)}",
+                        f"{_fmt(ind['ST'][j])} ± {_fmt(ind['ST_conf'][j], 2)}",
+                    ]
                 else:
                     cells = [f"{_fmt(ind['mu_star'][j])} ± {_fmt(ind['mu_star_conf'][j], 2)}", _fmt(ind["sigma"][j])]
                 rows.append([_e(o), f"<code>{_e(name)}</code>", *cells, _e(ind.get("n_used", "–"))])
             if sobol and "sum_S1" in ind:
-                rows.append([_e(o), "sum of S1", f"{_fmt(ind['sum_S1'])} ± {_fmt(ind.get('sum_S1_conf'), 2)}", "",
-                             _e(ind.get("n_used", "–"))])
-        head = ["output", "parameter"] + (["S1", "ST"] if sobol else ["mu*", "sigma"]) + ["blocks used" if sobol
-                                                                                          else "trajectories used"]
+                rows.append(
+                    [
+                        _e(o),
+                        "sum of S1",
+                        f"{_fmt(ind['sum_S1'])} ± {_fmt(ind.get('sum_S1_conf'), 2)}",
+                        "",
+                        _e(ind.get("n_used", "–")),
+                    ]
+                )
+        head = (
+            ["output", "parameter"]
+            + (["S1", "ST"] if sobol else ["mu*", "sigma"])
+            + ["blocks used" if sobol else "trajectories used"]
+        )
         return _plain_table(head, rows)
     if "eigenvectors" in d:
-        rows = [[str(r.get("rank")), _fmt(r.get("eigenvalue")), _fmt(r.get("std")),
-                 _e(" ".join(f"{w:+.2f} {n}" for n, w in (r.get("combination") or ())))]
-                for r in d.get("ranking") or ()]
+        rows = [
+            [
+                str(r.get("rank")),
+                _fmt(r.get("eigenvalue")),
+                _fmt(r.get("std")),
+                _e(" ".join(f"{w:+.2f} {n}" for n, w in (r.get("combination") or ()))),
+            ]
+            for r in d.get("ranking") or ()
+        ]
         return _plain_table(["rank", "eigenvalue", "std along it", "dominant parameters (weights)"], rows)
     if "sensitivity" in d:
         outs = list(d.get("outputs") or ())
         rows = []
         for i, name in enumerate(d.get("names") or ()):
-            rows.append([f"<code>{_e(name)}</code>", _e(str((d.get("normalisation") or {}).get(name, "")))]
-                        + [f"{_fmt(d['sensitivity'][i][k], 4)} ({_fmt(d['agreement'][i][k], 1)})"
-                           for k in range(len(outs))])
+            rows.append(
+                [f"<code>{_e(name)}</code>", _e(str((d.get("normalisation") or {}).get(name, "")))]
+                + [f"{_fmt(d['sensitivity'][i][k], 4)} ({_fmt(d['agreement'][i][k], 1)})" for k in range(len(outs))]
+            )
         return _plain_table(["parameter", "normalisation"] + [f"{o} (step agreement)" for o in outs], rows)
     raise sf.DataError("not a sensitivity result (no Sobol', Morris, local or identifiability fields)")
 
@@ -626,7 +761,9 @@ def _sensitivity_section(sensitivity_dir, figures):
     try:
         from identification.report import sensitivity_plots as splots
     except Exception as exc:  # the module is optional for the report
-        text = f"sensitivity results left out: identification.report.sensitivity_plots does not import ({_one_line(exc)})"
+        text = (
+            f"sensitivity results left out: identification.report.sensitivity_plots does not import ({_one_line(exc)})"
+        )
         return _missing(_e(text[0].upper() + text[1:]) + "."), [text]
     directory = Path(sensitivity_dir)
     files = _sensitivity_files(directory)
@@ -639,40 +776,51 @@ def _sensitivity_section(sensitivity_dir, figures):
         label = rel if rel != "." else directory.name
         try:
             d = json.loads(path.read_text())
-            kind = d.get("method") or ("identifiability" if "eigenvectors" in d else
-                                       "local" if "sensitivity" in d else None)
-            plot = {"sobol": splots.plot_sobol, "morris": splots.plot_morris, "local": splots.plot_local,
-                    "identifiability": splots.plot_identifiability}.get(kind)
+            kind = d.get("method") or (
+                "identifiability" if "eigenvectors" in d else "local" if "sensitivity" in d else None
+            )
+            plot = {
+                "sobol": splots.plot_sobol,
+                "morris": splots.plot_morris,
+                "local": splots.plot_local,
+                "identifiability": splots.plot_identifiability,
+            }.get(kind)
             if plot is None:
                 raise sf.DataError("not a sensitivity result")
             table = _sensitivity_table(d)
         except (OSError, ValueError, KeyError, TypeError, IndexError, sf.SteerfeelError) as exc:
-            parts.append(f"<h3>{_e(label)}</h3><div class='fail'>{_e(path)}: unreadable ({_e(_one_line(exc))})"
-                         "</div>")
+            parts.append(f"<h3>{_e(label)}</h3><div class='fail'>{_e(path)}: unreadable ({_e(_one_line(exc))})</div>")
             notes.append(f"{path}: unreadable sensitivity result ({_one_line(exc)})")
             continue
         stem = f"sensitivity_{safe_name(label)}_{kind}"
         png = figures.attempt(stem, lambda d=d, plot=plot: plot(d))
-        what = {"sobol": "Sobol' first-order (S1) and total (ST) indices with their intervals",
-                "morris": "Morris screening, mu* against sigma (dashed: sigma = mu*)",
-                "local": "normalised local derivatives (d output / d log x, or times the bound width: (w))",
-                "identifiability": "eigenvectors of the normalised Fisher information, poorest first"}[kind]
+        what = {
+            "sobol": "Sobol' first-order (S1) and total (ST) indices with their intervals",
+            "morris": "Morris screening, mu* against sigma (dashed: sigma = mu*)",
+            "local": "normalised local derivatives (d output / d log x, or times the bound width: (w))",
+            "identifiability": "eigenvectors of the normalised Fisher information, poorest first",
+        }[kind]
         parts.append(f"<h3>{_e(label)}: {_e(kind)}</h3>")
         parts.append(figures.html(stem, png, f"sensitivity {label}", _e(what[0].upper() + what[1:]) + "."))
         unstable = d.get("unstable") or {}
         if unstable:
-            parts.append(f"<p class='note'>Unstable samples: {_e(unstable.get('n_rows_nonfinite', 0))} of "
-                         f"{_e(d.get('n_evaluations', '?'))} rows; rule: {_e(unstable.get('rule', '?'))}</p>")
+            parts.append(
+                f"<p class='note'>Unstable samples: {_e(unstable.get('n_rows_nonfinite', 0))} of "
+                f"{_e(d.get('n_evaluations', '?'))} rows; rule: {_e(unstable.get('rule', '?'))}</p>"
+            )
         for w in d.get("warnings") or ():
             parts.append(f"<div class='warn'>{_e(w)}</div>")
         if kind == "local" and d.get("max_disagreement") is not None:
-            parts.append(f"<p class='note'>Largest step-size disagreement of the significant sensitivities: "
-                         f"{_e(_fmt(d['max_disagreement'], 2))}</p>")
+            parts.append(
+                f"<p class='note'>Largest step-size disagreement of the significant sensitivities: "
+                f"{_e(_fmt(d['max_disagreement'], 2))}</p>"
+            )
         parts.append(table)
     return "".join(parts), notes
 
 
 # -- the page -------------------------------------------------------------------------------------------------
+
 
 def _status_list(names) -> str:
     return ", ".join(f"<code>{_e(n)}</code>" for n in names) if names else "–"
@@ -691,8 +839,13 @@ def _flags_rows(results, failed):
             vaf = pt.get("vaf") or {}
             if any(k in vaf and vaf[k] is None for k in ("vaf_identification", "vaf_validation")):
                 unstable.append(f"per-trial set {n}")
-        per_trial = "; ".join(f"trial {n}: " + _status_list((pt.get("flags") or {}).get("unseen") or ())
-                              for n, pt in sorted(res.per_trial.items())) or "–"
+        per_trial = (
+            "; ".join(
+                f"trial {n}: " + _status_list((pt.get("flags") or {}).get("unseen") or ())
+                for n, pt in sorted(res.per_trial.items())
+            )
+            or "–"
+        )
         snr = res.snr or {}
         if not snr:
             snr_text = "not run"
@@ -713,9 +866,17 @@ def _flags_rows(results, failed):
         messages += [c["message"] for c in flags.get("correlated") or ()]
         messages += [profile_interval_text(n, iv) for n, iv in (res.profile_intervals or {}).items()]
         unstable_html = f"<span class='flag'>{_e('; '.join(unstable))}</span>" if unstable else "–"
-        rows.append([f"<b>{_e(d)}</b>", _status_list(flags.get("unseen") or ()),
-                     _status_list(flags.get("at_bound") or ()), unstable_html, per_trial, snr_text,
-                     "<br>".join(_e(m) for m in messages) or "–"])
+        rows.append(
+            [
+                f"<b>{_e(d)}</b>",
+                _status_list(flags.get("unseen") or ()),
+                _status_list(flags.get("at_bound") or ()),
+                unstable_html,
+                per_trial,
+                snr_text,
+                "<br>".join(_e(m) for m in messages) or "–",
+            ]
+        )
     for d, msg in sorted(failed.items(), key=lambda kv: _driver_key(kv[0])):
         if d in results:
             continue
@@ -736,23 +897,31 @@ def _meta(root: Path, manifest: dict, results, *, root_label) -> str:
     try:
         exp = sf.experiment_from_header(head, source="fit.json") or sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT]
         app = exp.apparatus
-        exp_html = (f"{_e(exp.name)} (<code>{_e(exp.short_hash)}</code>): U = {app['U']:g} m/s, m = {app['m']:g} kg, "
-                    f"G = {app['G']:g}, trials {_e(', '.join(map(str, sorted(exp.trials))))} at dt = {exp.dt:g} s"
-                    f"<details><summary>definition (TOML)</summary><pre>{_e(exp.to_toml())}</pre></details>")
+        exp_html = (
+            f"{_e(exp.name)} (<code>{_e(exp.short_hash)}</code>): U = {app['U']:g} m/s, m = {app['m']:g} kg, "
+            f"G = {app['G']:g}, trials {_e(', '.join(map(str, sorted(exp.trials))))} at dt = {exp.dt:g} s"
+            f"<details><summary>definition (TOML)</summary><pre>{_e(exp.to_toml())}</pre></details>"
+        )
     except sf.SteerfeelError as exc:
         exp_html = f"<span class='flag'>{_e(_one_line(exc))}</span>"
-    items = [("Results directory", f"<code>{_e(root_label)}</code> (relative to this report)"),
-             ("Experiment", exp_html),
-             ("Drivers", _e(", ".join(results)) + f" ({len(results)} with results)"),
-             ("Trials", _e(listed(config.get("trials")))),
-             ("Seed of the fit", _e(manifest.get("seed", next((r.seed for r in results.values()), unknown)))),
-             ("Steps", _e(listed(config.get("steps")))),
-             ("Per-trial sets / SNR re-identification",
-              _e(f"{config.get('per_trial', unknown)} / {config.get('snr', unknown)}")),
-             ("Optimizer", _e(", ".join(f"{k} {v}" for k, v in opt.items()) or unknown)),
-             ("Versions", _e(", ".join(f"{k} {v}" for k, v in versions.items()) or unknown)),
-             ("Report written", _e(datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-                                   + f" by steerfeel {sf.__version__}"))]
+    items = [
+        ("Results directory", f"<code>{_e(root_label)}</code> (relative to this report)"),
+        ("Experiment", exp_html),
+        ("Drivers", _e(", ".join(results)) + f" ({len(results)} with results)"),
+        ("Trials", _e(listed(config.get("trials")))),
+        ("Seed of the fit", _e(manifest.get("seed", next((r.seed for r in results.values()), unknown)))),
+        ("Steps", _e(listed(config.get("steps")))),
+        (
+            "Per-trial sets / SNR re-identification",
+            _e(f"{config.get('per_trial', unknown)} / {config.get('snr', unknown)}"),
+        ),
+        ("Optimizer", _e(", ".join(f"{k} {v}" for k, v in opt.items()) or unknown)),
+        ("Versions", _e(", ".join(f"{k} {v}" for k, v in versions.items()) or unknown)),
+        (
+            "Report written",
+            _e(datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC") + f" by steerfeel {sf.__version__}"),
+        ),
+    ]
     return "<dl class='meta'>" + "".join(f"<dt>{k}</dt><dd>{v}</dd>" for k, v in items) + "</dl>"
 
 
@@ -773,12 +942,26 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
         sections.append((sid, title, body))
 
     # flags
-    section("flags", "Flags of every driver",
-            "<p class='note'>Unseen: the data cannot pin the parameter down; its value is the start value, not "
-            "an estimate. At bound: the estimate sits on a search bound. Unstable: the closed loop of that set is "
-            "unstable in the trial, so it has no VAF there.</p>"
-            + _plain_table(["driver", "unseen (single set)", "at bound", "unstable", "per-trial sets: unseen",
-                            "SNR re-identification", "messages"], _flags_rows(results, failed), cls="flags"))
+    section(
+        "flags",
+        "Flags of every driver",
+        "<p class='note'>Unseen: the data cannot pin the parameter down; its value is the start value, not "
+        "an estimate. At bound: the estimate sits on a search bound. Unstable: the closed loop of that set is "
+        "unstable in the trial, so it has no VAF there.</p>"
+        + _plain_table(
+            [
+                "driver",
+                "unseen (single set)",
+                "at bound",
+                "unstable",
+                "per-trial sets: unseen",
+                "SNR re-identification",
+                "messages",
+            ],
+            _flags_rows(results, failed),
+            cls="flags",
+        ),
+    )
 
     # tables
     body, tnotes = _tables_section(results, tmp / "tables")
@@ -787,18 +970,32 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
 
     # Figure 6, 7
     png = figs.attempt("vaf", lambda: plot_vaf(dicts))
-    section("fig6", "VAF per driver and trial (Figure 6)", figs.html(
-        "vaf", png, "VAF per driver and trial",
-        f"VAF of the handwheel angle per driver and trial, layout of Figure 6 of {_PAPER}: Box-Jenkins model "
-        "(blue crosses), single parameter set fitting all trials (red triangles), per-trial sets (green circles); "
-        "open markers: the validation window. Missing markers: no such set, or an unstable closed loop "
-        "(see the flags)."))
+    section(
+        "fig6",
+        "VAF per driver and trial (Figure 6)",
+        figs.html(
+            "vaf",
+            png,
+            "VAF per driver and trial",
+            f"VAF of the handwheel angle per driver and trial, layout of Figure 6 of {_PAPER}: Box-Jenkins model "
+            "(blue crosses), single parameter set fitting all trials (red triangles), per-trial sets (green circles); "
+            "open markers: the validation window. Missing markers: no such set, or an unstable closed loop "
+            "(see the flags).",
+        ),
+    )
     png = figs.attempt("parameters", lambda: plot_parameter_sets(dicts))
-    section("fig7", "Identified parameter sets (Figure 7)", figs.html(
-        "parameters", png, "identified single parameter sets",
-        f"Single parameter sets fitting all trials, layout of Figure 7 of {_PAPER}: individual drivers (crosses, "
-        "bars ±1.96 standard errors), the averaged driver (solid line, band ±1.96 se). Grey hollow markers: "
-        "unseen (the start value, not an estimate); labelled: at a search bound."))
+    section(
+        "fig7",
+        "Identified parameter sets (Figure 7)",
+        figs.html(
+            "parameters",
+            png,
+            "identified single parameter sets",
+            f"Single parameter sets fitting all trials, layout of Figure 7 of {_PAPER}: individual drivers (crosses, "
+            "bars ±1.96 standard errors), the averaged driver (solid line, band ±1.96 se). Grey hollow markers: "
+            "unseen (the start value, not an estimate); labelled: at a search bound.",
+        ),
+    )
 
     # Figure 8
     fig8 = {}
@@ -815,52 +1012,86 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
         noise = fig8.get("noise")
         summary = ""
         if noise is not None:
-            summary = (f" Mean SNR over the {len(noise.drivers)} drivers {noise.mean_snr:.3g} (0.47 in the paper); "
-                       f"line through the origin W = {noise.line.slope:.3g} RMS(T_a(exp)), R² "
-                       f"{noise.line.r_squared:.3f}.")
-        body = figs.html("signal_noise", png, "process noise against RMS muscle torque",
-                         f"Signal-dependent driver noise, layout of Figure 8 of {_PAPER}: (a) identified process-"
-                         "noise std W against the RMS of the estimated muscle activation torque T_a(exp) (smoothed "
-                         "closed-loop response to the measured records, identification windows, pooled over the "
-                         "fitted trials), (b) SNR = RMS(T_a(exp))/W per driver and its mean (solid line), (c) "
-                         "measurement-noise stds against the RMS of their signals over trial 3 and its variants "
-                         "(where fitted). Lines through the origin test for a constant SNR." + _e(summary)) + extra
+            summary = (
+                f" Mean SNR over the {len(noise.drivers)} drivers {noise.mean_snr:.3g} (0.47 in the paper); "
+                f"line through the origin W = {noise.line.slope:.3g} RMS(T_a(exp)), R² "
+                f"{noise.line.r_squared:.3f}."
+            )
+        body = (
+            figs.html(
+                "signal_noise",
+                png,
+                "process noise against RMS muscle torque",
+                f"Signal-dependent driver noise, layout of Figure 8 of {_PAPER}: (a) identified process-"
+                "noise std W against the RMS of the estimated muscle activation torque T_a(exp) (smoothed "
+                "closed-loop response to the measured records, identification windows, pooled over the "
+                "fitted trials), (b) SNR = RMS(T_a(exp))/W per driver and its mean (solid line), (c) "
+                "measurement-noise stds against the RMS of their signals over trial 3 and its variants "
+                "(where fitted). Lines through the origin test for a constant SNR." + _e(summary),
+            )
+            + extra
+        )
     else:
-        body = _missing("Figure 8 left out: the trial records of the fit were not found (see the notes); it needs "
-                        "them to estimate the muscle torque T_a(exp).")
+        body = _missing(
+            "Figure 8 left out: the trial records of the fit were not found (see the notes); it needs "
+            "them to estimate the muscle torque T_a(exp)."
+        )
         notes.append("Figure 8 left out: no trial records")
     section("fig8", "Noise against RMS muscle torque (Figure 8)", body)
 
     # Figure 9, 10
-    has_snr = {d: r for d, r in dicts.items() if isinstance(r.get("snr"), dict) and r["snr"].get("snr") is not None
-               and "error" not in r["snr"]}
-    snr_errors = {d: r["snr"]["error"] for d, r in dicts.items() if isinstance(r.get("snr"), dict)
-                  and r["snr"].get("error")}
-    err_note = ("".join(f"<p class='note'>{_e(d)}: {_e(m)}</p>" for d, m in snr_errors.items()))
+    has_snr = {
+        d: r
+        for d, r in dicts.items()
+        if isinstance(r.get("snr"), dict) and r["snr"].get("snr") is not None and "error" not in r["snr"]
+    }
+    snr_errors = {
+        d: r["snr"]["error"] for d, r in dicts.items() if isinstance(r.get("snr"), dict) and r["snr"].get("error")
+    }
+    err_note = "".join(f"<p class='note'>{_e(d)}: {_e(m)}</p>" for d, m in snr_errors.items())
     if has_snr:
         png = figs.attempt("snr_parameters", lambda: plot_snr_parameters(dicts))
-        body = figs.html("snr_parameters", png, "SNR parameter sets",
-                         f"Parameter sets with the noise as signal-to-noise ratios (eq. 5 of {_PAPER}) fitting "
-                         "trials 2 and 3, layout of Figure 9: individual drivers (crosses, ±1.96 se), the averaged "
-                         "driver (solid line), the mean of the drivers' scaled SNR_W (red dashed line). Grey "
-                         "hollow: unseen by these trials, kept at the single-set value (for a kept noise std, the "
-                         "SNR it implies).") + err_note
+        body = (
+            figs.html(
+                "snr_parameters",
+                png,
+                "SNR parameter sets",
+                f"Parameter sets with the noise as signal-to-noise ratios (eq. 5 of {_PAPER}) fitting "
+                "trials 2 and 3, layout of Figure 9: individual drivers (crosses, ±1.96 se), the averaged "
+                "driver (solid line), the mean of the drivers' scaled SNR_W (red dashed line). Grey "
+                "hollow: unseen by these trials, kept at the single-set value (for a kept noise std, the "
+                "SNR it implies).",
+            )
+            + err_note
+        )
     else:
-        body = _missing("Figure 9 left out: no driver has an SNR re-identification (fit setting "
-                        "<code>snr = false</code>, or trials 2 and 3 were not fitted)." + err_note)
+        body = _missing(
+            "Figure 9 left out: no driver has an SNR re-identification (fit setting "
+            "<code>snr = false</code>, or trials 2 and 3 were not fitted)." + err_note
+        )
         notes.append("Figure 9 left out: no SNR re-identification in this fit; Figure 10 shows the single sets")
     section("fig9", "SNR parameter sets (Figure 9)", body)
     source = "snr" if has_snr else "single"
     png = figs.attempt("validation_vaf", lambda: plot_validation_vaf(dicts, source=source))
-    what = ("the SNR parameter sets (section 5 of the paper), mean over trials 2 and 3" if has_snr else
-            "the single parameter sets, mean over every fitted trial (no SNR re-identification in this fit, so "
-            "not the paper's SNR sets)")
-    section("fig10", "Validation VAF (Figure 10)", figs.html(
-        "validation_vaf", png, "validation VAF per driver",
-        f"Validation of the parametric model, layout of Figure 10 of {_PAPER}, for {_e(what)}: Box-Jenkins VAF "
-        "on the identification data (triangles, black solid line), parametric model on the identification data "
-        "(red crosses, red solid line) and on the validation data (black crosses, dashed line); the averaged "
-        "driver last. Drivers marked unstable have no parametric VAF in that trial."))
+    what = (
+        "the SNR parameter sets (section 5 of the paper), mean over trials 2 and 3"
+        if has_snr
+        else "the single parameter sets, mean over every fitted trial (no SNR re-identification in this fit, so "
+        "not the paper's SNR sets)"
+    )
+    section(
+        "fig10",
+        "Validation VAF (Figure 10)",
+        figs.html(
+            "validation_vaf",
+            png,
+            "validation VAF per driver",
+            f"Validation of the parametric model, layout of Figure 10 of {_PAPER}, for {_e(what)}: Box-Jenkins VAF "
+            "on the identification data (triangles, black solid line), parametric model on the identification data "
+            "(red crosses, red solid line) and on the validation data (black crosses, dashed line); the averaged "
+            "driver last. Drivers marked unstable have no parametric VAF in that trial.",
+        ),
+    )
 
     # Figure 11
     chosen = time_history_drivers(dicts, records)
@@ -869,12 +1100,17 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
         for n in fitted_trials(dicts[d], records[d]):
             stem = f"timehistory_{safe_name(d)}_trial{n}"
             png = figs.attempt(stem, lambda d=d, rec=records[d][n]: time_history_figure(d, dicts[d], rec))
-            parts.append(figs.html(stem, png, f"time history {d} trial {n}",
-                                   f"Handwheel angle of {_e(d)} in trial {n}, measured and simulated with the "
-                                   f"single parameter set over the validation window (Figure 11 of {_PAPER})."))
+            parts.append(
+                figs.html(
+                    stem,
+                    png,
+                    f"time history {d} trial {n}",
+                    f"Handwheel angle of {_e(d)} in trial {n}, measured and simulated with the "
+                    f"single parameter set over the validation window (Figure 11 of {_PAPER}).",
+                )
+            )
     if not chosen:
-        parts.append(_missing("Time histories left out: the trial records of the fit were not found (see the "
-                              "notes)."))
+        parts.append(_missing("Time histories left out: the trial records of the fit were not found (see the notes)."))
         notes.append("Figure 11 (time histories) left out: no trial records")
     else:
         without = [d for d in results if d not in records]
@@ -882,8 +1118,10 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
             parts.append(f"<p class='note'>No time histories for {_e(', '.join(without))}: records not found.</p>")
         others = [d for d in results if d in records and d not in chosen]
         if others:
-            parts.append(f"<p class='note'>Time histories are drawn for at most {MAX_TIME_HISTORY_DRIVERS} drivers "
-                         f"(else the first and the averaged one); not drawn: {_e(', '.join(others))}.</p>")
+            parts.append(
+                f"<p class='note'>Time histories are drawn for at most {MAX_TIME_HISTORY_DRIVERS} drivers "
+                f"(else the first and the averaged one); not drawn: {_e(', '.join(others))}.</p>"
+            )
     section("fig11", "Time histories (Figure 11)", "".join(parts))
 
     # frequency responses, sensitivity
@@ -894,36 +1132,47 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
         body, snotes = _sensitivity_section(sensitivity_dir, figs)
         notes += snotes
     else:
-        body = _missing("No sensitivity results given (<code>--sensitivity DIR</code>, or a "
-                        "<code>sensitivity/</code> directory in the results).")
+        body = _missing(
+            "No sensitivity results given (<code>--sensitivity DIR</code>, or a "
+            "<code>sensitivity/</code> directory in the results)."
+        )
     section("sensitivity", "Sensitivity", body)
 
     # failures
     if figs.failed:
-        (fig_dir / "error.txt").write_text("\n".join(f"{s}: {r}" for s, r, _ in figs.failed) + "\n\n"
-                                           + "\n".join(t for _, _, t in figs.failed))
+        (fig_dir / "error.txt").write_text(
+            "\n".join(f"{s}: {r}" for s, r, _ in figs.failed) + "\n\n" + "\n".join(t for _, _, t in figs.failed)
+        )
     return results, failed, notes, manifest, sections, figs
 
 
 def _page(root, manifest, results, failed, notes, sections, figs, *, root_label) -> str:
     title = f"steerfeel report: {root.absolute().name}"
-    top = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-           f"<meta name='viewport' content='width=device-width, initial-scale=1'><title>{_e(title)}</title>"
-           f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>",
-           f"<p>Identification of the neuromuscular LQG driver model by the procedure of {_PAPER}: tables and "
-           f"figures of the cohort fit in <code>{_e(root_label)}</code>.</p>",
-           _meta(root, manifest, results, root_label=root_label)]
+    top = [
+        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f"<meta name='viewport' content='width=device-width, initial-scale=1'><title>{_e(title)}</title>"
+        f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>",
+        f"<p>Identification of the neuromuscular LQG driver model by the procedure of {_PAPER}: tables and "
+        f"figures of the cohort fit in <code>{_e(root_label)}</code>.</p>",
+        _meta(root, manifest, results, root_label=root_label),
+    ]
     nav = [("notes", "Notes")] + [(sid, t) for sid, t, _ in sections]
     top.append("<nav><ul>" + "".join(f"<li><a href='#{sid}'>{_e(t)}</a></li>" for sid, t in nav) + "</ul></nav>")
     top.append("<section id='notes'><h2>Notes</h2>")
     if figs.failed:
-        top.append("<div class='fail'><b>Figures that could not be made</b> (the others are complete; tracebacks in "
-                   "<code>figures/error.txt</code>):<ul>" + "".join(f"<li><code>{_e(s)}</code>: {_e(r)}</li>"
-                                                                   for s, r, _ in figs.failed) + "</ul></div>")
+        top.append(
+            "<div class='fail'><b>Figures that could not be made</b> (the others are complete; tracebacks in "
+            "<code>figures/error.txt</code>):<ul>"
+            + "".join(f"<li><code>{_e(s)}</code>: {_e(r)}</li>" for s, r, _ in figs.failed)
+            + "</ul></div>"
+        )
     real_failed = {d: m for d, m in failed.items() if d not in results}
     if real_failed:
-        top.append("<div class='fail'><b>Failed drivers</b> (no results):<ul>" + "".join(
-            f"<li>{_e(d)}: {_e(m)}</li>" for d, m in sorted(real_failed.items())) + "</ul></div>")
+        top.append(
+            "<div class='fail'><b>Failed drivers</b> (no results):<ul>"
+            + "".join(f"<li>{_e(d)}: {_e(m)}</li>" for d, m in sorted(real_failed.items()))
+            + "</ul></div>"
+        )
     if notes:
         top.append("<div class='warn'><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul></div>")
     if not (figs.failed or real_failed or notes):
@@ -937,6 +1186,7 @@ def _page(root, manifest, results, failed, notes, sections, figs, *, root_label)
 
 # -- atomic output ----------------------------------------------------------------------------------------------
 
+
 def _check_target(out: Path, root: Path):
     out_abs, root_abs = out.absolute().resolve(), root.absolute().resolve()
     if out_abs == root_abs or out_abs in root_abs.parents:
@@ -945,8 +1195,9 @@ def _check_target(out: Path, root: Path):
         if not out.is_dir():
             raise sf.SteerfeelError(f"--out {out}: exists and is not a directory")
         if any(out.iterdir()) and not (out / REPORT_MARKER).is_file():
-            raise sf.SteerfeelError(f"--out {out}: exists and is not a steerfeel report (no {REPORT_MARKER}); "
-                                    f"choose another --out")
+            raise sf.SteerfeelError(
+                f"--out {out}: exists and is not a steerfeel report (no {REPORT_MARKER}); choose another --out"
+            )
 
 
 def _relative_to(path: Path, out: Path) -> str:
@@ -1015,16 +1266,22 @@ def write_report(results_dir, out_dir, *, sensitivity_dir=None, workers: int = 1
             label = _relative_to(root, out)
             page = _page(root, manifest, results, failed, notes, sections, figs, root_label=label)
             (tmp / REPORT_PAGE).write_text(page, encoding="utf-8")
-            marker = {"steerfeel_version": sf.__version__, "results_dir": label,
-                      "sensitivity_dir": None if sensitivity_dir is None else _relative_to(Path(sensitivity_dir), out),
-                      "paths_relative_to": "the report directory",
-                      "drivers": list(results), "figures": list(figs.made),
-                      "failed_figures": {s: r for s, r, _ in figs.failed}, "failed_drivers": failed, "notes": notes,
-                      "sections": [sid for sid, _, _ in sections]}
-            (tmp / REPORT_MARKER).write_text(json.dumps(marker, indent=1, allow_nan=True) + "\n",
-                                             encoding="utf-8")
+            marker = {
+                "steerfeel_version": sf.__version__,
+                "results_dir": label,
+                "sensitivity_dir": None if sensitivity_dir is None else _relative_to(Path(sensitivity_dir), out),
+                "paths_relative_to": "the report directory",
+                "drivers": list(results),
+                "figures": list(figs.made),
+                "failed_figures": {s: r for s, r, _ in figs.failed},
+                "failed_drivers": failed,
+                "notes": notes,
+                "sections": [sid for sid, _, _ in sections],
+            }
+            (tmp / REPORT_MARKER).write_text(json.dumps(marker, indent=1, allow_nan=True) + "\n", encoding="utf-8")
         except OSError as exc:
-            raise sf.SteerfeelError(f"--out {out}: cannot write the report "
-                                    f"({exc.strerror or type(exc).__name__})") from None
+            raise sf.SteerfeelError(
+                f"--out {out}: cannot write the report ({exc.strerror or type(exc).__name__})"
+            ) from None
         _check_target(out, root)  # it may have changed meanwhile
     return out / REPORT_PAGE

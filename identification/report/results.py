@@ -29,15 +29,25 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.files import atomic_write_text
+from identification.fit.objective import identification_window, record_inputs, trial_for_record
 from identification.report.figures import AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf
+from steerfeel.files import atomic_write_text
 from steerfeel.plots.time_history import save_figure
 
-from identification.fit.objective import identification_window, record_inputs, trial_for_record
-
-__all__ = ["FIGURES_DIR", "MAX_TIME_HISTORY_DRIVERS", "LATEX_NAMES", "write_fit_figures", "time_history_drivers",
-           "fitted_trials", "time_history_figure", "safe_name", "parameter_rows", "result_frame", "latex_table",
-           "round_to_se"]
+__all__ = [
+    "FIGURES_DIR",
+    "MAX_TIME_HISTORY_DRIVERS",
+    "LATEX_NAMES",
+    "write_fit_figures",
+    "time_history_drivers",
+    "fitted_trials",
+    "time_history_figure",
+    "safe_name",
+    "parameter_rows",
+    "result_frame",
+    "latex_table",
+    "round_to_se",
+]
 
 FIGURES_DIR = "figures"
 """str: sub-directory of a fit directory holding its figures."""
@@ -49,15 +59,23 @@ the averaged driver and the first driver do."""
 _STATUS_TEXT = {"identified": "identified", "unseen": "unseen", "at_bound": "at bound"}
 
 LATEX_NAMES = {
-    "c_a": r"$c_\mathrm{a}$", "I_arm": r"$I_\mathrm{arm}$", "k_r": r"$k_\mathrm{r}$", "W": r"$W$",
-    "V_e": r"$V_\mathrm{e}$", "V_psi": r"$V_\psi$", "V_theta_a": r"$V_{\theta\mathrm{a}}$",
-    "q_e": r"$q_\mathrm{e}$", "t_s": r"$t_\mathrm{s}$", "tau_vi": r"$\tau_\mathrm{vi}$",
+    "c_a": r"$c_\mathrm{a}$",
+    "I_arm": r"$I_\mathrm{arm}$",
+    "k_r": r"$k_\mathrm{r}$",
+    "W": r"$W$",
+    "V_e": r"$V_\mathrm{e}$",
+    "V_psi": r"$V_\psi$",
+    "V_theta_a": r"$V_{\theta\mathrm{a}}$",
+    "q_e": r"$q_\mathrm{e}$",
+    "t_s": r"$t_\mathrm{s}$",
+    "tau_vi": r"$\tau_\mathrm{vi}$",
     "tau_theta_a": r"$\tau_{\theta\mathrm{a}}$",
 }
 """dict of str to str: the LaTeX symbol of each identified parameter, for tables."""
 
 
 # -- tables -------------------------------------------------------------------------------------------------
+
 
 def _as_dict(result) -> dict:
     return result.to_dict() if hasattr(result, "to_dict") else result
@@ -101,10 +119,17 @@ def parameter_rows(result, *, names=None) -> list:
     flags = getattr(result, "flags", None) if not isinstance(result, dict) else result.get("flags")
     se, crb, flags = se or {}, crb or {}, flags or {}
     rows = []
-    for name in (sf.IDENTIFIED if names is None else names):
-        rows.append({"name": name, "value": float(params[name]), "se": _float(se.get(name)),
-                     "crb": _float(crb.get(name)), "unit": sf.parameter_info(name)["unit"],
-                     "status": _status(flags, name)})
+    for name in sf.IDENTIFIED if names is None else names:
+        rows.append(
+            {
+                "name": name,
+                "value": float(params[name]),
+                "se": _float(se.get(name)),
+                "crb": _float(crb.get(name)),
+                "unit": sf.parameter_info(name)["unit"],
+                "status": _status(flags, name),
+            }
+        )
     return rows
 
 
@@ -124,9 +149,11 @@ def result_frame(result):
     except ImportError:
         raise sf.ParameterError("to_frame needs pandas, which is not installed: pip install pandas") from None
     rows = parameter_rows(result)
-    frame = pd.DataFrame([{k: v for k, v in r.items() if k != "name"} for r in rows],
-                         index=pd.Index([r["name"] for r in rows], name="parameter"),
-                         columns=["value", "se", "crb", "unit", "status"])
+    frame = pd.DataFrame(
+        [{k: v for k, v in r.items() if k != "name"} for r in rows],
+        index=pd.Index([r["name"] for r in rows], name="parameter"),
+        columns=["value", "se", "crb", "unit", "status"],
+    )
     return frame
 
 
@@ -183,19 +210,26 @@ def latex_table(result, *, names=None) -> str:
         Beginning with ``\begin{tabular}`` and ending with
         ``\end{tabular}``.
     """
-    lines = [r"\begin{tabular}{llrrl}", r"\toprule",
-             r"Parameter & Unit & Value & Standard error & Status \\", r"\midrule"]
+    lines = [
+        r"\begin{tabular}{llrrl}",
+        r"\toprule",
+        r"Parameter & Unit & Value & Standard error & Status \\",
+        r"\midrule",
+    ]
     for row in parameter_rows(result, names=names):
         value, se = round_to_se(row["value"], row["se"])
         name = LATEX_NAMES.get(row["name"], r"\texttt{" + row["name"].replace("_", r"\_") + "}")
         se_cell = "--" if se is None else rf"\num{{{se}}}"
-        lines.append(rf"{name} & {_latex_unit(row['unit'])} & \num{{{value}}} & {se_cell} & "
-                     rf"{_STATUS_TEXT[row['status']]} \\")
+        lines.append(
+            rf"{name} & {_latex_unit(row['unit'])} & \num{{{value}}} & {se_cell} & "
+            rf"{_STATUS_TEXT[row['status']]} \\"
+        )
     lines += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(lines) + "\n"
 
 
 # -- figures ------------------------------------------------------------------------------------------------
+
 
 def safe_name(driver: str) -> str:
     """``driver`` as a file-name stem: every run of characters other than letters, digits, ``_.-`` as ``_``."""
@@ -219,7 +253,7 @@ def time_history_drivers(results, records) -> list:
 def fitted_trials(result, driver_records) -> list:
     """The trials of ``driver_records`` (``trial -> record``) that the result dict's ``vaf`` covers (all if none)."""
     fitted = set()
-    for k in (result.get("vaf") or {}):
+    for k in result.get("vaf") or {}:
         try:
             fitted.add(int(k))
         except (TypeError, ValueError):
@@ -253,8 +287,9 @@ def time_history_figure(driver, result, record):
     trial = trial_for_record(record)
     model = sf.DriverModel(params, trial)
     if not model.is_stable:
-        raise sf.UnstableClosedLoop(f"driver {driver}: closed loop of the identified set is unstable in trial "
-                                    f"{record.metadata.get('trial')}")
+        raise sf.UnstableClosedLoop(
+            f"driver {driver}: closed loop of the identified set is unstable in trial {record.metadata.get('trial')}"
+        )
     sim = np.asarray(model.response(record_inputs(record, trial), outputs=("theta_sw",))["theta_sw"], float)
     windows = record.metadata.get("windows") or {}
     name = "validation" if "validation" in windows else None
@@ -315,8 +350,10 @@ def write_fit_figures(fit_dir, results, records=None) -> list:
     for driver in time_history_drivers(dicts, records):
         for n in fitted_trials(dicts[driver], records[driver]):
             record = records[driver][n]
-            attempt(f"timehistory_{safe_name(driver)}_trial{n}.png",
-                    lambda d=driver, rec=record: time_history_figure(d, dicts[d], rec))
+            attempt(
+                f"timehistory_{safe_name(driver)}_trial{n}.png",
+                lambda d=driver, rec=record: time_history_figure(d, dicts[d], rec),
+            )
     err = fig_dir / "error.txt"
     if errors:
         text = "\n".join(e[0] for e in errors) + "\n\n" + "\n".join(e[1] for e in errors)

@@ -71,6 +71,18 @@ def _outputs(d, outputs):
     return list(outputs)
 
 
+def _global_parts(result, outputs, method, caller):
+    """``(result dict, outputs to draw, parameter names)`` of a global result of ``method`` for ``caller``."""
+    d = _as_dict(result, "result")
+    if d.get("method") != method:
+        label = {"sobol": "a Sobol' result", "morris": "a Morris result"}[method]
+        raise DataError(f"{caller} needs {label}, got method {d.get('method')!r}")
+    outs = _outputs(d, outputs)
+    if not outs:
+        raise DataError("result: no outputs to plot")
+    return d, outs, list(d["names"])
+
+
 def _grid(n, fig, width=4.2, height=3.2):
     cols = min(n, 3)
     rows = math.ceil(n / cols)
@@ -106,13 +118,7 @@ def plot_sobol(result, *, outputs=None, fig=None) -> Figure:
         Each panel's title gives the output, the blocks used and, where some
         were left out or clipped, the unstable rule.
     """
-    d = _as_dict(result, "result")
-    if d.get("method") != "sobol":
-        raise DataError(f"plot_sobol needs a Sobol' result, got method {d.get('method')!r}")
-    outs = _outputs(d, outputs)
-    if not outs:
-        raise DataError("result: no outputs to plot")
-    names = list(d["names"])
+    d, outs, names = _global_parts(result, outputs, "sobol", "plot_sobol")
     fig, axes = _grid(len(outs), fig, width=max(4.2, 0.55 * len(names) + 1.5))
     x = np.arange(len(names), dtype=float)
     conf = d.get("settings", {}).get("conf_level", 0.95)
@@ -120,8 +126,16 @@ def plot_sobol(result, *, outputs=None, fig=None) -> Figure:
         ind = d["indices"][o]
         for key, dx, colour in (("S1", -0.2, "tab:blue"), ("ST", 0.2, "tab:orange")):
             v, c = _arr(ind[key]), _arr(ind[f"{key}_conf"])
-            a.bar(x + dx, np.nan_to_num(v), width=0.4, color=colour, label=key, yerr=np.nan_to_num(c), capsize=3,
-                  error_kw={"elinewidth": 1.0})
+            a.bar(
+                x + dx,
+                np.nan_to_num(v),
+                width=0.4,
+                color=colour,
+                label=key,
+                yerr=np.nan_to_num(c),
+                capsize=3,
+                error_kw={"elinewidth": 1.0},
+            )
         a.axhline(0.0, color="k", linewidth=0.6)
         a.set_xticks(x)
         a.set_xticklabels(names, rotation=45, ha="right")
@@ -153,24 +167,27 @@ def plot_morris(result, *, outputs=None, fig=None) -> Figure:
         The dashed line ``sigma = mu*`` separates mostly linear/additive
         effects (below) from non-linear or interacting ones (above) [4]_.
     """
-    d = _as_dict(result, "result")
-    if d.get("method") != "morris":
-        raise DataError(f"plot_morris needs a Morris result, got method {d.get('method')!r}")
-    outs = _outputs(d, outputs)
-    if not outs:
-        raise DataError("result: no outputs to plot")
-    names = list(d["names"])
+    d, outs, names = _global_parts(result, outputs, "morris", "plot_morris")
     fig, axes = _grid(len(outs), fig)
     for a, o in zip(axes, outs):
         ind = d["indices"][o]
         mu, conf, sig = _arr(ind["mu_star"]), _arr(ind["mu_star_conf"]), _arr(ind["sigma"])
         keep = np.isfinite(mu) & np.isfinite(sig)
-        a.errorbar(mu[keep], sig[keep], xerr=np.nan_to_num(conf[keep]), fmt="o", color="tab:blue", ms=5,
-                   capsize=3, elinewidth=1.0)
+        a.errorbar(
+            mu[keep],
+            sig[keep],
+            xerr=np.nan_to_num(conf[keep]),
+            fmt="o",
+            color="tab:blue",
+            ms=5,
+            capsize=3,
+            elinewidth=1.0,
+        )
         for j in np.flatnonzero(keep):
             a.annotate(names[j], (mu[j], sig[j]), textcoords="offset points", xytext=(4, 3), fontsize=7)
-        top = max(float(np.nanmax(np.r_[mu[keep] + np.nan_to_num(conf[keep]), sig[keep]])) if keep.any() else 1.0,
-                  1e-300)
+        top = max(
+            float(np.nanmax(np.r_[mu[keep] + np.nan_to_num(conf[keep]), sig[keep]])) if keep.any() else 1.0, 1e-300
+        )
         a.plot([0, top * 1.05], [0, top * 1.05], "--", color="0.5", linewidth=0.8)
         a.set_xlim(0, top * 1.1)
         a.set_ylim(0, top * 1.1)
@@ -264,13 +281,21 @@ def plot_identifiability(result, *, fig=None, max_vectors=None) -> Figure:
     for i in range(V.shape[0]):
         for j in range(k):
             if abs(V[i, j]) >= 0.2:
-                bottom.text(j, i, f"{V[i, j]:+.2f}", ha="center", va="center", fontsize=7,
-                            color="white" if abs(V[i, j]) > 0.6 else "black")
+                bottom.text(
+                    j,
+                    i,
+                    f"{V[i, j]:+.2f}",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if abs(V[i, j]) > 0.6 else "black",
+                )
     bottom.set_xticks(x)
     bottom.set_xticklabels([str(i + 1) for i in x])
     bottom.set_yticks(np.arange(len(names)))
-    bottom.set_yticklabels([f"{n} ({'log' if str(d['normalisation'][n]) == 'log' else 'w'})" for n in names],
-                           fontsize=8)
+    bottom.set_yticklabels(
+        [f"{n} ({'log' if str(d['normalisation'][n]) == 'log' else 'w'})" for n in names], fontsize=8
+    )
     bottom.set_xlabel("eigenvector (rank)")
     fig.colorbar(im, ax=bottom, shrink=0.8, label="weight")
     return fig

@@ -48,15 +48,27 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
-from steerfeel.files import atomic_write_text, csv_text
-
 from identification.fit.data import AVERAGED
 from identification.fit.procedure import IdentificationResult
 from identification.report.results import LATEX_NAMES, parameter_rows, round_to_se
+from steerfeel.files import atomic_write_text, csv_text
 
-__all__ = ["FORMATS", "KINDS", "SETS", "LITERATURE_COLUMNS", "SNR_PARAMETERS", "load_results", "load_literature",
-           "parameter_table", "driver_table", "vaf_table", "snr_table", "write_tables", "experiment_line",
-           "input_files"]
+__all__ = [
+    "FORMATS",
+    "KINDS",
+    "SETS",
+    "LITERATURE_COLUMNS",
+    "SNR_PARAMETERS",
+    "load_results",
+    "load_literature",
+    "parameter_table",
+    "driver_table",
+    "vaf_table",
+    "snr_table",
+    "write_tables",
+    "experiment_line",
+    "input_files",
+]
 
 FORMATS = ("latex", "markdown", "csv")
 """tuple of str: the table formats (``--format``)."""
@@ -72,19 +84,28 @@ SNR_PARAMETERS = ("SNR_W", "SNR_e", "SNR_psi", "SNR_theta_a")
 
 _EXTENSIONS = {"latex": ".tex", "markdown": ".md", "csv": ".csv"}
 _STD_OF = dict(zip(SNR_PARAMETERS, ("W", "V_e", "V_psi", "V_theta_a")))
-_SNR_LATEX = {"SNR_W": r"$\mathrm{SNR}_W$", "SNR_e": r"$\mathrm{SNR}_\mathrm{e}$",
-              "SNR_psi": r"$\mathrm{SNR}_\psi$", "SNR_theta_a": r"$\mathrm{SNR}_{\theta\mathrm{a}}$"}
+_SNR_LATEX = {
+    "SNR_W": r"$\mathrm{SNR}_W$",
+    "SNR_e": r"$\mathrm{SNR}_\mathrm{e}$",
+    "SNR_psi": r"$\mathrm{SNR}_\psi$",
+    "SNR_theta_a": r"$\mathrm{SNR}_{\theta\mathrm{a}}$",
+}
 _MARK = {"unseen": "u", "at_bound": "b", "fixed": "f"}
 _MD_MARK = {"unseen": "ᵘ", "at_bound": "ᵇ", "fixed": "ᶠ"}
-_MARK_TEXT = {"unseen": "unseen (kept, not identified)", "at_bound": "at a search bound",
-              "fixed": "fixed in this fit"}
-_VAF_KEYS = (("bj_vaf_identification", "BJ"), ("vaf_identification", "single"),
-             ("per_trial_vaf_identification", "per-trial"), ("vaf_validation", "single, val."),
-             ("per_trial_vaf_validation", "per-trial, val."), ("bj_vaf_validation", "BJ, val."))
+_MARK_TEXT = {"unseen": "unseen (kept, not identified)", "at_bound": "at a search bound", "fixed": "fixed in this fit"}
+_VAF_KEYS = (
+    ("bj_vaf_identification", "BJ"),
+    ("vaf_identification", "single"),
+    ("per_trial_vaf_identification", "per-trial"),
+    ("vaf_validation", "single, val."),
+    ("per_trial_vaf_validation", "per-trial, val."),
+    ("bj_vaf_validation", "BJ, val."),
+)
 _DASH = ("--", "--")
 
 
 # -- loading ------------------------------------------------------------------------------------------------
+
 
 def _driver_key(driver: str):
     natural = tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", str(driver)))
@@ -175,8 +196,9 @@ def experiment_line(results, *, fmt: str) -> str:
     for res in results.values():
         e = res.experiment or {"name": sf.DEFAULT_EXPERIMENT, "hash": sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT].hash}
         seen.setdefault((e.get("name"), str(e.get("hash"))[:12]), []).append(res.driver)
-    text = "; ".join(f"{name} ({digest})" + (f" for {', '.join(ds)}" if len(seen) > 1 else "")
-                     for (name, digest), ds in seen.items())
+    text = "; ".join(
+        f"{name} ({digest})" + (f" for {', '.join(ds)}" if len(seen) > 1 else "") for (name, digest), ds in seen.items()
+    )
     return {"latex": f"% experiment: {text}\n", "markdown": f"Experiment: {text}\n\n", "csv": ""}[fmt]
 
 
@@ -251,8 +273,9 @@ def load_literature(path=None) -> list:
     columns = [c.strip() for c in (reader.fieldnames or [])]
     missing = [c for c in LITERATURE_COLUMNS if c not in columns]
     if missing:
-        raise sf.DataError(f"literature file {where}: missing column '{missing[0]}' "
-                           f"(need {', '.join(LITERATURE_COLUMNS)})")
+        raise sf.DataError(
+            f"literature file {where}: missing column '{missing[0]}' (need {', '.join(LITERATURE_COLUMNS)})"
+        )
     rows = []
     for raw in reader:
         line = reader.line_num
@@ -264,8 +287,9 @@ def load_literature(path=None) -> list:
         if unit is None:
             raise sf.DataError(f"{where} line {line}: unknown parameter '{name}'")
         if " ".join(cells["unit"].split()) != unit:
-            raise sf.DataError(f"{where} line {line}: unit '{cells['unit']}' of {name} is not steerfeel's "
-                               f"SI unit '{unit}'")
+            raise sf.DataError(
+                f"{where} line {line}: unit '{cells['unit']}' of {name} is not steerfeel's SI unit '{unit}'"
+            )
         if not cells["citation"]:
             raise sf.DataError(f"{where} line {line}: empty 'citation' (every row must cite its source)")
         row = {"parameter": name, "unit": unit, "source": cells["source"], "citation": cells["citation"]}
@@ -285,6 +309,7 @@ def _literature_rows(literature) -> list:
 
 # -- formatting helpers -------------------------------------------------------------------------------------
 
+
 def _check_fmt(fmt):
     if fmt not in FORMATS:
         raise sf.ParameterError(f"--format: unknown table format {fmt!r} (known: {', '.join(FORMATS)})")
@@ -295,9 +320,22 @@ def _check_sets(sets):
         raise sf.ParameterError(f"--sets: unknown parameter sets {sets!r} (known: {', '.join(SETS)})")
 
 
-_TEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-                "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-                "±": r"$\pm$", "–": "--", "≥": r"$\geq$", "≤": r"$\leq$"}
+_TEX_ESCAPES = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "±": r"$\pm$",
+    "–": "--",
+    "≥": r"$\geq$",
+    "≤": r"$\leq$",
+}
 
 
 def _tex(text) -> str:
@@ -376,8 +414,7 @@ def _render(fmt, header, rows, notes, align, *, units=None):
     md_align = {"l": ":---", "r": "---:", "c": ":---:"}
     if units is not None:
         header = [h if u is None else (h[0], f"{h[1]} [{u[1]}]") for h, u in zip(header, units)]
-    lines = ["| " + " | ".join(h[1] for h in header) + " |",
-             "| " + " | ".join(md_align[a] for a in align) + " |"]
+    lines = ["| " + " | ".join(h[1] for h in header) + " |", "| " + " | ".join(md_align[a] for a in align) + " |"]
     lines += ["| " + " | ".join(c[1] for c in row) + " |" for row in rows]
     if notes:
         lines.append("")
@@ -395,6 +432,7 @@ def _note(latex, markdown=None):
 
 
 # -- parameter sets -----------------------------------------------------------------------------------------
+
 
 def _as_float(x):
     try:
@@ -426,14 +464,28 @@ def _entries(result, sets) -> dict:
     for name in SNR_PARAMETERS:
         value = (d["snr"] or {}).get(name)
         seen = value is not None and name not in unseen and _STD_OF[name] not in unseen
-        status = ("unseen" if not seen else "fixed" if name in fixed or _STD_OF[name] in fixed else
-                  "at_bound" if name in at_bound else "identified")
+        status = (
+            "unseen"
+            if not seen
+            else "fixed"
+            if name in fixed or _STD_OF[name] in fixed
+            else "at_bound"
+            if name in at_bound
+            else "identified"
+        )
         out[name] = {"value": _as_float(value), "se": _as_float(se.get(name)), "status": status}
     for name in sf.IDENTIFIED:
         if name in _STD_OF.values() or name not in first:
             continue
-        status = ("unseen" if name in unseen else "fixed" if name in fixed else
-                  "at_bound" if name in at_bound else "identified")
+        status = (
+            "unseen"
+            if name in unseen
+            else "fixed"
+            if name in fixed
+            else "at_bound"
+            if name in at_bound
+            else "identified"
+        )
         out[name] = {"value": _as_float(first[name]), "se": _as_float(se.get(name)), "status": status}
     return out
 
@@ -449,11 +501,15 @@ def _unit(name):
 
 
 def _set_text(sets):
-    return ("single parameter sets of the four-step procedure, all trials" if sets == "single" else
-            "SNR re-identification (section 5 of Niu & Cole 2024)")
+    return (
+        "single parameter sets of the four-step procedure, all trials"
+        if sets == "single"
+        else "SNR re-identification (section 5 of Niu & Cole 2024)"
+    )
 
 
 # -- parameter table (Table 3 layout) -----------------------------------------------------------------------
+
 
 def _summary(results, sets):
     """Per parameter: n, mean, std, se of the mean over the individual drivers, and the averaged driver's entry."""
@@ -476,9 +532,20 @@ def _summary(results, sets):
         if n >= 2 and std <= 16 * np.finfo(float).eps * max(abs(v) for v in values):
             std = 0.0  # equal values: rounding noise of the mean, not a spread
         avg = entries.get(AVERAGED, {}).get(name) if AVERAGED in results else None
-        out.append({"parameter": name, "unit": _unit(name), "n": n, "n_drivers": len(with_set),
-                    "n_unseen": n_unseen, "n_at_bound": n_bound, "mean": mean, "std": std,
-                    "se_mean": std / math.sqrt(n) if n >= 2 else float("nan"), "averaged": avg})
+        out.append(
+            {
+                "parameter": name,
+                "unit": _unit(name),
+                "n": n,
+                "n_drivers": len(with_set),
+                "n_unseen": n_unseen,
+                "n_at_bound": n_bound,
+                "mean": mean,
+                "std": std,
+                "se_mean": std / math.sqrt(n) if n >= 2 else float("nan"),
+                "averaged": avg,
+            }
+        )
     return out
 
 
@@ -581,15 +648,38 @@ def parameter_table(results, *, fmt: str, literature=None, sets: str = "single")
         for row in summary:
             avg = row["averaged"] or {}
             lit = _literature_for(row["parameter"], lit_rows)
-            rows.append({**{k: row[k] for k in ("parameter", "unit", "n", "n_drivers", "n_unseen", "n_at_bound")},
-                         "mean": _nan_none(row["mean"]), "std": _nan_none(row["std"]),
-                         "se_mean": _nan_none(row["se_mean"]),
-                         "averaged": _nan_none(avg.get("value")), "averaged_se": _nan_none(avg.get("se")),
-                         "averaged_status": avg.get("status", ""),
-                         "literature": _literature_cell(lit)[1] if lit else "",
-                         "citations": ";".join(str(r["citation"]) for r in lit)})
-        return _csv_text(["parameter", "unit", "n", "n_drivers", "n_unseen", "n_at_bound", "mean", "std", "se_mean",
-                          "averaged", "averaged_se", "averaged_status", "literature", "citations"], rows)
+            rows.append(
+                {
+                    **{k: row[k] for k in ("parameter", "unit", "n", "n_drivers", "n_unseen", "n_at_bound")},
+                    "mean": _nan_none(row["mean"]),
+                    "std": _nan_none(row["std"]),
+                    "se_mean": _nan_none(row["se_mean"]),
+                    "averaged": _nan_none(avg.get("value")),
+                    "averaged_se": _nan_none(avg.get("se")),
+                    "averaged_status": avg.get("status", ""),
+                    "literature": _literature_cell(lit)[1] if lit else "",
+                    "citations": ";".join(str(r["citation"]) for r in lit),
+                }
+            )
+        return _csv_text(
+            [
+                "parameter",
+                "unit",
+                "n",
+                "n_drivers",
+                "n_unseen",
+                "n_at_bound",
+                "mean",
+                "std",
+                "se_mean",
+                "averaged",
+                "averaged_se",
+                "averaged_status",
+                "literature",
+                "citations",
+            ],
+            rows,
+        )
     header = [_text("Parameter"), _text("Unit"), ("$n$", "n"), _text("Mean"), _text("Std")]
     align = "llrrr"
     if has_avg:
@@ -600,8 +690,7 @@ def parameter_table(results, *, fmt: str, literature=None, sets: str = "single")
         align += "l"
     body = []
     for row in summary:
-        cells = [_name_cell(row["parameter"]), _unit_cell(row["unit"]), _num(str(row["n"])),
-                 *_mean_std_cells(row)]
+        cells = [_name_cell(row["parameter"]), _unit_cell(row["unit"]), _num(str(row["n"])), *_mean_std_cells(row)]
         if has_avg:
             avg = row["averaged"]
             cells.append(_DASH if avg is None else _value_se_cell(avg["value"], avg["se"], avg["status"]))
@@ -613,22 +702,27 @@ def parameter_table(results, *, fmt: str, literature=None, sets: str = "single")
     mark_md = f"{_MD_MARK['at_bound']} on Mean: at least one driver's estimate at a search bound (kept)"
     avg_marks = [m for m in _MARK if any((r["averaged"] or {}).get("status") == m for r in summary)]
     if has_avg and avg_marks:
-        mark_tex += "; on the averaged driver: " + "; ".join(rf"$^\mathrm{{{_MARK[m]}}}$ {_MARK_TEXT[m]}"
-                                                               for m in avg_marks)
+        mark_tex += "; on the averaged driver: " + "; ".join(
+            rf"$^\mathrm{{{_MARK[m]}}}$ {_MARK_TEXT[m]}" for m in avg_marks
+        )
         mark_md += "; on the averaged driver: " + "; ".join(f"{_MD_MARK[m]} {_MARK_TEXT[m]}" for m in avg_marks)
-    text = (f"Parameter sets: {_set_text(sets)}. Mean and Std: sample mean and standard deviation (ddof = 1) over "
-            f"the n of the {n_ind} individual drivers whose estimate is not flagged unseen"
-            + (" (nor fixed or poorly identified)" if sets == "snr" else "")
-            + "; flagged estimates are left out, estimates at a search bound are kept. The averaged driver "
-              "is not part of the mean and std. Mean and Std are rounded to 2 significant figures of "
-              "Std/sqrt(n), the averaged driver's value to 2 of its standard error (4 significant figures where "
-              "there is no uncertainty).")
+    text = (
+        f"Parameter sets: {_set_text(sets)}. Mean and Std: sample mean and standard deviation (ddof = 1) over "
+        f"the n of the {n_ind} individual drivers whose estimate is not flagged unseen"
+        + (" (nor fixed or poorly identified)" if sets == "snr" else "")
+        + "; flagged estimates are left out, estimates at a search bound are kept. The averaged driver "
+        "is not part of the mean and std. Mean and Std are rounded to 2 significant figures of "
+        "Std/sqrt(n), the averaged driver's value to 2 of its standard error (4 significant figures where "
+        "there is no uncertainty)."
+    )
     notes = [_note(_tex(text), text)]
     notes.append(_note(mark_tex + ".", mark_md + "."))
     if lit_rows:
-        lit_text = ("Literature: values or ranges of the literature file with their citation keys (the shipped "
-                    "file: the works section 5 of Niu & Cole 2024 compares with); a citation without numbers "
-                    "means the values are in the cited work, not in the file.")
+        lit_text = (
+            "Literature: values or ranges of the literature file with their citation keys (the shipped "
+            "file: the works section 5 of Niu & Cole 2024 compares with); a citation without numbers "
+            "means the values are in the cited work, not in the file."
+        )
         notes.append(_note(_tex(lit_text), lit_text))
     return _render(fmt, header, body, notes, align)
 
@@ -641,6 +735,7 @@ def _nan_none(x):
 
 
 # -- per-driver table ---------------------------------------------------------------------------------------
+
 
 def driver_table(results, *, fmt: str, sets: str = "single") -> str:
     """Every driver's parameter set: value ± standard error with status marks.
@@ -675,9 +770,19 @@ def driver_table(results, *, fmt: str, sets: str = "single") -> str:
     missing = [d for d in results if not entries[d]]
     names = _names(sets)
     if fmt == "csv":
-        rows = [{"driver": d, "parameter": n, "unit": _unit(n), "value": _nan_none(entries[d][n]["value"]),
-                 "se": _nan_none(entries[d][n]["se"]), "status": entries[d][n]["status"]}
-                for d in drivers for n in names if n in entries[d]]
+        rows = [
+            {
+                "driver": d,
+                "parameter": n,
+                "unit": _unit(n),
+                "value": _nan_none(entries[d][n]["value"]),
+                "se": _nan_none(entries[d][n]["se"]),
+                "status": entries[d][n]["status"],
+            }
+            for d in drivers
+            for n in names
+            if n in entries[d]
+        ]
         return _csv_text(["driver", "parameter", "unit", "value", "se", "status"], rows)
     if not drivers:
         t = f"No result has {_set_text(sets)}."
@@ -691,11 +796,17 @@ def driver_table(results, *, fmt: str, sets: str = "single") -> str:
             e = entries[d].get(n)
             cells.append(_DASH if e is None else _value_se_cell(e["value"], e["se"], e["status"]))
         body.append(cells)
-    text = (f"Parameter sets: {_set_text(sets)}. Value ± standard error, rounded to 2 significant figures of "
-            "the standard error (4 significant figures, no ±, where there is none).")
-    notes = [_note(_tex(text), text),
-             _note("; ".join(rf"$^\mathrm{{{_MARK[m]}}}$ {_MARK_TEXT[m]}" for m in _MARK) + ".",
-                   "; ".join(f"{_MD_MARK[m]} {_MARK_TEXT[m]}" for m in _MARK) + ".")]
+    text = (
+        f"Parameter sets: {_set_text(sets)}. Value ± standard error, rounded to 2 significant figures of "
+        "the standard error (4 significant figures, no ±, where there is none)."
+    )
+    notes = [
+        _note(_tex(text), text),
+        _note(
+            "; ".join(rf"$^\mathrm{{{_MARK[m]}}}$ {_MARK_TEXT[m]}" for m in _MARK) + ".",
+            "; ".join(f"{_MD_MARK[m]} {_MARK_TEXT[m]}" for m in _MARK) + ".",
+        ),
+    ]
     if missing:
         t = f"No such set for: {', '.join(missing)}."
         notes.append(_note(_tex(t), t))
@@ -703,6 +814,7 @@ def driver_table(results, *, fmt: str, sets: str = "single") -> str:
 
 
 # -- VAF table ----------------------------------------------------------------------------------------------
+
 
 def _vaf_rows(results):
     out = []
@@ -756,19 +868,28 @@ def vaf_table(results, *, fmt: str) -> str:
         out = []
         for d, n, r in rows:
             unstable = [k for k, _ in keys if k in r and r[k] is None]
-            out.append({"driver": d, "trial": n, **{k: _nan_none(r.get(k)) for k, _ in keys},
-                        "notes": ("unstable: " + " ".join(unstable)) if unstable else ""})
+            out.append(
+                {
+                    "driver": d,
+                    "trial": n,
+                    **{k: _nan_none(r.get(k)) for k, _ in keys},
+                    "notes": ("unstable: " + " ".join(unstable)) if unstable else "",
+                }
+            )
         return _csv_text(["driver", "trial"] + [k for k, _ in keys] + ["notes"], out)
     header = [_text("Driver"), _text("Trial")] + [_text(label) for _, label in keys]
     body = [[_text(d), _num(str(n))] + [_vaf_cell(r, k) for k, _ in keys] for d, n, r in rows]
-    text = ("VAF [%] (eq. 4 of Niu & Cole 2024) of the handwheel angle, to 0.1 %, on the identification window "
-            "and (val.) on the validation window: BJ, the Box-Jenkins model (the upper bound); single, the single "
-            "parameter set of all trials; per-trial, the trial's own set. unstable: the set's closed loop is "
-            "unstable in that trial; -- : not available.")
+    text = (
+        "VAF [%] (eq. 4 of Niu & Cole 2024) of the handwheel angle, to 0.1 %, on the identification window "
+        "and (val.) on the validation window: BJ, the Box-Jenkins model (the upper bound); single, the single "
+        "parameter set of all trials; per-trial, the trial's own set. unstable: the set's closed loop is "
+        "unstable in that trial; -- : not available."
+    )
     return _render(fmt, header, body, [_note(_tex(text), text)], "lr" + "r" * len(keys))
 
 
 # -- SNR table ----------------------------------------------------------------------------------------------
+
 
 def snr_table(results, *, fmt: str) -> str:
     """The SNR parameters of section 5 of [1]_ (eq. 5) per driver, with their VAF.
@@ -834,21 +955,28 @@ def snr_table(results, *, fmt: str) -> str:
     header += [(rf"VAF {n}", f"VAF {n}") for n in trials] + [(rf"VAF {n}, val.", f"VAF {n}, val.") for n in trials]
     body = []
     for d in with_snr:
-        cells = [_text(d)] + [_value_se_cell(entries[d][s]["value"], entries[d][s]["se"], entries[d][s]["status"])
-                              for s in SNR_PARAMETERS]
+        cells = [_text(d)] + [
+            _value_se_cell(entries[d][s]["value"], entries[d][s]["se"], entries[d][s]["status"]) for s in SNR_PARAMETERS
+        ]
         vaf = {int(k): v for k, v in (results[d].snr.get("vaf") or {}).items()}
         cells += [_vaf_cell(vaf.get(n), "vaf_identification") for n in trials]
         cells += [_vaf_cell(vaf.get(n), "vaf_validation") for n in trials]
         body.append(cells)
-    text = ("SNR parameters [-] (eq. 5 of Niu & Cole 2024: SNR_W = RMS(T_a)/W, SNR_e = RMS(e)/V_e, "
-            "SNR_psi = RMS(psi)/V_psi, SNR_theta_a = RMS(theta_a)/V_theta_a), value ± standard error rounded to 2 "
-            "significant figures of it; VAF [%] of the SNR set per trial, identification and validation (val.) "
-            "windows, to 0.1 %.")
-    notes = [_note(_tex(text), text),
-             _note("; ".join(rf"$^\mathrm{{{_MARK[m]}}}$ {_MARK_TEXT[m]}" for m in _MARK) +
-                   " (unseen: the noise std is kept, no shared SNR).",
-                   "; ".join(f"{_MD_MARK[m]} {_MARK_TEXT[m]}" for m in _MARK) +
-                   " (unseen: the noise std is kept, no shared SNR).")]
+    text = (
+        "SNR parameters [-] (eq. 5 of Niu & Cole 2024: SNR_W = RMS(T_a)/W, SNR_e = RMS(e)/V_e, "
+        "SNR_psi = RMS(psi)/V_psi, SNR_theta_a = RMS(theta_a)/V_theta_a), value ± standard error rounded to 2 "
+        "significant figures of it; VAF [%] of the SNR set per trial, identification and validation (val.) "
+        "windows, to 0.1 %."
+    )
+    notes = [
+        _note(_tex(text), text),
+        _note(
+            "; ".join(rf"$^\mathrm{{{_MARK[m]}}}$ {_MARK_TEXT[m]}" for m in _MARK)
+            + " (unseen: the noise std is kept, no shared SNR).",
+            "; ".join(f"{_MD_MARK[m]} {_MARK_TEXT[m]}" for m in _MARK)
+            + " (unseen: the noise std is kept, no shared SNR).",
+        ),
+    ]
     if failed:
         t = "SNR re-identification failed for: " + "; ".join(f"{d} ({m})" for d, m in failed.items()) + "."
         notes.append(_note(_tex(t), t))
@@ -856,6 +984,7 @@ def snr_table(results, *, fmt: str) -> str:
 
 
 # -- writing ------------------------------------------------------------------------------------------------
+
 
 def write_tables(results, out_dir, *, literature=None) -> list:
     """Write every table in every format to ``out_dir`` (created if missing).
@@ -882,12 +1011,16 @@ def write_tables(results, out_dir, *, literature=None) -> list:
     lit_rows = _literature_rows(literature)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    makers = [("parameters", lambda f: parameter_table(results, fmt=f, literature=lit_rows)),
-              ("drivers", lambda f: driver_table(results, fmt=f)),
-              ("vaf", lambda f: vaf_table(results, fmt=f))]
+    makers = [
+        ("parameters", lambda f: parameter_table(results, fmt=f, literature=lit_rows)),
+        ("drivers", lambda f: driver_table(results, fmt=f)),
+        ("vaf", lambda f: vaf_table(results, fmt=f)),
+    ]
     if any(_snr_available(r) for r in results.values()):
-        makers += [("parameters_snr", lambda f: parameter_table(results, fmt=f, literature=lit_rows, sets="snr")),
-                   ("snr", lambda f: snr_table(results, fmt=f))]
+        makers += [
+            ("parameters_snr", lambda f: parameter_table(results, fmt=f, literature=lit_rows, sets="snr")),
+            ("snr", lambda f: snr_table(results, fmt=f)),
+        ]
     written = []
     for stem, make in makers:
         for fmt in FORMATS:

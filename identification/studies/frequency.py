@@ -71,11 +71,26 @@ import numpy as np
 import scipy.stats
 
 import steerfeel as sf
-from steerfeel.frequency import (BandValues, FrequencyBand, FrequencyResponse, closed_loop_response,
-                                 driver_response, frequency_grid)
+from steerfeel.frequency import (
+    BandValues,
+    FrequencyBand,
+    FrequencyResponse,
+    closed_loop_response,
+    driver_response,
+    frequency_grid,
+)
 
-__all__ = ["ParameterCovariance", "parameter_covariance", "band_from_covariance", "response_band",
-           "box_jenkins_response", "bj_summary_response", "frequency_views", "DEFAULT_KEYS", "METHODS"]
+__all__ = [
+    "ParameterCovariance",
+    "parameter_covariance",
+    "band_from_covariance",
+    "response_band",
+    "box_jenkins_response",
+    "bj_summary_response",
+    "frequency_views",
+    "DEFAULT_KEYS",
+    "METHODS",
+]
 
 DEFAULT_KEYS = {"closed_loop": ("theta_sw/r", "theta_sw/T_d"), "driver": ("theta_sw/e", "theta_sw/psi")}
 """dict: transfers a band covers by default, per kind of response."""
@@ -112,7 +127,7 @@ class ParameterCovariance:
     notes: tuple = ()
 
     @classmethod
-    def from_se(cls, params, se, *, correlation=None, notes=()) -> "ParameterCovariance":
+    def from_se(cls, params, se, *, correlation=None, notes=()) -> ParameterCovariance:
         """Build from standard errors and (optionally) a correlation matrix.
 
         Parameters
@@ -158,8 +173,9 @@ class ParameterCovariance:
                         corr[i, j] = v if math.isfinite(v) else 0.0
             outside = [n for n in names if n not in cn]
             if outside:
-                notes.append(f"not in the correlation matrix, taken as uncorrelated with the others: "
-                             f"{', '.join(outside)}")
+                notes.append(
+                    f"not in the correlation matrix, taken as uncorrelated with the others: {', '.join(outside)}"
+                )
         else:
             notes.append("no correlation matrix: parameters taken as uncorrelated")
         cov = corr * np.outer(sd, sd)
@@ -167,10 +183,11 @@ class ParameterCovariance:
         log = tuple(sf.parameter_info(n).get("transform") == "log" for n in names)
         return cls(names=tuple(names), values=values, covariance=0.5 * (cov + cov.T), log=log, notes=tuple(notes))
 
-    def scaled(self, factor: float) -> "ParameterCovariance":
+    def scaled(self, factor: float) -> ParameterCovariance:
         """The same estimate with every standard error multiplied by ``factor``."""
-        return ParameterCovariance(names=self.names, values=self.values, covariance=self.covariance * factor**2,
-                                   log=self.log, notes=self.notes)
+        return ParameterCovariance(
+            names=self.names, values=self.values, covariance=self.covariance * factor**2, log=self.log, notes=self.notes
+        )
 
     def coordinate_covariance(self) -> np.ndarray:
         """Covariance in the propagation coordinates (``log x`` or ``x``), to first order."""
@@ -202,8 +219,9 @@ def parameter_covariance(result, *, parameter_set="single", trial=None, exclude=
         notes = []
     elif parameter_set == "per_trial":
         if trial not in result.per_trial:
-            raise sf.ParameterError(f"driver {result.driver}: no per-trial set for trial {trial!r} "
-                                    f"(have: {sorted(result.per_trial)})")
+            raise sf.ParameterError(
+                f"driver {result.driver}: no per-trial set for trial {trial!r} (have: {sorted(result.per_trial)})"
+            )
         entry = result.per_trial[trial]
         params, se, corr = entry["params"], dict(entry["se"]), None
         notes = [f"per-trial set of trial {trial}: no correlations stored, covariance diagonal"]
@@ -277,9 +295,21 @@ def _keys(kind, keys):
     return keys
 
 
-def band_from_covariance(params, trial, covariance: ParameterCovariance, *, omega, kind="closed_loop", keys=None,
-                         method="monte_carlo", level=0.95, n_draws=200, seed=0, step=1e-3,
-                         engine=None) -> FrequencyBand:
+def band_from_covariance(
+    params,
+    trial,
+    covariance: ParameterCovariance,
+    *,
+    omega,
+    kind="closed_loop",
+    keys=None,
+    method="monte_carlo",
+    level=0.95,
+    n_draws=200,
+    seed=0,
+    step=1e-3,
+    engine=None,
+) -> FrequencyBand:
     """Uncertainty band of the model's frequency responses from a parameter covariance.
 
     Parameters
@@ -332,8 +362,9 @@ def band_from_covariance(params, trial, covariance: ParameterCovariance, *, omeg
         raise sf.ParameterError(f"level must be in (0, 1), got {level!r}")
     for name, value in zip(covariance.names, covariance.values):
         if not math.isclose(getattr(params, name), float(value), rel_tol=1e-12, abs_tol=0.0):
-            raise sf.ParameterError(f"covariance was built around {name} = {value!r}, but params has "
-                                    f"{getattr(params, name)!r}")
+            raise sf.ParameterError(
+                f"covariance was built around {name} = {value!r}, but params has {getattr(params, name)!r}"
+            )
     evaluator = _Responses(params, trial, omega, kind, keys)
     model = sf.DriverModel(params, trial)
     if not model.is_stable:
@@ -352,20 +383,35 @@ def band_from_covariance(params, trial, covariance: ParameterCovariance, *, omeg
         n_draws = int(n_draws)
         if n_draws < 2:
             raise sf.ParameterError(f"n_draws must be >= 2, got {n_draws!r}")
-        mag, ph, n_unstable, n_invalid, extra = _monte_carlo(evaluator, covariance, Sc, G0, level, n_draws,
-                                                             int(seed), runner)
+        mag, ph, n_unstable, n_invalid, extra = _monte_carlo(
+            evaluator, covariance, Sc, G0, level, n_draws, int(seed), runner
+        )
         notes += extra
         seed_out = int(seed)
     phase0 = {k: np.unwrap(np.angle(G0[i])) for i, k in enumerate(keys)}
-    nom = FrequencyResponse(omega=nominal.omega, outputs=tuple(dict.fromkeys(k.split("/")[0] for k in keys)),
-                            inputs=tuple(dict.fromkeys(k.split("/")[1] for k in keys)),
-                            values=_grid(nominal, keys), dt=trial.dt, system=nominal.system, trial=trial.number,
-                            n_unstable_poles=nominal.n_unstable_poles)
-    return FrequencyBand(nominal=nom,
-                         magnitude={k: BandValues(*mag[i]) for i, k in enumerate(keys)},
-                         phase={k: BandValues(*(phase0[k] + ph[i])) for i, k in enumerate(keys)},
-                         level=float(level), method=method, n_draws=n_draws, n_unstable=n_unstable,
-                         n_invalid=n_invalid, seed=seed_out, names=covariance.names, notes=tuple(notes))
+    nom = FrequencyResponse(
+        omega=nominal.omega,
+        outputs=tuple(dict.fromkeys(k.split("/")[0] for k in keys)),
+        inputs=tuple(dict.fromkeys(k.split("/")[1] for k in keys)),
+        values=_grid(nominal, keys),
+        dt=trial.dt,
+        system=nominal.system,
+        trial=trial.number,
+        n_unstable_poles=nominal.n_unstable_poles,
+    )
+    return FrequencyBand(
+        nominal=nom,
+        magnitude={k: BandValues(*mag[i]) for i, k in enumerate(keys)},
+        phase={k: BandValues(*(phase0[k] + ph[i])) for i, k in enumerate(keys)},
+        level=float(level),
+        method=method,
+        n_draws=n_draws,
+        n_unstable=n_unstable,
+        n_invalid=n_invalid,
+        seed=seed_out,
+        names=covariance.names,
+        notes=tuple(notes),
+    )
 
 
 def _grid(resp, keys):
@@ -400,8 +446,9 @@ def _delta(evaluator, cov, Sc, G0, level, step, runner):
             Jp[..., j] = sgn * np.angle(Gs / G0) / h[j]
             notes.append(f"{cov.names[j]}: one-sided difference (the other side is {sm if sp == 'ok' else sp})")
         else:
-            raise sf.UnstableClosedLoop(f"delta method: both neighbours of the estimate in '{cov.names[j]}' "
-                                        f"fail ({sp}, {sm})")
+            raise sf.UnstableClosedLoop(
+                f"delta method: both neighbours of the estimate in '{cov.names[j]}' fail ({sp}, {sm})"
+            )
     var_m = np.einsum("...i,ij,...j->...", Jm, Sc, Jm)
     var_p = np.einsum("...i,ij,...j->...", Jp, Sc, Jp)
     z = float(scipy.stats.norm.ppf(0.5 + level / 2.0))
@@ -410,11 +457,16 @@ def _delta(evaluator, cov, Sc, G0, level, step, runner):
     mag = np.stack([a0, a0 * np.exp(-z * sm_), a0 * np.exp(z * sm_)], axis=1)
     ph = np.stack([np.zeros_like(sp_), -z * sp_, z * sp_], axis=1)
     sd = np.sqrt(np.diag(Sc))
-    big = [f"{n} {100 * s:.0f} %" if lg else f"{n} {s:.3g}" for n, s, lg in zip(cov.names, sd, cov.log)
-           if (s > _LARGE_RELATIVE_SE if lg else s > _LARGE_RELATIVE_SE * abs(cov.values[cov.names.index(n)]))]
+    big = [
+        f"{n} {100 * s:.0f} %" if lg else f"{n} {s:.3g}"
+        for n, s, lg in zip(cov.names, sd, cov.log)
+        if (s > _LARGE_RELATIVE_SE if lg else s > _LARGE_RELATIVE_SE * abs(cov.values[cov.names.index(n)]))
+    ]
     if big:
-        notes.append("delta method with large relative standard errors (" + ", ".join(big) + "): the "
-                     "linearisation may misstate the band; method='monte_carlo' does not linearise")
+        notes.append(
+            "delta method with large relative standard errors (" + ", ".join(big) + "): the "
+            "linearisation may misstate the band; method='monte_carlo' does not linearise"
+        )
     return mag, ph, notes
 
 
@@ -429,8 +481,10 @@ def _monte_carlo(evaluator, cov, Sc, G0, level, n_draws, seed, runner):
     n_invalid = sum(s == "invalid" for s, _ in out)
     notes = []
     if n_unstable or n_invalid:
-        notes.append(f"{n_unstable} of {n_draws} draws unstable ({100 * n_unstable / n_draws:.1f} %), "
-                     f"{n_invalid} outside the parameter domain: left out of the band")
+        notes.append(
+            f"{n_unstable} of {n_draws} draws unstable ({100 * n_unstable / n_draws:.1f} %), "
+            f"{n_invalid} outside the parameter domain: left out of the band"
+        )
     lo_q, hi_q = 0.5 - level / 2.0, 0.5 + level / 2.0
     if not ok:
         notes.append("no stable draw: the band is undefined (NaN)")
@@ -447,9 +501,22 @@ def _monte_carlo(evaluator, cov, Sc, G0, level, n_draws, seed, runner):
     return mag, ph, n_unstable, n_invalid, notes
 
 
-def response_band(result, trial, *, omega, kind="closed_loop", keys=None, method="monte_carlo", level=0.95,
-                  n_draws=200, seed=0, step=1e-3, parameter_set="single", exclude=(),
-                  engine=None) -> FrequencyBand:
+def response_band(
+    result,
+    trial,
+    *,
+    omega,
+    kind="closed_loop",
+    keys=None,
+    method="monte_carlo",
+    level=0.95,
+    n_draws=200,
+    seed=0,
+    step=1e-3,
+    parameter_set="single",
+    exclude=(),
+    engine=None,
+) -> FrequencyBand:
     """Uncertainty band of an identified driver's frequency responses.
 
     :func:`parameter_covariance` of ``result`` (single set, or the
@@ -475,8 +542,20 @@ def response_band(result, trial, *, omega, kind="closed_loop", keys=None, method
     n = trial.number
     cov = parameter_covariance(result, parameter_set=parameter_set, trial=n, exclude=exclude)
     params = result.params if parameter_set == "single" else result.per_trial[n]["params"]
-    return band_from_covariance(params, trial, cov, omega=omega, kind=kind, keys=keys, method=method, level=level,
-                                n_draws=n_draws, seed=seed, step=step, engine=engine)
+    return band_from_covariance(
+        params,
+        trial,
+        cov,
+        omega=omega,
+        kind=kind,
+        keys=keys,
+        method=method,
+        level=level,
+        n_draws=n_draws,
+        seed=seed,
+        step=step,
+        engine=engine,
+    )
 
 
 # --------------------------------------------------------------------------- Box-Jenkins
@@ -528,8 +607,16 @@ def bj_summary_response(summary, *, omega, dt, trial=None) -> FrequencyResponse:
         den = np.polyval(f[::-1], q)
         vals.append(num / den)
     values = np.array(vals)[None, :, :]
-    return FrequencyResponse(omega=w, outputs=("theta_sw",), inputs=tuple(inputs), values=values, dt=float(dt),
-                             system="Box-Jenkins model", trial=trial, n_unstable_poles=0)
+    return FrequencyResponse(
+        omega=w,
+        outputs=("theta_sw",),
+        inputs=tuple(inputs),
+        values=values,
+        dt=float(dt),
+        system="Box-Jenkins model",
+        trial=trial,
+        n_unstable_poles=0,
+    )
 
 
 def box_jenkins_response(result, trial, *, omega) -> FrequencyResponse:
@@ -552,13 +639,24 @@ def box_jenkins_response(result, trial, *, omega) -> FrequencyResponse:
     trial = _as_trial(trial)
     summ = result.box_jenkins.get(trial.number)
     if summ is None:
-        raise sf.DataError(f"driver {result.driver}: no Box-Jenkins model of trial {trial.number} "
-                           f"(have: {sorted(result.box_jenkins)})")
+        raise sf.DataError(
+            f"driver {result.driver}: no Box-Jenkins model of trial {trial.number} (have: {sorted(result.box_jenkins)})"
+        )
     return bj_summary_response(summ, omega=omega, dt=trial.dt, trial=trial.number)
 
 
-def frequency_views(result, *, omega=None, trials=None, method="monte_carlo", level=0.95, n_draws=200, seed=0,
-                    parameter_set="single", engine=None) -> dict:
+def frequency_views(
+    result,
+    *,
+    omega=None,
+    trials=None,
+    method="monte_carlo",
+    level=0.95,
+    n_draws=200,
+    seed=0,
+    parameter_set="single",
+    engine=None,
+) -> dict:
     """Model band beside the Box-Jenkins response, per trial, for the trial's excited input.
 
     Parameters
@@ -588,10 +686,24 @@ def frequency_views(result, *, omega=None, trials=None, method="monte_carlo", le
     out = {}
     for n in trials:
         t = n if isinstance(n, sf.Trial) else exp.trial(n)
-        w = (frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
-             if omega is None else omega)
+        w = (
+            frequency_grid(t, n=200, omega_min=0.05, omega_max=min(2 * math.pi * 10.0, math.pi / t.dt))
+            if omega is None
+            else omega
+        )
         bj = box_jenkins_response(result, t, omega=w)
-        band = response_band(result, t, omega=w, kind="closed_loop", keys=bj.keys(), method=method, level=level,
-                             n_draws=n_draws, seed=seed, parameter_set=parameter_set, engine=engine)
+        band = response_band(
+            result,
+            t,
+            omega=w,
+            kind="closed_loop",
+            keys=bj.keys(),
+            method=method,
+            level=level,
+            n_draws=n_draws,
+            seed=seed,
+            parameter_set=parameter_set,
+            engine=engine,
+        )
         out[t.number] = {"band": band, "box_jenkins": bj}
     return out

@@ -121,18 +121,31 @@ from pathlib import Path
 import numpy as np
 
 import steerfeel as sf
+from identification.engine.parallel import SerialEngine
+from identification.engine.problem import Problem
+from identification.fit.objective import PredictionError, TrialTarget
+from identification.fit.uncertainty import fisher_information, prediction_sensitivities
 from steerfeel.files import atomic_write_bytes, atomic_write_json, to_jsonable, write_csv
 
-from identification.engine.parallel import SerialEngine
-from identification.fit.objective import PredictionError, TrialTarget
-from identification.engine.problem import Problem
-from identification.fit.uncertainty import fisher_information, prediction_sensitivities
-
 __all__ = [
-    "OUTPUT_QUANTITIES", "DEFAULT_OUTPUTS", "UNSTABLE_RULES", "MIN_SOBOL_N", "MIN_MORRIS_TRAJECTORIES", "MAX_CONF",
-    "SensitivityWarning", "ModelOutputs", "FunctionOutputs", "stationary_rms", "parameter_space",
-    "GlobalSensitivity", "sobol_analysis", "morris_analysis",
-    "LocalSensitivity", "local_sensitivities", "Identifiability", "identifiability",
+    "OUTPUT_QUANTITIES",
+    "DEFAULT_OUTPUTS",
+    "UNSTABLE_RULES",
+    "MIN_SOBOL_N",
+    "MIN_MORRIS_TRAJECTORIES",
+    "MAX_CONF",
+    "SensitivityWarning",
+    "ModelOutputs",
+    "FunctionOutputs",
+    "stationary_rms",
+    "parameter_space",
+    "GlobalSensitivity",
+    "sobol_analysis",
+    "morris_analysis",
+    "LocalSensitivity",
+    "local_sensitivities",
+    "Identifiability",
+    "identifiability",
 ]
 
 OUTPUT_QUANTITIES = {
@@ -165,6 +178,9 @@ MIN_MORRIS_TRAJECTORIES = 10
 MAX_CONF = 0.1
 """float: largest acceptable half-width of a Sobol' index interval before a warning."""
 
+_SOBOL_SAMPLING = "SALib.sample.sobol (scrambled)"
+_MORRIS_EFFECTS = "output change per whole (log-)range of a parameter"
+_MORRIS_INDICES = ("mu", "mu_star", "mu_star_conf", "sigma")
 _DELAYS = ("tau_vi", "tau_theta_a")
 _TINY = 1e-300
 
@@ -176,7 +192,6 @@ class SensitivityWarning(UserWarning):
 # ----------------------------------------------------------------------------
 # exact stationary RMS values of the closed loop
 # ----------------------------------------------------------------------------
-
 
 
 def stationary_rms(model, *, outputs=("e", "theta_sw", "T_a"), component="total") -> dict:
@@ -213,9 +228,9 @@ def stationary_rms(model, *, outputs=("e", "theta_sw", "T_a"), component="total"
         raise sf.ParameterError(f"component must be 'total', 'forced' or 'noise', got {component!r}")
     if not model.is_stable:
         raise sf.UnstableClosedLoop(f"trial {model.trial.number}: {model.reason}", model.spectral_radius)
-    cov = model.stationary_covariance(outputs=tuple(outputs),
-                                      component="disturbance" if component == "forced" else component,
-                                      method="doubling")
+    cov = model.stationary_covariance(
+        outputs=tuple(outputs), component="disturbance" if component == "forced" else component, method="doubling"
+    )
     return {name: float(math.sqrt(max(cov.var(name), 0.0))) for name in outputs}
 
 
@@ -235,8 +250,18 @@ def _targets_digest(targets):
     for tg in targets:
         for arr in (tg.r, tg.T_d, tg.theta_sw):
             h.update(np.ascontiguousarray(np.asarray(arr, float)).tobytes())
-        h.update(repr((tg.trial.number, tg.trial.dt, tuple(tg.window), float(tg.innovation_variance),
-                       float(tg.f_c), tg.noise_model is not None)).encode())
+        h.update(
+            repr(
+                (
+                    tg.trial.number,
+                    tg.trial.dt,
+                    tuple(tg.window),
+                    float(tg.innovation_variance),
+                    float(tg.f_c),
+                    tg.noise_model is not None,
+                )
+            ).encode()
+        )
         nm = tg.noise_model
         for attr in ("C", "D"):
             if nm is not None and hasattr(nm, attr):
@@ -274,8 +299,7 @@ class ModelOutputs:
     units : dict of str to str
     """
 
-    def __init__(self, trials=(3,), *, outputs=DEFAULT_OUTPUTS, base=None, targets=None, component="total",
-                 omega=None):
+    def __init__(self, trials=(3,), *, outputs=DEFAULT_OUTPUTS, base=None, targets=None, component="total", omega=None):
         if isinstance(trials, (int, sf.Trial)):
             trials = (trials,)
         self.trials = tuple(_as_trial(t) for t in trials)
@@ -332,7 +356,7 @@ class ModelOutputs:
     default_names = sf.IDENTIFIED
     """Parameters varied when the analysis is not told which (the eleven identified ones)."""
 
-    def params(self, values) -> "sf.DriverParams":
+    def params(self, values) -> sf.DriverParams:
         """The full parameter set for some values."""
         return self.base.replace(**values) if values else self.base
 
@@ -369,8 +393,9 @@ class ModelOutputs:
             rms = {}
             if self._rms and model.is_stable:
                 try:
-                    rms = stationary_rms(model, outputs=[OUTPUT_QUANTITIES[q][0] for q in self._rms],
-                                         component=self.component)
+                    rms = stationary_rms(
+                        model, outputs=[OUTPUT_QUANTITIES[q][0] for q in self._rms], component=self.component
+                    )
                 except ArithmeticError:
                     rms = {}
             for q in self._rms:
@@ -392,10 +417,15 @@ class ModelOutputs:
 
     def spec(self) -> dict:
         """A JSON description (the checkpoint of a global analysis is tied to it)."""
-        return {"evaluator": "ModelOutputs", "trials": [[t.number, t.dt, t.duration, t.d] for t in self.trials],
-                "outputs": list(self.output_names), "component": self.component, "omega": list(self.omega),
-                "base": {k: float(v) for k, v in self.base.as_dict().items()},
-                "data": _targets_digest(self.targets) if self.targets else None}
+        return {
+            "evaluator": "ModelOutputs",
+            "trials": [[t.number, t.dt, t.duration, t.d] for t in self.trials],
+            "outputs": list(self.output_names),
+            "component": self.component,
+            "omega": list(self.omega),
+            "base": {k: float(v) for k, v in self.base.as_dict().items()},
+            "data": _targets_digest(self.targets) if self.targets else None,
+        }
 
     def __repr__(self):
         return f"ModelOutputs(trials={[t.number for t in self.trials]}, outputs={list(self.outputs)})"
@@ -429,9 +459,11 @@ class FunctionOutputs:
         return {self.output_names[0]: float(r)}
 
     def spec(self) -> dict:
-        return {"evaluator": "FunctionOutputs",
-                "function": f"{getattr(self.fn, '__module__', '?')}.{getattr(self.fn, '__qualname__', repr(self.fn))}",
-                "outputs": list(self.output_names)}
+        return {
+            "evaluator": "FunctionOutputs",
+            "function": f"{getattr(self.fn, '__module__', '?')}.{getattr(self.fn, '__qualname__', repr(self.fn))}",
+            "outputs": list(self.output_names),
+        }
 
 
 # ----------------------------------------------------------------------------
@@ -509,8 +541,9 @@ def parameter_space(names=None, *, ranges=None, scales=None, default_names=None)
     for key, where in ((ranges, "range"), (scales, "scale")):
         extra = [n for n in key if n not in names]
         if extra:
-            raise sf.ParameterError(f"{where} given for '{extra[0]}', which is not among the varied parameters "
-                                    f"({', '.join(names)})")
+            raise sf.ParameterError(
+                f"{where} given for '{extra[0]}', which is not among the varied parameters ({', '.join(names)})"
+            )
     defaults = sf.default_bounds()
     lower, upper, scs = [], [], []
     for n in names:
@@ -582,8 +615,9 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
         spec_path = ck / "spec.json"
         if spec_path.exists():
             if not resume:
-                raise sf.ParameterError(f"{ck}: holds an analysis already: resume it (resume=True, --resume) "
-                                        f"or use another directory")
+                raise sf.ParameterError(
+                    f"{ck}: holds an analysis already: resume it (resume=True, --resume) or use another directory"
+                )
             try:
                 old = json.loads(spec_path.read_text())
             except (OSError, ValueError):
@@ -591,8 +625,10 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
             new = to_jsonable(spec, nonfinite="null")
             if old != new:
                 diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-                raise sf.ParameterError(f"{ck}: the checkpoint is of a different analysis (differs in: "
-                                        f"{', '.join(diff)}); use another directory")
+                raise sf.ParameterError(
+                    f"{ck}: the checkpoint is of a different analysis (differs in: "
+                    f"{', '.join(diff)}); use another directory"
+                )
         else:
             try:
                 ck.mkdir(parents=True, exist_ok=True)
@@ -608,8 +644,12 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
                     u, y, start = z["U"], z["Y"], int(z["start"])
             except (OSError, ValueError, KeyError):
                 continue  # unreadable (should not happen: blocks are written atomically): evaluate again
-            if start != s or u.shape != (e - s, U.shape[1]) or not np.array_equal(u, U[s:e]) \
-                    or y.shape != (e - s, len(names)):
+            if (
+                start != s
+                or u.shape != (e - s, U.shape[1])
+                or not np.array_equal(u, U[s:e])
+                or y.shape != (e - s, len(names))
+            ):
                 raise sf.DataError(f"{path}: block does not match this analysis' sample; use another directory")
             Y[s:e] = y
             done[s:e] = True
@@ -635,8 +675,9 @@ def _evaluate(evaluator, space, U, *, engine, checkpoint, resume, spec, block_ro
     return Y
 
 
-def _evaluate_design(evaluator, space, U, *, method, group, n, seed, options, engine, checkpoint, resume,
-                     block_rows, progress):
+def _evaluate_design(
+    evaluator, space, U, *, method, group, n, seed, options, engine, checkpoint, resume, block_rows, progress
+):
     """Evaluate the unit design ``U`` of a Sobol' or Morris analysis: ``(Y, spec)``.
 
     ``spec`` describes the analysis (``method``, the space, ``n``, ``seed``,
@@ -645,25 +686,120 @@ def _evaluate_design(evaluator, space, U, *, method, group, n, seed, options, en
     ``group`` rows (Saltelli blocks, Morris trajectories), about 256 rows.
     """
     block_rows = group * max(1, math.ceil(256 / group)) if block_rows is None else int(block_rows)
-    spec = {"method": method, "names": list(space.names), "ranges": space.ranges(), "scales": list(space.scales),
-            "n": n, "seed": int(seed), **options, "block_rows": block_rows,
-            "evaluator": evaluator.spec() if hasattr(evaluator, "spec") else repr(evaluator),
-            "salib": _salib_version()}
-    Y = _evaluate(evaluator, space, U, engine=engine, checkpoint=checkpoint, resume=resume, spec=spec,
-                  block_rows=block_rows, progress=progress)
+    spec = {
+        "method": method,
+        "names": list(space.names),
+        "ranges": space.ranges(),
+        "scales": list(space.scales),
+        "n": n,
+        "seed": int(seed),
+        **options,
+        "block_rows": block_rows,
+        "evaluator": evaluator.spec() if hasattr(evaluator, "spec") else repr(evaluator),
+        "salib": _salib_version(),
+    }
+    Y = _evaluate(
+        evaluator,
+        space,
+        U,
+        engine=engine,
+        checkpoint=checkpoint,
+        resume=resume,
+        spec=spec,
+        block_rows=block_rows,
+        progress=progress,
+    )
     return Y, spec
 
 
-def _global_result(method, evaluator, space, U, Y, *, outputs, n, seed, group, unstable, per_out, indices,
-                   messages, settings):
-    """The :class:`GlobalSensitivity` of a Sobol' or Morris analysis of the design ``U`` with outputs ``Y``."""
-    unst = {"rule": _rule_text(unstable, group, method), "rule_name": unstable,
-            "n_rows_nonfinite": int(np.sum(~np.all(np.isfinite(Y), axis=1))), "per_output": per_out}
-    return GlobalSensitivity(method=method, names=space.names, ranges=space.ranges(),
-                             scales=dict(zip(space.names, space.scales)), outputs=outputs,
-                             units=dict(getattr(evaluator, "units", {})), n=n, n_evaluations=int(U.shape[0]),
-                             seed=int(seed), indices=indices, unstable=unst, warnings=tuple(messages),
-                             settings=settings)
+def _global_analysis(
+    method,
+    evaluator,
+    space,
+    U,
+    analyse,
+    *,
+    group,
+    n,
+    seed,
+    unstable,
+    conf_level,
+    num_resamples,
+    min_n,
+    options,
+    limits,
+    note,
+    run,
+):
+    """Evaluate the unit design ``U`` of a Sobol' or Morris analysis and collect its :class:`GlobalSensitivity`.
+
+    Parameters
+    ----------
+    method : {"sobol", "morris"}
+        The analysis.
+    evaluator, space, U
+        The outputs' evaluator, the sampled box and its unit design.
+    analyse : callable
+        ``analyse(output, y, n_used, keep) -> (indices, messages)``: the
+        indices of one output from its treated values ``y`` (``n_used``
+        usable groups, ``keep`` the mask of the groups kept).
+    group : int
+        Rows per Saltelli block or Morris trajectory.
+    n, seed, unstable, conf_level, num_resamples, min_n
+        As given to :func:`sobol_analysis` or :func:`morris_analysis`.
+    options : dict
+        The method's design options (part of the checkpoint's spec and of the settings).
+    limits, note : dict
+        The method's further warning limits and its note on the sampling, in the settings.
+    run : dict
+        ``engine``, ``checkpoint``, ``resume``, ``block_rows`` and ``progress``.
+
+    Returns
+    -------
+    GlobalSensitivity
+    """
+    Y, spec = _evaluate_design(evaluator, space, U, method=method, group=group, n=n, seed=seed, options=options, **run)
+    outputs = tuple(evaluator.output_names)
+    indices, per_out, messages = {}, {}, []
+    for k, o in enumerate(outputs):
+        y, n_used, n_bad, n_drop, keep = _treat(Y[:, k], group, unstable)
+        per_out[o] = {"n_rows_nonfinite": n_bad, "n_dropped": n_drop, "n_used": n_used}
+        ind, notes = analyse(o, y, n_used, keep)
+        indices[o] = {"n_used": n_used, **ind}
+        messages += notes
+    messages = list(dict.fromkeys(messages))
+    _warn(messages)
+    unst = {
+        "rule": _rule_text(unstable, group, method),
+        "rule_name": unstable,
+        "n_rows_nonfinite": int(np.sum(~np.all(np.isfinite(Y), axis=1))),
+        "per_output": per_out,
+    }
+    settings = {
+        "conf_level": conf_level,
+        "num_resamples": int(num_resamples),
+        **options,
+        "min_n": int(min_n),
+        **limits,
+        "evaluator": spec["evaluator"],
+        "salib": spec["salib"],
+        **note,
+    }
+    return GlobalSensitivity(
+        method=method,
+        names=space.names,
+        ranges=space.ranges(),
+        scales=dict(zip(space.names, space.scales)),
+        outputs=outputs,
+        units=dict(getattr(evaluator, "units", {})),
+        n=n,
+        n_evaluations=int(U.shape[0]),
+        seed=int(seed),
+        indices=indices,
+        unstable=unst,
+        warnings=tuple(messages),
+        settings=settings,
+    )
 
 
 def _treat(y, group, rule):
@@ -686,11 +822,15 @@ def _treat(y, group, rule):
 def _rule_text(rule, group, method):
     unit = "Saltelli block" if method == "sobol" else "Morris trajectory"
     if rule == "drop":
-        return (f"drop: every {unit} ({group} rows) containing a non-finite value of an output (an unstable closed "
-                f"loop) is left out of that output's indices; the indices then describe the retained samples "
-                f"(approximately the stable part of the box)")
-    return (f"clip: non-finite values of an output (an unstable closed loop) are replaced by the largest finite "
-            f"value of that output in the sample (-inf by the smallest); every {unit} is kept")
+        return (
+            f"drop: every {unit} ({group} rows) containing a non-finite value of an output (an unstable closed "
+            f"loop) is left out of that output's indices; the indices then describe the retained samples "
+            f"(approximately the stable part of the box)"
+        )
+    return (
+        f"clip: non-finite values of an output (an unstable closed loop) are replaced by the largest finite "
+        f"value of that output in the sample (-inf by the smallest); every {unit} is kept"
+    )
 
 
 def _check_common(n, seed, unstable, conf_level, num_resamples):
@@ -711,7 +851,9 @@ def _space_for(evaluator, names, ranges, scales):
     if check_names is not None:
         given = (names.split(",") if isinstance(names, str) else list(names or ())) + list(ranges or {})
         check_names([n.strip() for n in given if n.strip()])
-    space = parameter_space(names, ranges=ranges, scales=scales, default_names=getattr(evaluator, "default_names", None))
+    space = parameter_space(
+        names, ranges=ranges, scales=scales, default_names=getattr(evaluator, "default_names", None)
+    )
     check = getattr(evaluator, "check_ranges", None)
     if check is not None:
         check(dict(zip(space.names, zip(space.lower, space.upper))))
@@ -777,11 +919,24 @@ class GlobalSensitivity:
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict (non-finite numbers as None)."""
-        return to_jsonable({"method": self.method, "names": list(self.names), "ranges": self.ranges,
-                            "scales": self.scales, "outputs": list(self.outputs), "units": self.units, "n": self.n,
-                            "n_evaluations": self.n_evaluations, "seed": self.seed, "indices": self.indices,
-                            "unstable": self.unstable, "warnings": list(self.warnings), "settings": self.settings},
-                           nonfinite="null")
+        return to_jsonable(
+            {
+                "method": self.method,
+                "names": list(self.names),
+                "ranges": self.ranges,
+                "scales": self.scales,
+                "outputs": list(self.outputs),
+                "units": self.units,
+                "n": self.n,
+                "n_evaluations": self.n_evaluations,
+                "seed": self.seed,
+                "indices": self.indices,
+                "unstable": self.unstable,
+                "warnings": list(self.warnings),
+                "settings": self.settings,
+            },
+            nonfinite="null",
+        )
 
     def write_json(self, path) -> None:
         """Write :meth:`to_dict` as JSON, atomically."""
@@ -790,7 +945,7 @@ class GlobalSensitivity:
     def _columns(self):
         if self.method == "sobol":
             return ("S1", "S1_conf", "ST", "ST_conf")
-        return ("mu", "mu_star", "mu_star_conf", "sigma")
+        return _MORRIS_INDICES
 
     def csv_rows(self) -> list:
         """Rows ``output, parameter, <indices...>, n_used`` (header first)."""
@@ -814,21 +969,30 @@ class GlobalSensitivity:
         for o in self.outputs:
             ind = self.indices[o]
             unit = self.units.get(o, "")
-            lines.append(f"{o}" + (f" [{unit}]" if unit and unit != "-" else "")
-                         + f": {ind['n_used']} of {self.n} {'blocks' if self.method == 'sobol' else 'trajectories'} used")
+            lines.append(
+                f"{o}"
+                + (f" [{unit}]" if unit and unit != "-" else "")
+                + f": {ind['n_used']} of {self.n} {'blocks' if self.method == 'sobol' else 'trajectories'} used"
+            )
             if self.method == "sobol":
                 lines.append(f"  {'parameter'.ljust(w)}  {'S1':>16}  {'ST':>16}")
                 for j, n in enumerate(self.names):
-                    lines.append(f"  {n.ljust(w)}  {_pm(ind['S1'][j], ind['S1_conf'][j]):>16}  "
-                                 f"{_pm(ind['ST'][j], ind['ST_conf'][j]):>16}")
+                    lines.append(
+                        f"  {n.ljust(w)}  {_pm(ind['S1'][j], ind['S1_conf'][j]):>16}  "
+                        f"{_pm(ind['ST'][j], ind['ST_conf'][j]):>16}"
+                    )
                 lines.append(f"  {'sum S1'.ljust(w)}  {_pm(ind['sum_S1'], ind['sum_S1_conf']):>16}")
             else:
                 lines.append(f"  {'parameter'.ljust(w)}  {'mu*':>20}  {'sigma':>10}  {'mu':>10}")
                 for j, n in enumerate(self.names):
-                    lines.append(f"  {n.ljust(w)}  {_pm(ind['mu_star'][j], ind['mu_star_conf'][j], 4):>20}  "
-                                 f"{_g(ind['sigma'][j]):>10}  {_g(ind['mu'][j]):>10}")
-        lines.append(f"unstable samples: {self.unstable['n_rows_nonfinite']} of {self.n_evaluations} rows; "
-                     f"rule: {self.unstable['rule'].split(':')[0]}")
+                    lines.append(
+                        f"  {n.ljust(w)}  {_pm(ind['mu_star'][j], ind['mu_star_conf'][j], 4):>20}  "
+                        f"{_g(ind['sigma'][j]):>10}  {_g(ind['mu'][j]):>10}"
+                    )
+        lines.append(
+            f"unstable samples: {self.unstable['n_rows_nonfinite']} of {self.n_evaluations} rows; "
+            f"rule: {self.unstable['rule'].split(':')[0]}"
+        )
         if with_warnings:
             lines += [f"warning: {wmsg}" for wmsg in self.warnings]
         elif self.warnings:
@@ -860,10 +1024,26 @@ def _salib_quiet(fn, *args, **kwargs):
     return out, [" ".join(str(w.message).split()) for w in caught]
 
 
-def sobol_analysis(evaluator, *, names=None, ranges=None, scales=None, n=256, seed=0, second_order=False,
-                   unstable="drop", conf_level=0.95, num_resamples=200, engine=None, checkpoint=None,
-                   resume=False, block_rows=None, progress=None, min_n=MIN_SOBOL_N,
-                   max_conf=MAX_CONF) -> GlobalSensitivity:
+def sobol_analysis(
+    evaluator,
+    *,
+    names=None,
+    ranges=None,
+    scales=None,
+    n=256,
+    seed=0,
+    second_order=False,
+    unstable="drop",
+    conf_level=0.95,
+    num_resamples=200,
+    engine=None,
+    checkpoint=None,
+    resume=False,
+    block_rows=None,
+    progress=None,
+    min_n=MIN_SOBOL_N,
+    max_conf=MAX_CONF,
+) -> GlobalSensitivity:
     """Sobol' first- and total-order indices with bootstrap intervals, from Saltelli sampling.
 
     The design is SALib's Saltelli extension of a scrambled Sobol' sequence
@@ -924,52 +1104,57 @@ def sobol_analysis(evaluator, *, names=None, ranges=None, scales=None, n=256, se
     D = len(space.names)
     group = 2 * D + 2 if second_order else D + 2
     problem = space.problem()
-    U, _ = _salib_quiet(sobol_sample.sample, problem, n, calc_second_order=bool(second_order), scramble=True,
-                        seed=_derived_seed(seed, 1))
+    U, _ = _salib_quiet(
+        sobol_sample.sample,
+        problem,
+        n,
+        calc_second_order=bool(second_order),
+        scramble=True,
+        seed=_derived_seed(seed, 1),
+    )
     boot_seed = _derived_seed(seed, 2)
-    Y, spec = _evaluate_design(evaluator, space, U, method="sobol", group=group, n=n, seed=seed,
-                               options={"second_order": bool(second_order)}, engine=engine, checkpoint=checkpoint,
-                               resume=resume, block_rows=block_rows, progress=progress)
-    outputs = tuple(evaluator.output_names)
-    indices, per_out, messages = {}, {}, []
-    for k, o in enumerate(outputs):
-        y, n_used, n_bad, n_drop, _ = _treat(Y[:, k], group, unstable)
-        per_out[o] = {"n_rows_nonfinite": n_bad, "n_dropped": n_drop, "n_used": n_used}
-        ind = {"n_used": n_used}
+
+    def analyse(o, y, n_used, keep):
         nan = [math.nan] * D
         if n_used < 2 or np.ptp(y) <= 0.0:
-            ind.update(S1=nan, S1_conf=nan, ST=nan, ST_conf=nan, sum_S1=math.nan, sum_S1_conf=math.nan)
+            ind = dict(S1=nan, S1_conf=nan, ST=nan, ST_conf=nan, sum_S1=math.nan, sum_S1_conf=math.nan)
             if second_order:
                 ind.update(S2=[nan] * D, S2_conf=[nan] * D)
-            messages.append(f"{o}: no indices ({n_used} usable blocks" +
-                            (", constant output)" if n_used >= 2 else ")"))
-            indices[o] = ind
-            continue
-        Si, notes = _salib_quiet(sobol_analyze.analyze, problem, y, calc_second_order=bool(second_order),
-                                 num_resamples=int(num_resamples), conf_level=float(conf_level), seed=boot_seed)
-        messages += [f"{o}: SALib: {m}" for m in notes]
-        ind.update(S1=[float(v) for v in Si["S1"]], S1_conf=[float(v) for v in Si["S1_conf"]],
-                   ST=[float(v) for v in Si["ST"]], ST_conf=[float(v) for v in Si["ST_conf"]])
+            return ind, [f"{o}: no indices ({n_used} usable blocks" + (", constant output)" if n_used >= 2 else ")")]
+        Si, notes = _salib_quiet(
+            sobol_analyze.analyze,
+            problem,
+            y,
+            calc_second_order=bool(second_order),
+            num_resamples=int(num_resamples),
+            conf_level=float(conf_level),
+            seed=boot_seed,
+        )
+        ind = dict(
+            S1=[float(v) for v in Si["S1"]],
+            S1_conf=[float(v) for v in Si["S1_conf"]],
+            ST=[float(v) for v in Si["ST"]],
+            ST_conf=[float(v) for v in Si["ST_conf"]],
+        )
         if second_order:
             ind.update(S2=np.asarray(Si["S2"], float).tolist(), S2_conf=np.asarray(Si["S2_conf"], float).tolist())
         s, c = _sum_s1(y, D, n_used, second_order, int(num_resamples), float(conf_level), boot_seed)
         ind.update(sum_S1=s, sum_S1_conf=c)
-        indices[o] = ind
-        messages += _sobol_too_small(o, ind, n_used, min_n, max_conf)
-    messages = list(dict.fromkeys(messages))
-    _warn(messages)
-    return _global_result("sobol", evaluator, space, U, Y, outputs=outputs, n=n, seed=seed, group=group,
-                          unstable=unstable, per_out=per_out, indices=indices, messages=messages,
-                          settings={"conf_level": conf_level, "num_resamples": int(num_resamples),
-                                    "second_order": bool(second_order), "min_n": int(min_n),
-                                    "max_conf": float(max_conf), "evaluator": spec["evaluator"],
-                                    "salib": spec["salib"], "sampling": "SALib.sample.sobol (scrambled)"})
+        return ind, [f"{o}: SALib: {m}" for m in notes] + _sobol_too_small(o, ind, n_used, min_n, max_conf)
+
+    run = dict(engine=engine, checkpoint=checkpoint, resume=resume, block_rows=block_rows, progress=progress)
+    common = dict(n=n, seed=seed, unstable=unstable, conf_level=conf_level, num_resamples=num_resamples, min_n=min_n)
+    options, limits = {"second_order": bool(second_order)}, {"max_conf": float(max_conf)}
+    note = {"sampling": _SOBOL_SAMPLING}
+    return _global_analysis(
+        "sobol", evaluator, space, U, analyse, group=group, options=options, limits=limits, note=note, run=run, **common
+    )
 
 
 def _sum_s1(y, D, N, second_order, num_resamples, conf_level, seed):
     """sum_j S1_j and its bootstrap interval, resampling base samples exactly as SALib's analyze."""
-    from scipy.stats import norm
     from SALib.analyze.sobol import first_order, separate_output_values
+    from scipy.stats import norm
 
     y = (y - y.mean()) / y.std()
     A, B, AB, _ = separate_output_values(y, D, N, second_order)
@@ -982,22 +1167,38 @@ def _sum_s1(y, D, N, second_order, num_resamples, conf_level, seed):
 def _sobol_too_small(o, ind, n_used, min_n, max_conf):
     out = []
     if n_used < min_n:
-        out.append(f"{o}: only {n_used} usable Saltelli blocks (< {min_n}): the intervals are unreliable; "
-                   f"increase n")
+        out.append(f"{o}: only {n_used} usable Saltelli blocks (< {min_n}): the intervals are unreliable; increase n")
     widest = max(max(ind["S1_conf"]), max(ind["ST_conf"]))
     if widest > max_conf:
         out.append(f"{o}: an index interval is ±{widest:.3f} wide (> ±{max_conf:g}): increase n")
     j = int(np.nanargmax(ind["ST"]))
     if ind["ST_conf"][j] >= abs(ind["ST"][j]):
-        out.append(f"{o}: the largest total index ({ind['ST'][j]:.3f}) is smaller than its interval "
-                   f"(±{ind['ST_conf'][j]:.3f}): increase n")
+        out.append(
+            f"{o}: the largest total index ({ind['ST'][j]:.3f}) is smaller than its interval "
+            f"(±{ind['ST_conf'][j]:.3f}): increase n"
+        )
     return out
 
 
-def morris_analysis(evaluator, *, names=None, ranges=None, scales=None, n=20, num_levels=4, seed=0,
-                    unstable="drop", conf_level=0.95, num_resamples=200, engine=None, checkpoint=None,
-                    resume=False, block_rows=None, progress=None,
-                    min_n=MIN_MORRIS_TRAJECTORIES) -> GlobalSensitivity:
+def morris_analysis(
+    evaluator,
+    *,
+    names=None,
+    ranges=None,
+    scales=None,
+    n=20,
+    num_levels=4,
+    seed=0,
+    unstable="drop",
+    conf_level=0.95,
+    num_resamples=200,
+    engine=None,
+    checkpoint=None,
+    resume=False,
+    block_rows=None,
+    progress=None,
+    min_n=MIN_MORRIS_TRAJECTORIES,
+) -> GlobalSensitivity:
     """Morris elementary-effects screening [4]_ with ``mu*`` [5]_ and bootstrap intervals on ``mu*``.
 
     ``n`` trajectories of ``D + 1`` rows on a ``num_levels`` grid of the unit
@@ -1027,8 +1228,12 @@ def morris_analysis(evaluator, *, names=None, ranges=None, scales=None, n=20, nu
     from SALib.sample import morris as morris_sample
 
     _check_common(n, seed, unstable, conf_level, num_resamples)
-    if isinstance(num_levels, bool) or not isinstance(num_levels, (int, np.integer)) or num_levels < 2 \
-            or num_levels % 2:
+    if (
+        isinstance(num_levels, bool)
+        or not isinstance(num_levels, (int, np.integer))
+        or num_levels < 2
+        or num_levels % 2
+    ):
         raise sf.ParameterError(f"num_levels: expected an even integer >= 2, got {num_levels!r}")
     n = int(n)
     space = _space_for(evaluator, names, ranges, scales)
@@ -1037,42 +1242,41 @@ def morris_analysis(evaluator, *, names=None, ranges=None, scales=None, n=20, nu
     problem = space.problem()
     U, _ = _salib_quiet(morris_sample.sample, problem, n, num_levels=int(num_levels), seed=_derived_seed(seed, 3))
     boot_seed = _derived_seed(seed, 4)
-    Y, spec = _evaluate_design(evaluator, space, U, method="morris", group=group, n=n, seed=seed,
-                               options={"num_levels": int(num_levels)}, engine=engine, checkpoint=checkpoint,
-                               resume=resume, block_rows=block_rows, progress=progress)
-    outputs = tuple(evaluator.output_names)
-    indices, per_out, messages = {}, {}, []
-    for k, o in enumerate(outputs):
-        y, n_used, n_bad, n_drop, keep = _treat(Y[:, k], group, unstable)
-        per_out[o] = {"n_rows_nonfinite": n_bad, "n_dropped": n_drop, "n_used": n_used}
-        ind = {"n_used": n_used}
+
+    def analyse(o, y, n_used, keep):
         if n_used < 2:
-            ind.update({c: [math.nan] * D for c in ("mu", "mu_star", "mu_star_conf", "sigma")})
-            messages.append(f"{o}: no indices ({n_used} usable trajectories)")
-            indices[o] = ind
-            continue
+            return {c: [math.nan] * D for c in _MORRIS_INDICES}, [f"{o}: no indices ({n_used} usable trajectories)"]
         X = U.reshape(-1, group, D)[keep].reshape(-1, D)
-        Si, notes = _salib_quiet(morris_analyze.analyze, problem, X, y, num_resamples=int(num_resamples),
-                                 conf_level=float(conf_level), num_levels=int(num_levels), seed=boot_seed)
-        messages += [f"{o}: SALib: {m}" for m in notes]
-        for c in ("mu", "mu_star", "mu_star_conf", "sigma"):
-            ind[c] = [float(v) for v in np.asarray(Si[c], float)]
-        indices[o] = ind
+        Si, notes = _salib_quiet(
+            morris_analyze.analyze,
+            problem,
+            X,
+            y,
+            num_resamples=int(num_resamples),
+            conf_level=float(conf_level),
+            num_levels=int(num_levels),
+            seed=boot_seed,
+        )
+        messages = [f"{o}: SALib: {m}" for m in notes]
+        ind = {c: [float(v) for v in np.asarray(Si[c], float)] for c in _MORRIS_INDICES}
         if n_used < min_n:
-            messages.append(f"{o}: only {n_used} usable trajectories (< {min_n}): the intervals are unreliable; "
-                            f"increase n")
+            messages.append(
+                f"{o}: only {n_used} usable trajectories (< {min_n}): the intervals are unreliable; increase n"
+            )
         j = int(np.nanargmax(ind["mu_star"]))
         if ind["mu_star_conf"][j] >= ind["mu_star"][j] > 0:
-            messages.append(f"{o}: the largest mu* ({_g(ind['mu_star'][j])}) is smaller than its interval "
-                            f"(±{_g(ind['mu_star_conf'][j])}): increase n")
-    messages = list(dict.fromkeys(messages))
-    _warn(messages)
-    return _global_result("morris", evaluator, space, U, Y, outputs=outputs, n=n, seed=seed, group=group,
-                          unstable=unstable, per_out=per_out, indices=indices, messages=messages,
-                          settings={"conf_level": conf_level, "num_resamples": int(num_resamples),
-                                    "num_levels": int(num_levels), "min_n": int(min_n),
-                                    "evaluator": spec["evaluator"], "salib": spec["salib"],
-                                    "effects": "output change per whole (log-)range of a parameter"})
+            messages.append(
+                f"{o}: the largest mu* ({_g(ind['mu_star'][j])}) is smaller than its interval "
+                f"(±{_g(ind['mu_star_conf'][j])}): increase n"
+            )
+        return ind, messages
+
+    run = dict(engine=engine, checkpoint=checkpoint, resume=resume, block_rows=block_rows, progress=progress)
+    common = dict(n=n, seed=seed, unstable=unstable, conf_level=conf_level, num_resamples=num_resamples, min_n=min_n)
+    options, note = {"num_levels": int(num_levels)}, {"effects": _MORRIS_EFFECTS}
+    return _global_analysis(
+        "morris", evaluator, space, U, analyse, group=group, options=options, limits={}, note=note, run=run, **common
+    )
 
 
 # ----------------------------------------------------------------------------
@@ -1083,8 +1287,9 @@ def morris_analysis(evaluator, *, names=None, ranges=None, scales=None, n=20, nu
 def _normalisation(name, value, bounds):
     """("log", None) for a positive parameter, ("width", w) for one whose range includes 0."""
     if name == "tau_r":
-        raise sf.ParameterError("tau_r is rounded to whole samples: the outputs are piecewise constant in it "
-                                "(no derivative)")
+        raise sf.ParameterError(
+            "tau_r is rounded to whole samples: the outputs are piecewise constant in it (no derivative)"
+        )
     lo_hi = bounds.get(name) if bounds else None
     if lo_hi is None:
         lo_hi = sf.default_bounds().get(name)
@@ -1094,8 +1299,9 @@ def _normalisation(name, value, bounds):
             raise sf.ParameterError(f"bounds of '{name}' must satisfy lower < upper, got {tuple(lo_hi)}")
         return "width", w
     if not value > 0:
-        raise sf.ParameterError(f"parameter '{name}' = {value!r}: log normalisation needs a positive value "
-                                f"(give bounds that include 0)")
+        raise sf.ParameterError(
+            f"parameter '{name}' = {value!r}: log normalisation needs a positive value (give bounds that include 0)"
+        )
     return "log", None
 
 
@@ -1174,12 +1380,25 @@ class LocalSensitivity:
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict."""
-        return to_jsonable({"names": list(self.names), "outputs": list(self.outputs), "values": self.values,
-                            "output_values": self.output_values, "normalisation": self.normalisation,
-                            "units": self.units, "sensitivity": self.sensitivity, "coarse": self.coarse,
-                            "fine": self.fine, "agreement": self.agreement, "steps": self.steps,
-                            "stencil": self.stencil, "significant": self.significant,
-                            "max_disagreement": self.max_disagreement}, nonfinite="null")
+        return to_jsonable(
+            {
+                "names": list(self.names),
+                "outputs": list(self.outputs),
+                "values": self.values,
+                "output_values": self.output_values,
+                "normalisation": self.normalisation,
+                "units": self.units,
+                "sensitivity": self.sensitivity,
+                "coarse": self.coarse,
+                "fine": self.fine,
+                "agreement": self.agreement,
+                "steps": self.steps,
+                "stencil": self.stencil,
+                "significant": self.significant,
+                "max_disagreement": self.max_disagreement,
+            },
+            nonfinite="null",
+        )
 
     def write_json(self, path) -> None:
         atomic_write_json(path, to_jsonable(self.to_dict(), nonfinite="null"), allow_nan=False)
@@ -1187,10 +1406,25 @@ class LocalSensitivity:
     def write_csv(self, path) -> None:
         """Long CSV: parameter, normalisation, output, sensitivity, coarse, fine, agreement, h."""
         header = ["parameter", "normalisation", "output", "sensitivity", "coarse", "fine", "agreement", "step"]
-        rows = [[n, self.normalisation[n], o, *(float(v) for v in (self.sensitivity[i, k], self.coarse[i, k],
-                                                                   self.fine[i, k], self.agreement[i, k],
-                                                                   self.steps[n][0]))]
-                for i, n in enumerate(self.names) for k, o in enumerate(self.outputs)]
+        rows = [
+            [
+                n,
+                self.normalisation[n],
+                o,
+                *(
+                    float(v)
+                    for v in (
+                        self.sensitivity[i, k],
+                        self.coarse[i, k],
+                        self.fine[i, k],
+                        self.agreement[i, k],
+                        self.steps[n][0],
+                    )
+                ),
+            ]
+            for i, n in enumerate(self.names)
+            for k, o in enumerate(self.outputs)
+        ]
         write_csv(path, header, rows, nonfinite="")
 
     def table(self) -> str:
@@ -1200,14 +1434,29 @@ class LocalSensitivity:
         lines = [head]
         for i, n in enumerate(self.names):
             cells = [f"{self.sensitivity[i, k]: .4e} ({self.agreement[i, k]:.0e})" for k in range(len(self.outputs))]
-            lines.append(f"  {n.ljust(w)}  {self.normalisation[n].split()[0]:>9}  " + "  ".join(f"{c:>22}" for c in cells))
+            lines.append(
+                f"  {n.ljust(w)}  {self.normalisation[n].split()[0]:>9}  " + "  ".join(f"{c:>22}" for c in cells)
+            )
         lines.append(f"largest step-size disagreement of the significant sensitivities: {self.max_disagreement:.1e}")
         return "\n".join(lines)
 
 
-def local_sensitivities(params, trial, *, outputs=DEFAULT_OUTPUTS, names=None, bounds=None, targets=None,
-                        component="total", omega=None, step=0.005, n_steps=4, max_steps=12, rtol=1e-5,
-                        engine=None) -> LocalSensitivity:
+def local_sensitivities(
+    params,
+    trial,
+    *,
+    outputs=DEFAULT_OUTPUTS,
+    names=None,
+    bounds=None,
+    targets=None,
+    component="total",
+    omega=None,
+    step=0.005,
+    n_steps=4,
+    max_steps=12,
+    rtol=1e-5,
+    engine=None,
+) -> LocalSensitivity:
     """Normalised derivatives of the outputs at one parameter set, with a Richardson check.
 
     For a positive parameter the derivative is taken with respect to
@@ -1275,8 +1524,9 @@ def local_sensitivities(params, trial, *, outputs=DEFAULT_OUTPUTS, names=None, b
     if not names:
         raise sf.ParameterError("names: give at least one parameter")
     if not (isinstance(n_steps, int) and isinstance(max_steps, int) and 2 <= n_steps <= max_steps):
-        raise sf.ParameterError(f"n_steps, max_steps: expected integers 2 <= n_steps <= max_steps, got "
-                                f"{n_steps!r}, {max_steps!r}")
+        raise sf.ParameterError(
+            f"n_steps, max_steps: expected integers 2 <= n_steps <= max_steps, got {n_steps!r}, {max_steps!r}"
+        )
     if not (0.0 < step <= 0.5):
         raise sf.ParameterError(f"step must lie in (0, 0.5], got {step!r}")
     for n in names:
@@ -1302,8 +1552,7 @@ def local_sensitivities(params, trial, *, outputs=DEFAULT_OUTPUTS, names=None, b
             h0 = min(step, (b if kind == "forward" else -a) / 2.0)
             if not h0 > 0:
                 raise sf.ParameterError(f"parameter '{n}' = {values[n]!r}: no room for a difference step")
-        plan[n] = {"kind": kind, "norm": norm, "width": width, "hs": [h0 / 2 ** k for k in range(n_steps)],
-                   "f": {}}
+        plan[n] = {"kind": kind, "norm": norm, "width": width, "hs": [h0 / 2**k for k in range(n_steps)], "f": {}}
 
     def offsets(pl, h):
         if pl["kind"] == "central":
@@ -1321,8 +1570,9 @@ def local_sensitivities(params, trial, *, outputs=DEFAULT_OUTPUTS, names=None, b
                         pl["f"][off] = None
                         jobs.append((n, off))
         if jobs:
-            res = runner.map(row, [{n: _point(n, values[n], plan[n]["norm"], plan[n]["width"], off)}
-                                   for n, off in jobs])
+            res = runner.map(
+                row, [{n: _point(n, values[n], plan[n]["norm"], plan[n]["width"], off)} for n, off in jobs]
+            )
             for (n, off), y in zip(jobs, res):
                 plan[n]["f"][off] = y
 
@@ -1376,10 +1626,21 @@ def local_sensitivities(params, trial, *, outputs=DEFAULT_OUTPUTS, names=None, b
         # a non-finite derivative (an unstable neighbour) counts as significant, so that it shows
         significant = (np.abs(sens) >= 1e-3 * big) | ~np.isfinite(sens)
     normalisation = {n: ("log" if norms[n][0] == "log" else f"width {norms[n][1]:g}") for n in names}
-    return LocalSensitivity(names=names, outputs=ev.output_names, values=values, output_values=base_out,
-                            normalisation=normalisation, sensitivity=sens, coarse=coarse, fine=fine,
-                            agreement=agreement, steps=steps, stencil=stencil, significant=significant,
-                            units=dict(ev.units))
+    return LocalSensitivity(
+        names=names,
+        outputs=ev.output_names,
+        values=values,
+        output_values=base_out,
+        normalisation=normalisation,
+        sensitivity=sens,
+        coarse=coarse,
+        fine=fine,
+        agreement=agreement,
+        steps=steps,
+        stencil=stencil,
+        significant=significant,
+        units=dict(ev.units),
+    )
 
 
 # ----------------------------------------------------------------------------
@@ -1441,32 +1702,47 @@ class Identifiability:
         """
         out = []
         for k, lam in enumerate(self.eigenvalues):
-            out.append({"rank": k + 1, "eigenvalue": float(lam),
-                        "std": float(1.0 / math.sqrt(lam)) if lam > 0 else math.inf,
-                        "combination": self.combination(k, threshold=threshold)})
+            out.append(
+                {
+                    "rank": k + 1,
+                    "eigenvalue": float(lam),
+                    "std": float(1.0 / math.sqrt(lam)) if lam > 0 else math.inf,
+                    "combination": self.combination(k, threshold=threshold),
+                }
+            )
         return out
 
     def table_markdown(self, *, threshold: float = 0.05, rows: int | None = None) -> str:
         """The ranking as a markdown table (poorest first)."""
-        lines = ["| rank | eigenvalue | std along it | dominant parameters (weights) |",
-                 "|---:|---:|---:|---|"]
+        lines = ["| rank | eigenvalue | std along it | dominant parameters (weights) |", "|---:|---:|---:|---|"]
         for r in self.ranking(threshold=threshold)[:rows]:
             comb = " ".join(f"{w:+.2f} {n}" for n, w in r["combination"])
             lines.append(f"| {r['rank']} | {r['eigenvalue']:.3g} | {r['std']:.3g} | {comb} |")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return to_jsonable({"names": list(self.names), "values": self.values, "normalisation": self.normalisation,
-                            "fisher": self.fisher, "eigenvalues": self.eigenvalues, "eigenvectors": self.eigenvectors,
-                            "crb": self.crb, "condition_number": self.condition_number, "ranking": self.ranking()},
-                           nonfinite="null")
+        return to_jsonable(
+            {
+                "names": list(self.names),
+                "values": self.values,
+                "normalisation": self.normalisation,
+                "fisher": self.fisher,
+                "eigenvalues": self.eigenvalues,
+                "eigenvectors": self.eigenvectors,
+                "crb": self.crb,
+                "condition_number": self.condition_number,
+                "ranking": self.ranking(),
+            },
+            nonfinite="null",
+        )
 
     def write_json(self, path) -> None:
         atomic_write_json(path, to_jsonable(self.to_dict(), nonfinite="null"), allow_nan=False)
 
 
-def identifiability(objective_or_targets, params, *, names=None, bounds=None, step=1e-4,
-                    engine=None) -> Identifiability:
+def identifiability(
+    objective_or_targets, params, *, names=None, bounds=None, step=1e-4, engine=None
+) -> Identifiability:
     """Which parameter combinations a data set pins down: the normalised Fisher information.
 
     The Fisher information of the identification cost (Gaussian noise with
@@ -1545,5 +1821,12 @@ def identifiability(objective_or_targets, params, *, names=None, bounds=None, st
         if V[j, k] < 0:
             V[:, k] = -V[:, k]
     crb = np.sqrt(np.clip(np.diag(np.linalg.pinv(F)), 0.0, None))
-    return Identifiability(names=names, values=values, normalisation=norms, fisher=F, eigenvalues=lam,
-                           eigenvectors=V, crb=dict(zip(names, crb.tolist())))
+    return Identifiability(
+        names=names,
+        values=values,
+        normalisation=norms,
+        fisher=F,
+        eigenvalues=lam,
+        eigenvectors=V,
+        crb=dict(zip(names, crb.tolist())),
+    )

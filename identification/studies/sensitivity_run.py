@@ -17,10 +17,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from identification.studies import sensitivity as sens
-from steerfeel.errors import ParameterError, SteerfeelError
-from steerfeel.files import LOCK_NAME, check_lock, check_output_file, output_lock, remove_temporary_files
+from steerfeel.errors import ParameterError
+from steerfeel.files import (
+    LOCK_NAME,
+    check_lock,
+    check_output_file,
+    make_output_directory,
+    output_lock,
+    remove_temporary_files,
+)
 
-__all__ = ["METHODS", "DEFAULT_N", "OUTPUT_FILES", "SensitivityRun", "sensitivity_targets", "run_sensitivity"]
+__all__ = [
+    "METHODS",
+    "DEFAULT_N",
+    "OUTPUT_FILES",
+    "SensitivityRun",
+    "sensitivity_targets",
+    "run_sensitivity",
+]
 
 METHODS = ("sobol", "morris", "local", "identifiability")
 """tuple of str: the analyses of :func:`run_sensitivity`."""
@@ -28,10 +42,12 @@ METHODS = ("sobol", "morris", "local", "identifiability")
 DEFAULT_N = {"sobol": 256, "morris": 20}
 """dict: default number of Sobol' base samples and of Morris trajectories."""
 
-OUTPUT_FILES = {"sobol": ("sensitivity.json", "indices.csv", "sobol.png"),
-                "morris": ("sensitivity.json", "indices.csv", "morris.png"),
-                "local": ("sensitivity.json", "local.csv", "local.png"),
-                "identifiability": ("sensitivity.json", "identifiability.md", "identifiability.png")}
+OUTPUT_FILES = {
+    "sobol": ("sensitivity.json", "indices.csv", "sobol.png"),
+    "morris": ("sensitivity.json", "indices.csv", "morris.png"),
+    "local": ("sensitivity.json", "local.csv", "local.png"),
+    "identifiability": ("sensitivity.json", "identifiability.md", "identifiability.png"),
+}
 """dict: the files each analysis writes into its directory."""
 
 
@@ -88,10 +104,32 @@ def sensitivity_targets(records, *, prewhiten=False, experiment):
     return targets
 
 
-def run_sensitivity(method, *, out_dir, trials, base, outputs, targets=(), names=None, ranges=None, scales=None,
-                    omega=None, n=None, second_order=False, seed=0, unstable="drop", workers=1, scheduler=None,
-                    blas_threads=1, security=None, resume=False, overwrite=False, inputs=(), progress=None,
-                    option="--out") -> SensitivityRun:
+def run_sensitivity(
+    method,
+    *,
+    out_dir,
+    trials,
+    base,
+    outputs,
+    targets=(),
+    names=None,
+    ranges=None,
+    scales=None,
+    omega=None,
+    n=None,
+    second_order=False,
+    seed=0,
+    unstable="drop",
+    workers=1,
+    scheduler=None,
+    blas_threads=1,
+    security=None,
+    resume=False,
+    overwrite=False,
+    inputs=(),
+    progress=None,
+    option="--out",
+) -> SensitivityRun:
     """Run one sensitivity analysis and write its outputs into ``out_dir``.
 
     Parameters
@@ -175,28 +213,64 @@ def run_sensitivity(method, *, out_dir, trials, base, outputs, targets=(), names
         try:
             check_output_file(out / name, overwrite=overwrite or resume, inputs=inputs, option=option)
         except ParameterError as exc:
-            raise ParameterError(str(exc).replace("(add --overwrite to replace it)", "(add --resume to continue "
-                                                  "that analysis, or --overwrite to replace it)")) from None
+            raise ParameterError(
+                str(exc).replace(
+                    "(add --overwrite to replace it)",
+                    "(add --resume to continue that analysis, or --overwrite to replace it)",
+                )
+            ) from None
     # a scheduler that cannot be reached fails here, before out_dir exists
     with make_engine(workers=workers, scheduler=scheduler, blas_threads=blas_threads, security=security) as engine:
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise SteerfeelError(f"{option} {out}: cannot create directory "
-                                 f"({exc.strerror or type(exc).__name__})") from None
+        make_output_directory(out, option=option)
         with output_lock(out / LOCK_NAME, what=f"{option} {out}"):
             if resume:
                 remove_temporary_files(out, what=f"{option} {out}")
-            result, report = _run(method, out, engine=engine, evaluator=evaluator, trials=trials, base=base,
-                                  outputs=outputs, targets=targets, names=names, ranges=ranges, scales=scales,
-                                  omega=omega, n=n, second_order=second_order, seed=seed, unstable=unstable,
-                                  resume=resume, progress=progress)
-    return SensitivityRun(method=method, result=result, files=tuple(out / name for name in OUTPUT_FILES[method]),
-                          report=report)
+            result, report = _run(
+                method,
+                out,
+                engine=engine,
+                evaluator=evaluator,
+                trials=trials,
+                base=base,
+                outputs=outputs,
+                targets=targets,
+                names=names,
+                ranges=ranges,
+                scales=scales,
+                omega=omega,
+                n=n,
+                second_order=second_order,
+                seed=seed,
+                unstable=unstable,
+                resume=resume,
+                progress=progress,
+            )
+    return SensitivityRun(
+        method=method, result=result, files=tuple(out / name for name in OUTPUT_FILES[method]), report=report
+    )
 
 
-def _run(method, out, *, engine, evaluator, trials, base, outputs, targets, names, ranges, scales, omega, n,
-         second_order, seed, unstable, resume, progress):
+def _run(
+    method,
+    out,
+    *,
+    engine,
+    evaluator,
+    trials,
+    base,
+    outputs,
+    targets,
+    names,
+    ranges,
+    scales,
+    omega,
+    n,
+    second_order,
+    seed,
+    unstable,
+    resume,
+    progress,
+):
     """Run the analysis in the locked directory, write its files; return (result, report text)."""
     from identification.report import sensitivity_plots as splots
     from steerfeel.files import atomic_write_text
@@ -207,17 +281,36 @@ def _run(method, out, *, engine, evaluator, trials, base, outputs, targets, name
         n = n if n is not None else DEFAULT_N[method]
         analysis = sens.sobol_analysis if method == "sobol" else sens.morris_analysis
         extra = {"second_order": second_order} if method == "sobol" else {}
-        result = analysis(evaluator, names=names, ranges=ranges, scales=scales, n=n, seed=seed, unstable=unstable,
-                          engine=engine, checkpoint=out / "checkpoint", resume=resume,
-                          progress=progress, **extra)
+        result = analysis(
+            evaluator,
+            names=names,
+            ranges=ranges,
+            scales=scales,
+            n=n,
+            seed=seed,
+            unstable=unstable,
+            engine=engine,
+            checkpoint=out / "checkpoint",
+            resume=resume,
+            progress=progress,
+            **extra,
+        )
         result.write_json(out / files[0])
         result.write_csv(out / files[1])
         plot = splots.plot_sobol if method == "sobol" else splots.plot_morris
         save_figure(plot(result), out / files[2])
         return result, result.table(with_warnings=False)
     if method == "local":
-        result = sens.local_sensitivities(base, trials, outputs=outputs, names=names, bounds=ranges or None,
-                                          targets=targets, omega=omega, engine=engine)
+        result = sens.local_sensitivities(
+            base,
+            trials,
+            outputs=outputs,
+            names=names,
+            bounds=ranges or None,
+            targets=targets,
+            omega=omega,
+            engine=engine,
+        )
         result.write_json(out / files[0])
         result.write_csv(out / files[1])
         save_figure(splots.plot_local(result), out / files[2])
@@ -228,5 +321,7 @@ def _run(method, out, *, engine, evaluator, trials, base, outputs, targets, name
     atomic_write_text(out / files[1], table + "\n")
     save_figure(splots.plot_identifiability(result), out / files[2])
     normalised = ", ".join(name for name, v in result.normalisation.items() if v != "log") or "none"
-    return result, (f"{table}\ncondition number {result.condition_number:.3g}; normalised coordinates: log x, "
-                    f"or x / bound width for {normalised}")
+    return result, (
+        f"{table}\ncondition number {result.condition_number:.3g}; normalised coordinates: log x, "
+        f"or x / bound width for {normalised}"
+    )

@@ -121,13 +121,24 @@ import numpy as np
 import scipy.linalg
 
 import steerfeel as sf
-
 from identification.fit.objective import identification_window, record_inputs, trial_for_record
 
-__all__ = ["MEASUREMENT_NOISE_FRACTION", "NOISE_INPUTS", "SmoothedRecord", "smooth_record",
-           "estimate_activation_torque", "rms_activation_torque", "OriginLine", "fit_origin_line",
-           "DriverNoise", "SignalDependentNoise", "signal_dependent_noise", "TrialNoise",
-           "MeasurementNoiseSignal", "measurement_noise_vs_signal"]
+__all__ = [
+    "MEASUREMENT_NOISE_FRACTION",
+    "NOISE_INPUTS",
+    "SmoothedRecord",
+    "smooth_record",
+    "estimate_activation_torque",
+    "rms_activation_torque",
+    "OriginLine",
+    "fit_origin_line",
+    "DriverNoise",
+    "SignalDependentNoise",
+    "signal_dependent_noise",
+    "TrialNoise",
+    "MeasurementNoiseSignal",
+    "measurement_noise_vs_signal",
+]
 
 MEASUREMENT_NOISE_FRACTION = 1e-3
 """float: default std of the conditioning noise on theta_sw, relative to the model's theta_sw noise std [-]."""
@@ -144,6 +155,7 @@ _RMS_METHODS = ("smoother", "model")
 
 # ---------------------------------------------------------------------------
 # helpers
+
 
 def _state_sequence(M, b, u, C=None, *, block=64):
     """States (or outputs) of ``x(k+1) = M x(k) + b u(k)``, ``x(0) = 0``, for ``k = 0..N``, by blocking.
@@ -179,8 +191,8 @@ def _state_sequence(M, b, u, C=None, *, block=64):
     N = u.size
     L = int(max(1, min(block, N + 1)))
     nb = -(-(N + 1) // L)
-    CM = np.empty((L + 1, p, n))                          # C M^j, j = 0..L
-    h = np.empty((L, n))                                  # M^i b, i = 0..L-1
+    CM = np.empty((L + 1, p, n))  # C M^j, j = 0..L
+    h = np.empty((L, n))  # M^i b, i = 0..L-1
     CM[0] = C
     h[0] = b
     for j in range(1, L + 1):
@@ -188,23 +200,23 @@ def _state_sequence(M, b, u, C=None, *, block=64):
         if j < L:
             h[j] = M @ h[j - 1]
     ML = np.linalg.matrix_power(M, L)
-    markov = np.einsum("jpn,n->jp", CM[:L], b)            # C M^j b
+    markov = np.einsum("jpn,n->jp", CM[:L], b)  # C M^j b
     # forced output at offset j of a block: sum_{i<j} C M^(j-1-i) b u_i, j = 0..L-1
     T = np.zeros((L, L, p))
     for j in range(1, L):
-        T[:j, j] = markov[j - 1::-1]
+        T[:j, j] = markov[j - 1 :: -1]
     T = T.reshape(L, L * p)
     up = np.zeros(nb * L)
     up[:N] = u
     U = up.reshape(nb, L)
-    gamma = U @ h[::-1]                                   # forced state at the end of each block
+    gamma = U @ h[::-1]  # forced state at the end of each block
     starts = np.empty((nb, n))
     x = np.zeros(n)
     for k in range(nb):
         starts[k] = x
         x = ML @ x + gamma[k]
     Y = starts @ CM[:L].transpose(2, 0, 1).reshape(n, L * p) + U @ T
-    return Y.reshape(nb * L, p)[:N + 1]
+    return Y.reshape(nb * L, p)[: N + 1]
 
 
 def _filter_riccati(A, z, Qx, Ry, s, measurement_std):
@@ -221,15 +233,18 @@ def _filter_riccati(A, z, Qx, Ry, s, measurement_std):
     try:  # steerfeel's doubling solver, with its residual check and scipy fallback
         P = sf.solve_dare(Abar.T, z[:, None], Qbar, np.array([[Ry]]))
     except sf.RiccatiError as exc:
-        raise sf.ParameterError(f"smoother Riccati equation not solvable at measurement_std = "
-                                f"{measurement_std:g} rad ({str(exc).splitlines()[0]}); try a larger one") from None
+        raise sf.ParameterError(
+            f"smoother Riccati equation not solvable at measurement_std = "
+            f"{measurement_std:g} rad ({str(exc).splitlines()[0]}); try a larger one"
+        ) from None
     P = 0.5 * (P + P.T)
     F = float(z @ P @ z) + Ry
     g = A @ P @ z + s
     resid = Qx + A @ P @ A.T - P - np.outer(g, g) / F
     if not np.all(np.isfinite(P)) or np.max(np.abs(resid)) > 1e-8 * max(np.max(np.abs(P)), 1e-300):
-        raise sf.ParameterError(f"smoother Riccati solution inaccurate at measurement_std = {measurement_std:g} rad; "
-                                f"try a larger one")
+        raise sf.ParameterError(
+            f"smoother Riccati solution inaccurate at measurement_std = {measurement_std:g} rad; try a larger one"
+        )
     return P
 
 
@@ -238,8 +253,9 @@ def _check_finite(record, names):
         x = np.asarray(record[name], float)
         if not np.all(np.isfinite(x)):
             where = int(np.flatnonzero(~np.isfinite(x))[0])
-            raise sf.DataError(f"{record.metadata.get('file', '<record>')}: column {name!r} has a non-finite value "
-                               f"at sample {where}")
+            raise sf.DataError(
+                f"{record.metadata.get('file', '<record>')}: column {name!r} has a non-finite value at sample {where}"
+            )
 
 
 def _measured_inputs(record, trial):
@@ -258,8 +274,10 @@ def _window_slice(record, window):
             raise sf.ParameterError(f"window must be a window name or (start, end) in s, got {window!r}") from None
     k0, k1 = identification_window(record, window)
     if not 0 <= k0 < k1 <= record.n_samples:
-        raise sf.DataError(f"{record.metadata.get('file', '<record>')}: window {window!r} holds no samples of the "
-                           f"record ({record.n_samples} samples)")
+        raise sf.DataError(
+            f"{record.metadata.get('file', '<record>')}: window {window!r} holds no samples of the "
+            f"record ({record.n_samples} samples)"
+        )
     return slice(k0, k1)
 
 
@@ -286,6 +304,7 @@ def _check_method(method, known):
 
 # ---------------------------------------------------------------------------
 # the smoother
+
 
 @dataclass(frozen=True)
 class SmoothedRecord:
@@ -323,11 +342,14 @@ class SmoothedRecord:
 
     def to_dict(self) -> dict:
         """Plain-Python copy (arrays as lists)."""
-        return {"outputs": {k: v.tolist() for k, v in self.outputs.items()},
-                "deterministic": {k: v.tolist() for k, v in self.deterministic.items()},
-                "noise": {k: v.tolist() for k, v in self.noise.items()},
-                "posterior_std": dict(self.posterior_std), "measurement_std": self.measurement_std,
-                "theta_sw_misfit": self.theta_sw_misfit}
+        return {
+            "outputs": {k: v.tolist() for k, v in self.outputs.items()},
+            "deterministic": {k: v.tolist() for k, v in self.deterministic.items()},
+            "noise": {k: v.tolist() for k, v in self.noise.items()},
+            "posterior_std": dict(self.posterior_std),
+            "measurement_std": self.measurement_std,
+            "theta_sw_misfit": self.theta_sw_misfit,
+        }
 
 
 def smooth_record(params, record, *, outputs=("T_a",), measurement_std=None, posterior=False, model=None):
@@ -376,10 +398,12 @@ def smooth_record(params, record, *, outputs=("T_a",), measurement_std=None, pos
     if model is None:
         model = sf.DriverModel(params, trial)
     elif model.trial.number != trial.number or not math.isclose(model.trial.dt, trial.dt, rel_tol=1e-9):
-        raise sf.ParameterError(f"model is for trial {model.trial.number} at dt = {model.trial.dt:g} s, the record "
-                                f"is trial {trial.number} at dt = {trial.dt:g} s")
+        raise sf.ParameterError(
+            f"model is for trial {model.trial.number} at dt = {model.trial.dt:g} s, the record "
+            f"is trial {trial.number} at dt = {trial.dt:g} s"
+        )
     names = tuple(dict.fromkeys(("theta_sw", *outputs)))
-    det = model.response(inputs, outputs=names)          # raises UnstableClosedLoop
+    det = model.response(inputs, outputs=names)  # raises UnstableClosedLoop
     A, B, C, D = model.matrices()
     cols = [sf.CLOSED_LOOP_INPUTS.index(nm) for nm in NOISE_INPUTS]
     q = np.array([getattr(params, _STD_OF[nm]) ** 2 for nm in NOISE_INPUTS])
@@ -396,10 +420,10 @@ def smooth_record(params, record, *, outputs=("T_a",), measurement_std=None, pos
     if not (measurement_std > 0 and math.isfinite(measurement_std)):
         raise sf.ParameterError(f"measurement_std must be a finite std > 0 [rad], got {measurement_std!r}")
     Ry = float(h**2 @ q) + measurement_std**2
-    S = GQ @ h                                            # cross-covariance of process and measurement noise
+    S = GQ @ h  # cross-covariance of process and measurement noise
     P = _filter_riccati(A, z, Qx, Ry, S, measurement_std)
     F = float(z @ P @ z) + Ry
-    K = (A @ P @ z + S) / F                               # steady-state predictive gain
+    K = (A @ P @ z + S) / F  # steady-state predictive gain
     Lm = A - np.outer(K, z)
 
     rows = [sf.CLOSED_LOOP_OUTPUTS.index(o) for o in names]
@@ -409,26 +433,31 @@ def smooth_record(params, record, *, outputs=("T_a",), measurement_std=None, pos
     N = y.size
     # forward filter a(k+1) = L a(k) + K y(k): only C_o a(k) is needed (C_o includes theta_sw's z)
     Ca = _state_sequence(Lm, K, y, Co)[:N]
-    v = y - Ca[:, 0]                                      # innovations (names[0] is theta_sw)
+    v = y - Ca[:, 0]  # innovations (names[0] is theta_sw)
     # backward pass s(j+1) = L' s(j) + z v(N-1-j)/F, s(j) = r(N-1-j): project on C_o P, G', K'
     proj = np.vstack([Co @ P, G.T, K[None, :]])
     Rs = _state_sequence(Lm.T, z / F, v[::-1], proj)
-    r_prev = Rs[:0:-1]                                    # projections of r(k-1), k = 0..N-1
-    r_k = Rs[N - 1::-1]                                   # projections of r(k)
-    noise_hat = (r_k[:, no:no + nn] + np.outer(v / F - r_k[:, no + nn], h)) * q
+    r_prev = Rs[:0:-1]  # projections of r(k-1), k = 0..N-1
+    r_k = Rs[N - 1 :: -1]  # projections of r(k)
+    noise_hat = (r_k[:, no : no + nn] + np.outer(v / F - r_k[:, no + nn], h)) * q
     Y = np.column_stack([det[o] for o in names]) + Ca + r_prev[:, :no] + noise_hat @ Do.T
     smoothed = {o: Y[:, i] for i, o in enumerate(names)}
     post = {}
     if posterior:
         Nm = scipy.linalg.solve_discrete_lyapunov(Lm.T, np.outer(z, z) / F)
         V = P - P @ Nm @ P
-        for i, o in enumerate(outputs):
+        for _i, o in enumerate(outputs):
             j = names.index(o)
-            post[o] = (math.sqrt(max(float(Co[j] @ V @ Co[j]), 0.0)) if not np.any(Do[j]) else float("nan"))
+            post[o] = math.sqrt(max(float(Co[j] @ V @ Co[j]), 0.0)) if not np.any(Do[j]) else float("nan")
     misfit = float(np.sqrt(np.mean((smoothed["theta_sw"] - np.asarray(record.theta_sw, float)) ** 2)))
-    return SmoothedRecord(outputs={o: smoothed[o] for o in outputs}, deterministic={o: det[o] for o in outputs},
-                          noise={nm: noise_hat[:, i] for i, nm in enumerate(NOISE_INPUTS)}, posterior_std=post,
-                          measurement_std=measurement_std, theta_sw_misfit=misfit)
+    return SmoothedRecord(
+        outputs={o: smoothed[o] for o in outputs},
+        deterministic={o: det[o] for o in outputs},
+        noise={nm: noise_hat[:, i] for i, nm in enumerate(NOISE_INPUTS)},
+        posterior_std=post,
+        measurement_std=measurement_std,
+        theta_sw_misfit=misfit,
+    )
 
 
 def estimate_activation_torque(params, record, *, method="smoother", measurement_std=None):
@@ -464,8 +493,9 @@ def _sum_squares(params, record, window, *, method, measurement_std, add_posteri
     """(sum of T_a(exp)^2 over the window [N^2 m^2], number of samples)."""
     sl = _window_slice(record, window)
     if method == "smoother":
-        sm = smooth_record(params, record, outputs=("T_a",), measurement_std=measurement_std,
-                           posterior=add_posterior_variance)
+        sm = smooth_record(
+            params, record, outputs=("T_a",), measurement_std=measurement_std, posterior=add_posterior_variance
+        )
         x = sm.outputs["T_a"][sl]
         extra = sm.posterior_std["T_a"] ** 2 if add_posterior_variance else 0.0
     else:
@@ -474,8 +504,9 @@ def _sum_squares(params, record, window, *, method, measurement_std, add_posteri
     return float(np.dot(x, x)) + extra * x.size, x.size
 
 
-def rms_activation_torque(params, record, *, window="identification", method="smoother", measurement_std=None,
-                          add_posterior_variance=False) -> float:
+def rms_activation_torque(
+    params, record, *, window="identification", method="smoother", measurement_std=None, add_posterior_variance=False
+) -> float:
     """RMS of T_a(exp) over a window of a record.
 
     Parameters
@@ -502,13 +533,20 @@ def rms_activation_torque(params, record, *, window="identification", method="sm
         RMS [N m].
     """
     _check_method(method, _METHODS)
-    ss, n = _sum_squares(params, record, window, method=method, measurement_std=measurement_std,
-                         add_posterior_variance=add_posterior_variance and method == "smoother")
+    ss, n = _sum_squares(
+        params,
+        record,
+        window,
+        method=method,
+        measurement_std=measurement_std,
+        add_posterior_variance=add_posterior_variance and method == "smoother",
+    )
     return math.sqrt(ss / n)
 
 
 # ---------------------------------------------------------------------------
 # lines through the origin
+
 
 @dataclass(frozen=True)
 class OriginLine:
@@ -577,6 +615,7 @@ def fit_origin_line(x, y) -> OriginLine:
 # ---------------------------------------------------------------------------
 # process noise against RMS T_a(exp): Figure 8(a), (b)
 
+
 @dataclass(frozen=True)
 class DriverNoise:
     """One driver's process noise and estimated muscle torque.
@@ -606,8 +645,14 @@ class DriverNoise:
 
     def to_dict(self) -> dict:
         """Plain-Python copy."""
-        return {"driver": self.driver, "W": self.W, "rms_T_a": self.rms_T_a, "snr": self.snr,
-                "rms_by_trial": {int(k): v for k, v in self.rms_by_trial.items()}, "n_samples": self.n_samples}
+        return {
+            "driver": self.driver,
+            "W": self.W,
+            "rms_T_a": self.rms_T_a,
+            "snr": self.snr,
+            "rms_by_trial": {int(k): v for k, v in self.rms_by_trial.items()},
+            "n_samples": self.n_samples,
+        }
 
 
 @dataclass(frozen=True)
@@ -649,13 +694,20 @@ class SignalDependentNoise:
 
     def to_dict(self) -> dict:
         """Plain-Python copy."""
-        return {"drivers": [d.to_dict() for d in self.drivers], "line": self.line.to_dict(),
-                "line_snr": self.line_snr, "mean_snr": self.mean_snr, "snr_std": self.snr_std,
-                "method": self.method, "window": self.window if isinstance(self.window, str) else list(self.window)}
+        return {
+            "drivers": [d.to_dict() for d in self.drivers],
+            "line": self.line.to_dict(),
+            "line_snr": self.line_snr,
+            "mean_snr": self.mean_snr,
+            "snr_std": self.snr_std,
+            "method": self.method,
+            "window": self.window if isinstance(self.window, str) else list(self.window),
+        }
 
 
-def signal_dependent_noise(results, *, window="identification", method="smoother",
-                           measurement_std=None) -> SignalDependentNoise:
+def signal_dependent_noise(
+    results, *, window="identification", method="smoother", measurement_std=None
+) -> SignalDependentNoise:
     """Process noise W against the RMS of T_a(exp), per driver, with a line through the origin.
 
     Parameters
@@ -688,10 +740,11 @@ def signal_dependent_noise(results, *, window="identification", method="smoother
         except (TypeError, ValueError):
             raise sf.ParameterError(f"driver {driver}: expected (params, records)") from None
         recs = _records_of(records, f"driver {driver}")
-        per_trial = {}                                    # trial -> [sum of squares, samples]
+        per_trial = {}  # trial -> [sum of squares, samples]
         for rec in recs:
-            ss, n = _sum_squares(params, rec, window, method=method, measurement_std=measurement_std,
-                                 add_posterior_variance=False)
+            ss, n = _sum_squares(
+                params, rec, window, method=method, measurement_std=measurement_std, add_posterior_variance=False
+            )
             acc = per_trial.setdefault(rec.metadata.get("trial"), [0.0, 0])
             acc[0] += ss
             acc[1] += n
@@ -699,17 +752,24 @@ def signal_dependent_noise(results, *, window="identification", method="smoother
         count = sum(n for _, n in per_trial.values())
         rms = math.sqrt(sum(ss for ss, _ in per_trial.values()) / count)
         W = float(params.W)
-        drivers.append(DriverNoise(driver=str(driver), W=W, rms_T_a=rms, snr=rms / W, rms_by_trial=by_trial,
-                                   n_samples=count))
+        drivers.append(
+            DriverNoise(driver=str(driver), W=W, rms_T_a=rms, snr=rms / W, rms_by_trial=by_trial, n_samples=count)
+        )
     snrs = np.array([d.snr for d in drivers])
     line = fit_origin_line([d.rms_T_a for d in drivers], [d.W for d in drivers])
-    return SignalDependentNoise(drivers=tuple(drivers), line=line, mean_snr=float(snrs.mean()),
-                                snr_std=float(snrs.std(ddof=1)) if snrs.size > 1 else float("nan"),
-                                method=method, window=window)
+    return SignalDependentNoise(
+        drivers=tuple(drivers),
+        line=line,
+        mean_snr=float(snrs.mean()),
+        snr_std=float(snrs.std(ddof=1)) if snrs.size > 1 else float("nan"),
+        method=method,
+        window=window,
+    )
 
 
 # ---------------------------------------------------------------------------
 # measurement noise against RMS signal: Figure 8(c)
+
 
 @dataclass(frozen=True)
 class TrialNoise:
@@ -739,8 +799,13 @@ class TrialNoise:
 
     def to_dict(self) -> dict:
         """Plain-Python copy."""
-        return {"trial": self.trial, "target_std": self.target_std, "stds": dict(self.stds), "rms": dict(self.rms),
-                "snr": self.snr}
+        return {
+            "trial": self.trial,
+            "target_std": self.target_std,
+            "stds": dict(self.stds),
+            "rms": dict(self.rms),
+            "snr": self.snr,
+        }
 
 
 @dataclass(frozen=True)
@@ -766,13 +831,17 @@ class MeasurementNoiseSignal:
 
     def to_dict(self) -> dict:
         """Plain-Python copy."""
-        return {"trials": [t.to_dict() for t in self.trials],
-                "lines": {c: ln.to_dict() for c, ln in self.lines.items()}, "method": self.method,
-                "window": self.window if isinstance(self.window, str) else list(self.window)}
+        return {
+            "trials": [t.to_dict() for t in self.trials],
+            "lines": {c: ln.to_dict() for c, ln in self.lines.items()},
+            "method": self.method,
+            "window": self.window if isinstance(self.window, str) else list(self.window),
+        }
 
 
-def measurement_noise_vs_signal(entries, *, window="identification", method="smoother",
-                                measurement_std=None) -> MeasurementNoiseSignal:
+def measurement_noise_vs_signal(
+    entries, *, window="identification", method="smoother", measurement_std=None
+) -> MeasurementNoiseSignal:
     """Measurement-noise stds against the RMS of the signals they corrupt, over trials.
 
     Parameters
@@ -826,8 +895,13 @@ def measurement_noise_vs_signal(entries, *, window="identification", method="smo
                     sums[c] += float(np.dot(x, x)) + cov.var(c) * x.size
             count += sl.stop - sl.start
         trial_number = int(number)
-        out.append(TrialNoise(trial=trial_number, target_std=float(trial_for_record(recs[0]).std("r")),
-                              stds={s: float(getattr(params, s)) for s in _CHANNEL_STD.values()},
-                              rms={c: math.sqrt(sums[c] / count) for c in channels}))
+        out.append(
+            TrialNoise(
+                trial=trial_number,
+                target_std=float(trial_for_record(recs[0]).std("r")),
+                stds={s: float(getattr(params, s)) for s in _CHANNEL_STD.values()},
+                rms={c: math.sqrt(sums[c] / count) for c in channels},
+            )
+        )
     lines = {c: fit_origin_line([t.rms[c] for t in out], [t.stds[_CHANNEL_STD[c]] for t in out]) for c in channels}
     return MeasurementNoiseSignal(trials=tuple(out), lines=lines, method=method, window=window)

@@ -56,15 +56,24 @@ Errors are reported as one line on stderr with exit status 2.
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``steerfeel`` command."""
-    parser = Parser(prog="steerfeel", formatter_class=Formatter, allow_abbrev=False,
-                    description="Neuromuscular LQG driver steering model with torque feedback "
-                                "(Niu & Cole 2024): simulate, cohorts, plots, identification.",
-                    epilog=MAIN_EPILOG)
+    parser = Parser(
+        prog="steerfeel",
+        formatter_class=Formatter,
+        allow_abbrev=False,
+        description="Neuromuscular LQG driver steering model with torque feedback "
+        "(Niu & Cole 2024): simulate, cohorts, plots, identification.",
+        epilog=MAIN_EPILOG,
+    )
     parser.add_argument("--version", action="version", version=f"steerfeel {__version__}")
-    parser.add_argument("--blas-threads", type=count_type, default=1, metavar="N",
-                        help="BLAS/OpenMP threads of this process and of every worker (default 1: the same seed "
-                             "gives the same numbers whatever the shell's OPENBLAS_NUM_THREADS and the number of "
-                             "workers; give it before the command)")
+    parser.add_argument(
+        "--blas-threads",
+        type=count_type,
+        default=1,
+        metavar="N",
+        help="BLAS/OpenMP threads of this process and of every worker (default 1: the same seed "
+        "gives the same numbers whatever the shell's OPENBLAS_NUM_THREADS and the number of "
+        "workers; give it before the command)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for command in COMMANDS:
         command.add_parser(sub)

@@ -10,6 +10,7 @@ from steerfeel.cli.common import (
     drivers_type,
     experiment_from_args,
     experiment_option,
+    fit_trials_option,
     out,
     seed_type,
     summary_lines,
@@ -36,12 +37,16 @@ Examples:
 def add_parser(subparsers):
     """Register ``cohort``."""
     p = add_command(subparsers, "cohort", "simulate a synthetic cohort of drivers in the trials", EPILOG)
-    p.add_argument("--drivers", type=drivers_type, default=13, metavar="N",
-                   help=f"number of drivers (default 13, at most {MAX_DRIVERS})")
+    p.add_argument(
+        "--drivers",
+        type=drivers_type,
+        default=13,
+        metavar="N",
+        help=f"number of drivers (default 13, at most {MAX_DRIVERS})",
+    )
     p.add_argument("--seed", type=seed_type, required=True, metavar="S", help="random seed")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist or be empty)")
-    p.add_argument("--trials", type=int, nargs="+", default=None, metavar="N",
-                   help="trials (default the experiment's fit trials: 1 2 3 in niu_cole_2024)")
+    fit_trials_option(p, option="--trials")
     experiment_option(p)
     p.add_argument("--no-noise", action="store_true", help="noise-free responses")
     p.add_argument("--overwrite", action="store_true", help="replace an existing cohort directory")
@@ -56,13 +61,23 @@ def run(args) -> int:
     exp = experiment_from_args(args)
     progress = Progress()
     try:
-        result = make_cohort(args.out, n_drivers=args.drivers, seed=args.seed, trials=args.trials,
-                             noise=not args.no_noise, overwrite=args.overwrite, progress=progress, experiment=exp)
+        result = make_cohort(
+            args.out,
+            n_drivers=args.drivers,
+            seed=args.seed,
+            trials=args.trials,
+            noise=not args.no_noise,
+            overwrite=args.overwrite,
+            progress=progress,
+            experiment=exp,
+        )
     finally:
         progress.done()
     n_trials = len(result.files) // max(len(result.params), 1)
-    out(f"wrote cohort {result.out_dir}: experiment {exp.name}, {len(result.params)} drivers x {n_trials} "
-        f"trial(s) = {len(result.files)} records, seed {args.seed}")
+    out(
+        f"wrote cohort {result.out_dir}: experiment {exp.name}, {len(result.params)} drivers x {n_trials} "
+        f"trial(s) = {len(result.files)} records, seed {args.seed}"
+    )
     out(f"  true parameters: {result.truth} and driver_XX.toml; index: {result.manifest}")
     out(f"  unstable draws redrawn: {result.redraws}")
     for reason in result.redraw_reasons:

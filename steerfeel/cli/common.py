@@ -39,11 +39,17 @@ __all__ = [
     "seeds_type",
     "workers_type",
     "add_command",
+    "add_subcommands",
+    "print_command_help",
     "parameter_set_names",
     "experiment_option",
     "param_options",
+    "fit_trials_option",
+    "sampling_option",
+    "workers_options",
     "scheduler_options",
     "security",
+    "engine_settings",
     "experiment_from_args",
     "explicit_experiment",
     "get_trial",
@@ -186,10 +192,31 @@ seeds_type = int_type(1, "positive", MAX_SEEDS)
 workers_type = int_type(1, "positive", MAX_WORKERS)
 
 
-def add_command(subparsers, name, help_, epilog):
-    """Add the subparser of one command: its description is ``help_`` as a sentence."""
-    return subparsers.add_parser(name, help=help_, description=help_[0].upper() + help_[1:] + ".",
-                                 epilog=epilog, formatter_class=Formatter, allow_abbrev=False)
+def add_command(subparsers, name, help_, epilog, *, description=None):
+    """Add the subparser of one command: its description is ``description``, by default ``help_`` as a sentence."""
+    return subparsers.add_parser(
+        name,
+        help=help_,
+        description=help_[0].upper() + help_[1:] + "." if description is None else description,
+        epilog=epilog,
+        formatter_class=Formatter,
+        allow_abbrev=False,
+    )
+
+
+def add_subcommands(p, *, dest):
+    """Give the command parser ``p`` subcommands (returned: add them with :func:`add_command`).
+
+    Given no subcommand, the command prints its help on stderr (:func:`print_command_help`).
+    """
+    p.set_defaults(func=print_command_help, command_parser=p)
+    return p.add_subparsers(dest=dest, metavar="SUBCOMMAND", parser_class=Parser)
+
+
+def print_command_help(args) -> int:
+    """A command with subcommands given none: its help on stderr, exit status :data:`EXIT_USAGE`."""
+    args.command_parser.print_help(sys.stderr)
+    return EXIT_USAGE
 
 
 def parameter_set_names() -> str:
@@ -201,25 +228,74 @@ def parameter_set_names() -> str:
 
 def experiment_option(p, what="the apparatus and trials"):
     """Add ``--experiment NAME|FILE.toml``."""
-    p.add_argument("--experiment", metavar="NAME|FILE.toml",
-                   help=f"the experiment: {what} (default niu_cole_2024; docs/experiment.md)")
+    p.add_argument(
+        "--experiment",
+        metavar="NAME|FILE.toml",
+        help=f"the experiment: {what} (default niu_cole_2024; docs/experiment.md)",
+    )
 
 
-def param_options(p):
-    """Add ``--params FILE.toml`` | ``--set NAME`` and ``--set-param NAME=VALUE``."""
+def param_options(
+    p, *, file_option="--params", file_help="parameter file (TOML, as written by 'params --out')", what="parameter"
+):
+    """Add ``--params FILE.toml`` (or ``file_option``) | ``--set NAME`` and ``--set-param NAME=VALUE``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    file_option : str
+        Name of the parameter file option.
+    file_help : str
+        Help text of the parameter file option.
+    what : str
+        What the parameters are, in the help texts of ``--set`` and ``--set-param``.
+    """
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--params", metavar="FILE.toml", help="parameter file (TOML, as written by 'params --out')")
-    g.add_argument("--set", metavar="NAME", help=f"named parameter set ({parameter_set_names()})")
-    p.add_argument("--set-param", metavar="NAME=VALUE", action="append", default=[],
-                   help="change one parameter (SI units; repeatable)")
+    g.add_argument(file_option, metavar="FILE.toml", help=file_help)
+    g.add_argument("--set", metavar="NAME", help=f"named {what} set ({parameter_set_names()})")
+    p.add_argument(
+        "--set-param",
+        metavar="NAME=VALUE",
+        action="append",
+        default=[],
+        help=f"change one {what} (SI units; repeatable)",
+    )
+
+
+def fit_trials_option(p, *, option="--trial"):
+    """Add ``--trial N ...`` (or ``option``): trials, by default the experiment's fit trials (None)."""
+    p.add_argument(
+        option,
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="trials (default the experiment's fit trials: 1 2 3 in niu_cole_2024)",
+    )
+
+
+def sampling_option(p, *, help_):
+    """Add ``--sampling auto|mean|resample`` (default None: by the records' jitter) with help text ``help_``."""
+    p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None, help=help_)
+
+
+def workers_options(p, *, scheduler=True):
+    """Add ``--workers N`` and, with ``scheduler``, the options of :func:`scheduler_options`."""
+    p.add_argument("--workers", type=workers_type, default=1, metavar="N", help="local worker processes (default 1)")
+    if scheduler:
+        scheduler_options(p)
 
 
 def scheduler_options(p):
     """Add ``--scheduler`` and the TLS files of a ``tls://`` scheduler."""
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask distributed scheduler, tcp://host:port or tls://host:port, instead of local workers. "
-                        "A client runs what its scheduler sends back: use only a scheduler you trust, over TLS on a "
-                        "shared network (docs/reliability.md)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask distributed scheduler, tcp://host:port or tls://host:port, instead of local workers. "
+        "A client runs what its scheduler sends back: use only a scheduler you trust, over TLS on a "
+        "shared network (docs/reliability.md)",
+    )
     p.add_argument("--tls-ca-file", metavar="PEM", help="with a tls:// scheduler: the CA that signed its certificate")
     p.add_argument("--tls-cert", metavar="PEM", help="with a tls:// scheduler: this client's certificate")
     p.add_argument("--tls-key", metavar="PEM", help="with a tls:// scheduler: this client's private key")
@@ -235,6 +311,24 @@ def security(args):
     from identification.engine.parallel import tls_security
 
     return tls_security(ca_file=files[0], cert=files[1], key=files[2])
+
+
+def engine_settings(args):
+    """The engine's ``workers``, ``scheduler``, ``blas_threads`` and ``security`` from the options (a dict).
+
+    Raises
+    ------
+    ParameterError
+        --workers above 1 with --scheduler, or TLS files without --scheduler.
+    """
+    if args.scheduler and args.workers != 1:
+        raise ParameterError("--workers and --scheduler exclude each other (the cluster has its own workers)")
+    return {
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "blas_threads": args.blas_threads,
+        "security": security(args),
+    }
 
 
 # ----------------------------------------------------------------------------
@@ -346,14 +440,17 @@ def check_extension(path, allowed, option="--out"):
     """Refuse a file whose extension is not one of ``allowed`` (lower case, with the dot)."""
     ext = os.path.splitext(str(path))[1].lower()
     if ext not in allowed:
-        raise ParameterError(f"{option} {path}: unknown file type {ext or '(no extension)'!r} "
-                             f"(expected {', '.join(allowed)})")
+        raise ParameterError(
+            f"{option} {path}: unknown file type {ext or '(no extension)'!r} (expected {', '.join(allowed)})"
+        )
 
 
 def summary_lines(summary, n_drivers, exp):
     """Lines of a cohort's RMS summary per trial, with the paper's trial 2 vs 3 comparison in niu_cole_2024."""
-    lines = [f"RMS after the discard window (identification + validation windows), mean of {n_drivers} driver(s):",
-             f"  {'trial':<6}{'e [m]':>9}{'theta_sw [rad]':>16}{'a_y [m/s^2]':>13}   description"]
+    lines = [
+        f"RMS after the discard window (identification + validation windows), mean of {n_drivers} driver(s):",
+        f"  {'trial':<6}{'e [m]':>9}{'theta_sw [rad]':>16}{'a_y [m/s^2]':>13}   description",
+    ]
     for n, v in summary.items():
         lines.append(f"  {n:<6}{v['e']:>9.3f}{v['theta_sw']:>16.3f}{v['a_y']:>13.3f}   {exp.trial(n).name}")
     if 2 in summary and 3 in summary and exp.name == "niu_cole_2024":
@@ -363,6 +460,8 @@ def summary_lines(summary, n_drivers, exp):
         for name, unit in (("e", "m"), ("theta_sw", "rad")):
             p2, p3 = PAPER_RMS[name]
             change, measured = 100 * (s3[name] / s2[name] - 1), 100 * (p3 / p2 - 1)
-            lines.append(f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({change:+.1f} %); "
-                         f"measured group means {p2:.3f} -> {p3:.3f} {unit} ({measured:+.1f} %)")
+            lines.append(
+                f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({change:+.1f} %); "
+                f"measured group means {p2:.3f} -> {p3:.3f} {unit} ({measured:+.1f} %)"
+            )
     return lines

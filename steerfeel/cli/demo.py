@@ -20,8 +20,17 @@ from steerfeel.cli.common import (
 from steerfeel.cli.report import print_report_location
 from steerfeel.errors import SteerfeelError
 
-__all__ = ["DEMO_DRIVERS", "DEMO_TRIALS", "DEMO_SEED", "DEMO_DIR", "DEMO_MARKER", "EPILOG", "add_parser", "run",
-           "demo_fit"]
+__all__ = [
+    "DEMO_DRIVERS",
+    "DEMO_TRIALS",
+    "DEMO_SEED",
+    "DEMO_DIR",
+    "DEMO_MARKER",
+    "EPILOG",
+    "add_parser",
+    "run",
+    "demo_fit",
+]
 
 DEMO_DRIVERS = 3
 """int: synthetic drivers of the demo (--drivers)."""
@@ -55,12 +64,21 @@ def add_parser(subparsers):
     p = add_command(subparsers, "demo", "build, plot and summarise a small synthetic cohort", EPILOG)
     p.add_argument("--out", default=DEMO_DIR, metavar="DIR", help=f"output directory (default ./{DEMO_DIR})")
     p.add_argument("--seed", type=seed_type, default=DEMO_SEED, metavar="S", help=f"random seed (default {DEMO_SEED})")
-    p.add_argument("--drivers", type=drivers_type, default=DEMO_DRIVERS, metavar="N",
-                   help=f"synthetic drivers (default {DEMO_DRIVERS}; the averaged driver needs 2 or more)")
+    p.add_argument(
+        "--drivers",
+        type=drivers_type,
+        default=DEMO_DRIVERS,
+        metavar="N",
+        help=f"synthetic drivers (default {DEMO_DRIVERS}; the averaged driver needs 2 or more)",
+    )
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
-    p.add_argument("--profile", choices=("quick", "ci"), default="quick",
-                   help="identification settings: quick (default, a few minutes) or ci (the tests' tiny GA and "
-                        "short SQP: a minute or two, rougher estimates)")
+    p.add_argument(
+        "--profile",
+        choices=("quick", "ci"),
+        default="quick",
+        help="identification settings: quick (default, a few minutes) or ci (the tests' tiny GA and "
+        "short SQP: a minute or two, rougher estimates)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -82,26 +100,41 @@ def run(args) -> int:
     figures = []
     try:
         with atomic_directory(directory, overwrite=True, marker=DEMO_MARKER, also=("fit", "report")) as tmp:
-            cohort = make_cohort(tmp / "cohort", n_drivers=n_drivers, seed=seed, trials=DEMO_TRIALS,
-                                 progress=lambda step, total, text: progress(step, n_steps, text))
+            cohort = make_cohort(
+                tmp / "cohort",
+                n_drivers=n_drivers,
+                seed=seed,
+                trials=DEMO_TRIALS,
+                progress=lambda step, total, text: progress(step, n_steps, text),
+            )
             drivers = list(cohort.params)
             for i, n in enumerate(DEMO_TRIALS):
                 progress(len(cohort.files) + i + 1, n_steps, f"figure of trial {n}")
                 records = [read_trial_data(cohort.out_dir / trial_file_name(d, n)) for d in drivers]
-                fig = plot_time_histories(records, window="validation",
-                                          title=f"trial {n}: {n_drivers} synthetic drivers, validation window")
+                fig = plot_time_histories(
+                    records, window="validation", title=f"trial {n}: {n_drivers} synthetic drivers, validation window"
+                )
                 name = f"figure_trial_{n}.png"
                 save_figure(fig, tmp / name)
                 figures.append(name)
             summary = cohort.summary()
-            lines = [f"steerfeel {__version__} demo: {n_drivers} synthetic drivers drawn around the default "
-                     f"driver, trials {', '.join(map(str, DEMO_TRIALS))}, seed {seed}",
-                     f"(unstable draws redrawn: {cohort.redraws})", ""]
+            lines = [
+                f"steerfeel {__version__} demo: {n_drivers} synthetic drivers drawn around the default "
+                f"driver, trials {', '.join(map(str, DEMO_TRIALS))}, seed {seed}",
+                f"(unstable draws redrawn: {cohort.redraws})",
+                "",
+            ]
             lines += summary_lines(summary, n_drivers, cohort_experiment)
             (tmp / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
-            marker = {"steerfeel_version": __version__, "seed": seed, "drivers": drivers,
-                      "trials": list(DEMO_TRIALS), "figures": figures, "cohort": "cohort",
-                      "summary": {str(k): v for k, v in summary.items()}}
+            marker = {
+                "steerfeel_version": __version__,
+                "seed": seed,
+                "drivers": drivers,
+                "trials": list(DEMO_TRIALS),
+                "figures": figures,
+                "cohort": "cohort",
+                "summary": {str(k): v for k, v in summary.items()},
+            }
             (tmp / DEMO_MARKER).write_text(json.dumps(marker, indent=2) + "\n", encoding="utf-8")
     finally:
         progress.done()
@@ -110,8 +143,10 @@ def run(args) -> int:
     example = directory / "cohort" / trial_file_name(drivers[0], 3)
     out("")
     out(f"Files in {directory}{os.sep}:")
-    out(f"  cohort{os.sep}{'':<13}{len(cohort.files)} records driver_XX_trial_N.csv, true parameters truth.csv "
-        f"and driver_XX.toml, manifest.json")
+    out(
+        f"  cohort{os.sep}{'':<13}{len(cohort.files)} records driver_XX_trial_N.csv, true parameters truth.csv "
+        f"and driver_XX.toml, manifest.json"
+    )
     for name, n in zip(figures, DEMO_TRIALS):
         out(f"  {name:<20}trial {n}: time histories of the {n_drivers} drivers, 240-300 s")
     out(f"  {'summary.txt':<20}this summary")
@@ -160,11 +195,20 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
     directory = Path(directory)
     config = profile(profile_name).replace(per_trial=False, snr=False)
     out("")
-    out(f"Identifying the {len(truth)} driver{'s and the averaged driver' if len(truth) > 1 else ''} "
+    out(
+        f"Identifying the {len(truth)} driver{'s and the averaged driver' if len(truth) > 1 else ''} "
         f"({profile_name} profile, 2 workers; "
-        f"{'a few minutes' if profile_name == 'quick' else 'a minute or two'}) ...")
-    fit = fit_cohort(directory / "cohort", directory / "fit", config=config, seed=seed, workers=2,
-                     progress=_fit_progress, resume=resume)
+        f"{'a few minutes' if profile_name == 'quick' else 'a minute or two'}) ..."
+    )
+    fit = fit_cohort(
+        directory / "cohort",
+        directory / "fit",
+        config=config,
+        seed=seed,
+        workers=2,
+        progress=_fit_progress,
+        resume=resume,
+    )
     for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):
         res = fit.results[driver]
         out("")
@@ -172,12 +216,22 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
         out(f"  {'parameter':12s} {'unit':10s} {'true':>10s} {'identified':>12s} {'+- se':>10s}  status")
         for name in IDENTIFIED:
             true = f"{getattr(truth[driver], name):10.4g}" if driver in truth else f"{'-':>10s}"
-            status = ("unseen: kept at its start, not identified" if name in res.flags.get("unseen", ()) else
-                      "at a bound" if name in res.flags.get("at_bound", ()) else "")
-            out(f"  {name:12s} {parameter_info(name)['unit']:10s} {true} {getattr(res.params, name):12.4g} "
-                f"{res.se.get(name, float('nan')):10.2g}  {status}")
-        vafs = ", ".join(f"trial {n} {v['vaf_identification']:.1f} % (Box-Jenkins {v['bj_vaf_identification']:.1f}, "
-                         f"validation {v['vaf_validation']:.1f})" for n, v in sorted(res.vaf.items()))
+            status = (
+                "unseen: kept at its start, not identified"
+                if name in res.flags.get("unseen", ())
+                else "at a bound"
+                if name in res.flags.get("at_bound", ())
+                else ""
+            )
+            out(
+                f"  {name:12s} {parameter_info(name)['unit']:10s} {true} {getattr(res.params, name):12.4g} "
+                f"{res.se.get(name, float('nan')):10.2g}  {status}"
+            )
+        vafs = ", ".join(
+            f"trial {n} {v['vaf_identification']:.1f} % (Box-Jenkins {v['bj_vaf_identification']:.1f}, "
+            f"validation {v['vaf_validation']:.1f})"
+            for n, v in sorted(res.vaf.items())
+        )
         out(f"  VAF: {vafs}")
     for driver, msg in sorted(fit.failed.items()):
         out(f"FAILED {driver}: {msg}")

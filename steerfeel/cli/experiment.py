@@ -5,7 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from steerfeel.cli.common import EXIT_OK, EXIT_USAGE, Formatter, Parser, add_command, out
+from steerfeel.cli.common import (
+    EXIT_OK,
+    EXIT_USAGE,
+    add_command,
+    add_subcommands,
+    out,
+    print_command_help,
+    sampling_option,
+)
 from steerfeel.errors import ParameterError
 
 __all__ = ["EPILOG", "add_parser", "run", "run_show", "run_check", "experiment_report"]
@@ -29,35 +37,42 @@ Examples:
 def add_parser(subparsers):
     """Register ``experiment`` with its subcommands ``show`` and ``check``."""
     p = add_command(subparsers, "experiment", "show an experiment as TOML, or check one (and its data)", EPILOG)
-    esub = p.add_subparsers(dest="experiment_command", metavar="SUBCOMMAND", parser_class=Parser)
-    q = esub.add_parser("show", help="print an experiment as TOML (the paper's by default: the template to edit)",
-                        description="Print an experiment as TOML: a named one (default niu_cole_2024) or a "
-                                    "file, normalised, every apparatus field with its unit.",
-                        epilog=EPILOG, formatter_class=Formatter, allow_abbrev=False)
+    esub = add_subcommands(p, dest="experiment_command")
+    q = add_command(
+        esub,
+        "show",
+        "print an experiment as TOML (the paper's by default: the template to edit)",
+        EPILOG,
+        description="Print an experiment as TOML: a named one (default niu_cole_2024) or a "
+        "file, normalised, every apparatus field with its unit.",
+    )
     q.add_argument("name", nargs="?", metavar="NAME|FILE.toml", help="experiment (default niu_cole_2024)")
     q.set_defaults(func=run_show)
-    q = esub.add_parser("check", help="validate an experiment file, print what it implies; --data: read every log",
-                        description="Validate an experiment file and print what it implies: the car's "
-                                    "steady-state yaw-rate gain and understeer gradient, the passive steering "
-                                    "system's modes, each disturbance's design RMS and bandwidth, and whether "
-                                    "the default driver is stable in each trial.  Exit 0 when usable, 2 with "
-                                    "one line per problem otherwise.",
-                        epilog=EPILOG, formatter_class=Formatter, allow_abbrev=False)
+    q = add_command(
+        esub,
+        "check",
+        "validate an experiment file, print what it implies; --data: read every log",
+        EPILOG,
+        description="Validate an experiment file and print what it implies: the car's "
+        "steady-state yaw-rate gain and understeer gradient, the passive steering "
+        "system's modes, each disturbance's design RMS and bandwidth, and whether "
+        "the default driver is stable in each trial.  Exit 0 when usable, 2 with "
+        "one line per problem otherwise.",
+    )
     q.add_argument("file", metavar="FILE.toml", help="experiment file, or - for standard input")
-    q.add_argument("--data", metavar="DIR",
-                   help="a cohort directory (manifest.csv of raw logs, or manifest.json): read every file through "
-                        "the experiment and report its sampling, offsets, RMS against the design RMS, and problems")
-    q.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
-                   help="force the time base of the logs (default: by jitter)")
+    q.add_argument(
+        "--data",
+        metavar="DIR",
+        help="a cohort directory (manifest.csv of raw logs, or manifest.json): read every file through "
+        "the experiment and report its sampling, offsets, RMS against the design RMS, and problems",
+    )
+    sampling_option(q, help_="force the time base of the logs (default: by jitter)")
     q.set_defaults(func=run_check)
-    p.set_defaults(func=run, experiment_parser=p)
     return p
 
 
-def run(args) -> int:
-    """``experiment`` without a subcommand: its help on stderr, exit status 2."""
-    args.experiment_parser.print_help(sys.stderr)
-    return EXIT_USAGE
+run = print_command_help
+"""``experiment`` without a subcommand: its help on stderr, exit status 2."""
 
 
 def run_show(args) -> int:
@@ -89,14 +104,21 @@ def _load_experiment_file(name):
 def experiment_report(exp) -> list:
     """Lines of what an experiment implies: car, passive steering modes, each trial's disturbances, raw logs."""
     imp = exp.implications()
-    lines = [f"experiment {exp.name} ({exp.short_hash}): {len(exp.trials)} trial(s) at dt = {exp.dt:g} s; fit "
-             f"trials {', '.join(map(str, exp.fit_trials))}; SNR trials "
-             f"{', '.join(map(str, exp.snr_trials)) or 'none (the SNR stage is skipped)'}",
-             f"  car: U = {exp.apparatus['U']:g} m/s, steady-state yaw-rate gain {imp['yaw_rate_gain']:.4g} 1/s per "
-             f"road-wheel angle ({imp['yaw_rate_gain_handwheel']:.4g} 1/s per handwheel angle, G = "
-             f"{exp.apparatus['G']:g}), understeer gradient {imp['understeer_gradient']:.4g} rad/(m/s^2)"
-             + (f", characteristic speed {imp['characteristic_speed']:.4g} m/s" if "characteristic_speed" in imp
-                else f", critical speed {imp['critical_speed']:.4g} m/s" if "critical_speed" in imp else "")]
+    lines = [
+        f"experiment {exp.name} ({exp.short_hash}): {len(exp.trials)} trial(s) at dt = {exp.dt:g} s; fit "
+        f"trials {', '.join(map(str, exp.fit_trials))}; SNR trials "
+        f"{', '.join(map(str, exp.snr_trials)) or 'none (the SNR stage is skipped)'}",
+        f"  car: U = {exp.apparatus['U']:g} m/s, steady-state yaw-rate gain {imp['yaw_rate_gain']:.4g} 1/s per "
+        f"road-wheel angle ({imp['yaw_rate_gain_handwheel']:.4g} 1/s per handwheel angle, G = "
+        f"{exp.apparatus['G']:g}), understeer gradient {imp['understeer_gradient']:.4g} rad/(m/s^2)"
+        + (
+            f", characteristic speed {imp['characteristic_speed']:.4g} m/s"
+            if "characteristic_speed" in imp
+            else f", critical speed {imp['critical_speed']:.4g} m/s"
+            if "critical_speed" in imp
+            else ""
+        ),
+    ]
     modes = ", ".join(f"{f:.3g} Hz (damping ratio {z:.2f})" for f, z in imp["steering_modes"])
     lines.append(f"  passive steering system (hands off, vehicle held straight): modes at {modes}")
     for n, t in imp["trials"].items():
@@ -106,13 +128,22 @@ def experiment_report(exp) -> list:
             rms = "estimated from each record" if d["design_rms"] is None else f"design RMS {d['design_rms']:.4g}"
             dists.append(f"{d['input']} ({rms}, -3 dB band {lo:.3g}-{hi:.3g} Hz)")
         role = ", ".join(r for r, on in (("fit", t["fit"]), ("SNR", t["snr"])) if on) or "not fitted"
-        stab = (f"default driver stable (spectral radius {t['spectral_radius']:.6f})" if t["stable"] else
-                f"WARNING: default driver unstable: {t['reason']}")
-        lines.append(f"  trial {n} [{role}; f_c {t['cutoff']:g} Hz]: {'; '.join(dists)}; {stab}"
-                     + (f" ({t['note']})" if t.get("note") else ""))
+        stab = (
+            f"default driver stable (spectral radius {t['spectral_radius']:.6f})"
+            if t["stable"]
+            else f"WARNING: default driver unstable: {t['reason']}"
+        )
+        lines.append(
+            f"  trial {n} [{role}; f_c {t['cutoff']:g} Hz]: {'; '.join(dists)}; {stab}"
+            + (f" ({t['note']})" if t.get("note") else "")
+        )
     if exp.logs is not None:
-        ch = ", ".join(f"{k} <- {c.column!r} [{c.unit}]" + (" x -1" if c.sign < 0 else "")
-                       + (f" x {c.scale:g}" if c.scale != 1 else "") for k, c in exp.logs.channels.items())
+        ch = ", ".join(
+            f"{k} <- {c.column!r} [{c.unit}]"
+            + (" x -1" if c.sign < 0 else "")
+            + (f" x {c.scale:g}" if c.scale != 1 else "")
+            for k, c in exp.logs.channels.items()
+        )
         lines.append(f"  raw logs: {ch}; offsets removed: {', '.join(exp.logs.offsets) or 'none'}")
     return lines
 
@@ -142,8 +173,11 @@ def run_check(args) -> int:
         if log:
             up, down = log["ratio"]
             how = "kept" if (up, down) == (1, 1) else f"decimated by {down}" if up == 1 else f"resampled {up}/{down}"
-            bits.append(f"log every {log['log_dt']:.6g} s (jitter {100 * log['jitter']:.2g} %"
-                        + (", resampled" if log["action"] == "resample" else "") + f"), {how}")
+            bits.append(
+                f"log every {log['log_dt']:.6g} s (jitter {100 * log['jitter']:.2g} %"
+                + (", resampled" if log["action"] == "resample" else "")
+                + f"), {how}"
+            )
             if log["offsets"]:
                 bits.append("offsets removed " + ", ".join(f"{k} {v:.4g}" for k, v in log["offsets"].items()))
             if log["absent"]:

@@ -7,11 +7,11 @@ import sys
 from steerfeel.cli.common import (
     EXIT_OK,
     add_command,
+    engine_settings,
     out,
-    scheduler_options,
-    security,
+    sampling_option,
     seed_type,
-    workers_type,
+    workers_options,
 )
 from steerfeel.errors import ParameterError
 
@@ -53,15 +53,16 @@ def add_parser(subparsers):
     p.add_argument("--out", required=True, metavar="RESULTS", help="results directory")
     p.add_argument("--profile", default="paper", metavar="NAME", help="paper (default), quick or ci")
     p.add_argument("--config", metavar="FILE.toml", help="settings overriding the profile")
-    p.add_argument("--experiment", metavar="NAME|FILE.toml",
-                   help="the experiment (default: the one the cohort or its records carry, else niu_cole_2024; "
-                        "needed to read raw logs listed in a manifest.csv)")
+    p.add_argument(
+        "--experiment",
+        metavar="NAME|FILE.toml",
+        help="the experiment (default: the one the cohort or its records carry, else niu_cole_2024; "
+        "needed to read raw logs listed in a manifest.csv)",
+    )
     p.add_argument("--only", metavar="DRIVER,...", help="fit only these drivers")
     p.add_argument("--steps", metavar="1,2,3,4", help="steps of the single-set procedure (default all)")
-    p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
-                   help="force the time base of the records (default: by jitter)")
-    p.add_argument("--workers", type=workers_type, default=1, metavar="N", help="local worker processes (default 1)")
-    scheduler_options(p)
+    sampling_option(p, help_="force the time base of the records (default: by jitter)")
+    workers_options(p)
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in RESULTS")
     p.add_argument("--seed", type=seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
     p.set_defaults(func=run)
@@ -80,8 +81,7 @@ def _progress(ev):
     if ev.get("event") == "start":
         print(f"{ev['driver']}: {ev['stage']} ...", file=sys.stderr, flush=True)
     elif ev.get("event") == "done" and ev.get("stage") != "driver":
-        print(f"{ev['driver']}: {ev['stage']} done (cost {_cost_text(ev.get('fun'))})",
-              file=sys.stderr, flush=True)
+        print(f"{ev['driver']}: {ev['stage']} done (cost {_cost_text(ev.get('fun'))})", file=sys.stderr, flush=True)
     elif ev.get("event") == "failed":
         print(f"{ev['driver']}: FAILED: {ev['message']}", file=sys.stderr, flush=True)
     elif ev.get("event") == "done":
@@ -110,21 +110,29 @@ def run(args) -> int:
     only = [d.strip() for d in args.only.split(",") if d.strip()] if args.only else None
     if args.workers < 1:
         raise ParameterError(f"--workers: expected a positive integer, got {args.workers}")
-    if args.scheduler and args.workers != 1:
-        raise ParameterError("--workers and --scheduler exclude each other (the cluster has its own workers)")
+    engine = engine_settings(args)
 
     def on_term(signum, frame):  # SIGTERM: stop like Ctrl-C; finished stages are on disk
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
     try:
-        fit = fit_cohort(args.data, args.out, config=config, experiment=args.experiment, seed=args.seed,
-                         workers=args.workers, scheduler=args.scheduler, resume=args.resume, only=only,
-                         sampling=args.sampling, progress=_progress, blas_threads=args.blas_threads,
-                         security=security(args))
+        fit = fit_cohort(
+            args.data,
+            args.out,
+            config=config,
+            experiment=args.experiment,
+            seed=args.seed,
+            resume=args.resume,
+            only=only,
+            sampling=args.sampling,
+            progress=_progress,
+            **engine,
+        )
     except KeyboardInterrupt:
-        print(f"steerfeel: interrupted; finished stages are kept in {args.out}: continue with --resume",
-              file=sys.stderr)
+        print(
+            f"steerfeel: interrupted; finished stages are kept in {args.out}: continue with --resume", file=sys.stderr
+        )
         return 130
     exp = fit.experiment
     out(f"experiment {exp.name} ({exp.short_hash}): trials {', '.join(map(str, fit.config.trials))}")
@@ -132,20 +140,27 @@ def run(args) -> int:
         res = fit.results[driver]
         out(f"== {driver} ==")
         out(res.table())
-        vafs = ", ".join(f"trial {n}: {v.get('vaf_identification', float('nan')):.1f} "
-                         f"(BJ {v.get('bj_vaf_identification', float('nan')):.1f}, "
-                         f"validation {v.get('vaf_validation', float('nan')):.1f})" for n, v in sorted(res.vaf.items()))
+        vafs = ", ".join(
+            f"trial {n}: {v.get('vaf_identification', float('nan')):.1f} "
+            f"(BJ {v.get('bj_vaf_identification', float('nan')):.1f}, "
+            f"validation {v.get('vaf_validation', float('nan')):.1f})"
+            for n, v in sorted(res.vaf.items())
+        )
         out(f"VAF [%] single set, identification window: {vafs}")
         if res.flags.get("unseen"):
-            out(f"not pinned down by these data (kept at their start values, not identified): "
-                f"{', '.join(res.flags['unseen'])}")
+            out(
+                f"not pinned down by these data (kept at their start values, not identified): "
+                f"{', '.join(res.flags['unseen'])}"
+            )
         for pair in res.flags.get("correlated") or ():
             out(pair["message"])
         if res.flags.get("snr"):
             out(res.flags["snr"])
         for n, stds in sorted((res.experiment.get("record_stds") or {}).items()):
-            out(f"trial {n}: disturbance std estimated from the record (std = 'record'): "
-                + ", ".join(f"{k} {v:.4g}" for k, v in stds.items()))
+            out(
+                f"trial {n}: disturbance std estimated from the record (std = 'record'): "
+                + ", ".join(f"{k} {v:.4g}" for k, v in stds.items())
+            )
         out(f"W: {res.flags.get('W_scaling', '')}")
         out()
     for note in fit.notes:

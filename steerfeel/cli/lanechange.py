@@ -8,14 +8,13 @@ import sys
 
 from steerfeel.cli.common import (
     EXIT_OK,
-    EXIT_USAGE,
-    Formatter,
-    Parser,
     add_command,
-    scheduler_options,
+    add_subcommands,
+    print_command_help,
+    sampling_option,
     security,
     seed_type,
-    workers_type,
+    workers_options,
 )
 from steerfeel.errors import ParameterError
 
@@ -53,50 +52,65 @@ DIR/figures/ the ME bars, parameter plots and validation time histories.
 def add_parser(subparsers):
     """Register ``lanechange`` with its subcommands ``fit`` and ``study``."""
     p = add_command(subparsers, "lanechange", "lane-change driver models (McRuer, Donges): fit a log", EPILOG)
-    lsub = p.add_subparsers(dest="lanechange_command", metavar="SUBCOMMAND", parser_class=Parser)
-    q = lsub.add_parser("fit", help="identify a McRuer or Donges model from a lane-change log",
-                        description="Identify a McRuer or Donges driver model from a lane-change log "
-                                    "(columns time, lane, wind, error, theta_sw; .csv or .mat).",
-                        epilog=EPILOG, formatter_class=Formatter, allow_abbrev=False)
+    lsub = add_subcommands(p, dest="lanechange_command")
+    q = add_command(
+        lsub,
+        "fit",
+        "identify a McRuer or Donges model from a lane-change log",
+        EPILOG,
+        description="Identify a McRuer or Donges driver model from a lane-change log "
+        "(columns time, lane, wind, error, theta_sw; .csv or .mat).",
+    )
     q.add_argument("file", metavar="FILE", help="lane-change log (.csv or .mat)")
     q.add_argument("--model", required=True, choices=("donges", "mcruer", "mcruer1"), help="driver model")
-    q.add_argument("--method", required=True, choices=("indirect", "direct"),
-                   help="indirect (closed loop with the known plant) or direct (open loop)")
-    q.add_argument("--delays", default="0,100", metavar="LO,HI",
-                   help="driver delays scanned [samples] (default 0,100)")
-    q.add_argument("--delay-step", type=int, default=5, metavar="K",
-                   help="coarse step of the indirect delay scan (1: exhaustive; default 5)")
-    q.add_argument("--removed", type=int, default=2, metavar="N",
-                   help="lane changes removed at the start (default 2)")
-    q.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
-                   help="force the time base (default: the mean time step, jitter reported)")
+    q.add_argument(
+        "--method",
+        required=True,
+        choices=("indirect", "direct"),
+        help="indirect (closed loop with the known plant) or direct (open loop)",
+    )
+    q.add_argument("--delays", default="0,100", metavar="LO,HI", help="driver delays scanned [samples] (default 0,100)")
+    q.add_argument(
+        "--delay-step",
+        type=int,
+        default=5,
+        metavar="K",
+        help="coarse step of the indirect delay scan (1: exhaustive; default 5)",
+    )
+    q.add_argument("--removed", type=int, default=2, metavar="N", help="lane changes removed at the start (default 2)")
+    sampling_option(q, help_="force the time base (default: the mean time step, jitter reported)")
     q.add_argument("--json", action="store_true", help="one JSON object on stdout instead of a table")
     q.set_defaults(func=run_fit)
-    q = lsub.add_parser("study", help="re-run paper 000's or 001's comparison on a synthetic cohort",
-                        description="Re-run paper 000's (Donges vs McRuer, indirect) or 001's (direct vs "
-                                    "indirect McRuer) comparison on a virtual cohort: every driver and "
-                                    "scenario, 2-fold cross-validation, tables and figures.",
-                        epilog=STUDY_EPILOG, formatter_class=Formatter, allow_abbrev=False)
+    q = add_command(
+        lsub,
+        "study",
+        "re-run paper 000's or 001's comparison on a synthetic cohort",
+        STUDY_EPILOG,
+        description="Re-run paper 000's (Donges vs McRuer, indirect) or 001's (direct vs "
+        "indirect McRuer) comparison on a virtual cohort: every driver and "
+        "scenario, 2-fold cross-validation, tables and figures.",
+    )
     q.add_argument("--paper", required=True, choices=("000", "001"), help="which comparison")
     q.add_argument("--family", required=True, choices=("single", "multiloop"), help="virtual-driver family")
-    q.add_argument("--drivers", type=int, default=None, metavar="N",
-                   help="cohort size (default the paper's: 12 for 000, 23 for 001)")
+    q.add_argument(
+        "--drivers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="cohort size (default the paper's: 12 for 000, 23 for 001)",
+    )
     q.add_argument("--scenarios", default="1,2,3,4", metavar="LIST", help="wind scenarios (default 1,2,3,4)")
     q.add_argument("--duration", type=float, default=200.0, metavar="S", help="record length [s] (default 200)")
     q.add_argument("--out", required=True, metavar="DIR", help="study directory (tasks, tables, figures)")
-    q.add_argument("--workers", type=workers_type, default=1, metavar="N", help="local worker processes (default 1)")
-    scheduler_options(q)
+    workers_options(q)
     q.add_argument("--resume", action="store_true", help="continue an interrupted study in DIR")
     q.add_argument("--seed", type=seed_type, default=0, metavar="S", help="the one seed (default 0)")
     q.set_defaults(func=run_study)
-    p.set_defaults(func=run, lanechange_parser=p)
     return p
 
 
-def run(args) -> int:
-    """``lanechange`` without a subcommand: its help on stderr, exit status 2."""
-    args.lanechange_parser.print_help(sys.stderr)
-    return EXIT_USAGE
+run = print_command_help
+"""``lanechange`` without a subcommand: its help on stderr, exit status 2."""
 
 
 def run_study(args) -> int:
@@ -112,14 +126,16 @@ def run_study(args) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ParameterError(f"--duration: expected a positive number of seconds, got {args.duration}")
     n = DESIGNS[args.paper]["n_drivers"] if args.drivers is None else args.drivers
-    spec = StudySpec(paper=args.paper, family=args.family, n_drivers=n, scenarios=scenarios, seed=args.seed,
-                     duration=args.duration)
+    spec = StudySpec(
+        paper=args.paper, family=args.family, n_drivers=n, scenarios=scenarios, seed=args.seed, duration=args.duration
+    )
 
     def progress(done, total, name, seconds):
         print(f"[{done}/{total}] {name}: {seconds:.1f} s", file=sys.stderr, flush=True)
 
-    with make_engine(workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads,
-                     security=security(args)) as engine:
+    with make_engine(
+        workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads, security=security(args)
+    ) as engine:
         summary = run_lanechange_study(spec, args.out, engine=engine, resume=args.resume, progress=progress)
     write_report(args.out)
     print(summary_markdown(summary), end="")
@@ -152,12 +168,23 @@ def run_fit(args) -> int:
     data = prepare(record, n_removed=args.removed)
     fit = fit_lanechange(data, model=args.model, method=args.method, config=cfg)
     cv = cross_validate(data, model=args.model, method=args.method, config=cfg)
-    summary = {"file": str(args.file), "model": fit.model, "method": fit.method, "params": fit.params,
-               "delay_steps": fit.delay_steps, "at_delay_bound": fit.at_delay_bound, "Ts": fit.Ts,
-               "sampling_jitter": data.jitter, "continuous": fit.continuous, "stable": fit.stable,
-               "spectral_radius": fit.spectral_radius, "me": cv.me["closed"],
-               "me_open_loop": cv.me["open"] if fit.method == "direct" else None, "me_train": fit.me_train,
-               "n_unstable_folds": cv.n_unstable}
+    summary = {
+        "file": str(args.file),
+        "model": fit.model,
+        "method": fit.method,
+        "params": fit.params,
+        "delay_steps": fit.delay_steps,
+        "at_delay_bound": fit.at_delay_bound,
+        "Ts": fit.Ts,
+        "sampling_jitter": data.jitter,
+        "continuous": fit.continuous,
+        "stable": fit.stable,
+        "spectral_radius": fit.spectral_radius,
+        "me": cv.me["closed"],
+        "me_open_loop": cv.me["open"] if fit.method == "direct" else None,
+        "me_train": fit.me_train,
+        "n_unstable_folds": cv.n_unstable,
+    }
     if args.json:
         print(json.dumps(to_jsonable(summary, nonfinite="null"), allow_nan=False))
         return EXIT_OK
@@ -165,23 +192,28 @@ def run_fit(args) -> int:
     def fmt(v):
         return "unstable" if v is None else f"{100.0 * v:.2f} %"
 
-    print(f"{args.file}: {fit.model} model, {fit.method} identification "
-          f"(Ts = {fit.Ts * 1e3:.3f} ms, jitter {100 * data.jitter:.2g} %)")
+    print(
+        f"{args.file}: {fit.model} model, {fit.method} identification "
+        f"(Ts = {fit.Ts * 1e3:.3f} ms, jitter {100 * data.jitter:.2g} %)"
+    )
     for k, v in fit.params.items():
         print(f"  {k:8s} {v: .6g}")
     bound = " -- at the end of the scanned range: widen --delays" if fit.at_delay_bound else ""
     print(f"  delay    {fit.delay_steps} samples ({fit.delay_steps * fit.Ts:.3f} s){bound}")
     c = fit.continuous
     if c.get("exists"):
-        print("  continuous equivalent: " + ", ".join(f"{k} = {v:.4g}" for k, v in c.items()
-                                                     if k != "exists" and v is not None))
+        print(
+            "  continuous equivalent: "
+            + ", ".join(f"{k} = {v:.4g}" for k, v in c.items() if k != "exists" and v is not None)
+        )
     else:
         print(f"  continuous equivalent: none ({c.get('reason')})")
-    print(f"  closed loop with the plant: {'stable' if fit.stable else 'UNSTABLE'} "
-          f"(spectral radius {fit.spectral_radius:.6f})")
+    print(
+        f"  closed loop with the plant: {'stable' if fit.stable else 'UNSTABLE'} "
+        f"(spectral radius {fit.spectral_radius:.6f})"
+    )
     m = cv.me["closed"]
     print(f"  2-fold ME, closed loop: error {fmt(m['error'])}, theta_sw {fmt(m['theta_sw'])}, mean {fmt(m['mean'])}")
     if fit.method == "direct":
         print(f"  2-fold ME, open loop:   theta_sw {fmt(cv.me['open']['theta_sw'])}")
     return EXIT_OK
-

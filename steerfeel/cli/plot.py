@@ -10,6 +10,7 @@ from steerfeel.cli.common import (
     experiment_option,
     out,
     parse_window,
+    sampling_option,
 )
 from steerfeel.files import check_output_file
 
@@ -32,13 +33,17 @@ def add_parser(subparsers):
     p = add_command(subparsers, "plot", "plot time histories of trial records", EPILOG)
     p.add_argument("files", nargs="+", metavar="FILE", help="trial records (.csv or .mat)")
     p.add_argument("--out", required=True, metavar="FIGURE", help="figure file (.png, .pdf, .svg)")
-    p.add_argument("--signals", nargs="+", metavar="NAME",
-                   help="signals to plot (default theta_sw r T_d e, leaving out absent or all-zero ones)")
+    p.add_argument(
+        "--signals",
+        nargs="+",
+        metavar="NAME",
+        help="signals to plot (default theta_sw r T_d e, leaving out absent or all-zero ones)",
+    )
     p.add_argument("--window", metavar="W", help="identification, validation or START:END in s (default: all)")
-    p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None,
-                   help="force the time base: mean time step or resampling (default: by jitter)")
-    experiment_option(p, "the records are checked against it and take its windows where they state none "
-                         "(default: each record's own)")
+    sampling_option(p, help_="force the time base: mean time step or resampling (default: by jitter)")
+    experiment_option(
+        p, "the records are checked against it and take its windows where they state none (default: each record's own)"
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=run)
     return p

@@ -26,15 +26,26 @@ Examples:
 
 def add_parser(subparsers):
     """Register ``report``."""
-    p = add_command(subparsers, "report",
-                    "the report of a fit: one self-contained HTML page with every table and figure", EPILOG)
+    p = add_command(
+        subparsers, "report", "the report of a fit: one self-contained HTML page with every table and figure", EPILOG
+    )
     p.add_argument("results", metavar="RESULTS", help="results directory of 'steerfeel fit'")
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="report directory (new, empty, or an earlier report, which is replaced)")
-    p.add_argument("--sensitivity", metavar="DIR",
-                   help="sensitivity results to include (default RESULTS/sensitivity when present)")
-    p.add_argument("--workers", type=workers_type, default=1, metavar="N",
-                   help="local worker processes for the frequency-response bands (default 1)")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="report directory (new, empty, or an earlier report, which is replaced)",
+    )
+    p.add_argument(
+        "--sensitivity", metavar="DIR", help="sensitivity results to include (default RESULTS/sensitivity when present)"
+    )
+    p.add_argument(
+        "--workers",
+        type=workers_type,
+        default=1,
+        metavar="N",
+        help="local worker processes for the frequency-response bands (default 1)",
+    )
     p.set_defaults(func=run)
     return p
 

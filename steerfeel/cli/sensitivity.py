@@ -10,18 +10,17 @@ from steerfeel.cli.common import (
     MAX_SENSITIVITY_N,
     Progress,
     add_command,
+    engine_settings,
     experiment_from_args,
     experiment_option,
     explicit_experiment,
     int_type,
     numeric_trials,
     out,
-    parameter_set_names,
+    param_options,
     params_from_args,
-    scheduler_options,
-    security,
     seed_type,
-    workers_type,
+    workers_options,
 )
 from steerfeel.errors import ParameterError
 
@@ -59,36 +58,53 @@ Examples:
 
 def add_parser(subparsers):
     """Register ``sensitivity``."""
-    p = add_command(subparsers, "sensitivity", "global (Sobol', Morris) and local sensitivity, identifiability",
-                    EPILOG)
-    p.add_argument("--method", required=True, choices=("sobol", "morris", "local", "identifiability"),
-                   help="analysis (see below)")
+    p = add_command(subparsers, "sensitivity", "global (Sobol', Morris) and local sensitivity, identifiability", EPILOG)
+    p.add_argument(
+        "--method", required=True, choices=("sobol", "morris", "local", "identifiability"), help="analysis (see below)"
+    )
     p.add_argument("--params", metavar="A,B,...", help="parameters to vary (default the eleven identified)")
-    p.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI[:log]",
-                   help="range of one parameter [SI] (default its bounds; repeatable)")
+    p.add_argument(
+        "--range",
+        action="append",
+        default=[],
+        metavar="NAME=LO:HI[:log]",
+        help="range of one parameter [SI] (default its bounds; repeatable)",
+    )
     p.add_argument("--trial", type=int, nargs="+", default=[3], metavar="N", help="trials (default 3)")
     experiment_option(p, "the apparatus and trials; --data records are checked against it")
-    p.add_argument("--outputs", nargs="+", metavar="Q",
-                   help="rms_e rms_theta_sw rms_T_a margin cost driver_mag (default the first four, "
-                        "and cost with --data)")
+    p.add_argument(
+        "--outputs",
+        nargs="+",
+        metavar="Q",
+        help="rms_e rms_theta_sw rms_T_a margin cost driver_mag (default the first four, and cost with --data)",
+    )
     p.add_argument("--omega", type=float, nargs="+", metavar="W", help="frequencies of driver_mag [rad/s]")
     p.add_argument("--data", nargs="+", metavar="FILE", help="trial records: the cost output, identifiability")
-    p.add_argument("--prewhiten", action="store_true",
-                   help="Box-Jenkins noise models for --data (quick profile); default: no prewhitening")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--base", metavar="FILE.toml", help="base parameter file (values of everything not varied)")
-    g.add_argument("--set", metavar="NAME", help=f"named base parameter set ({parameter_set_names()})")
-    p.add_argument("--set-param", metavar="NAME=VALUE", action="append", default=[],
-                   help="change one base parameter (SI units; repeatable)")
-    p.add_argument("--n", type=int_type(1, "positive", MAX_SENSITIVITY_N), default=None, metavar="N",
-                   help=f"Sobol' base samples (power of 2, default 256) or Morris trajectories (default 20); at most "
-                        f"{MAX_SENSITIVITY_N}")
+    p.add_argument(
+        "--prewhiten",
+        action="store_true",
+        help="Box-Jenkins noise models for --data (quick profile); default: no prewhitening",
+    )
+    param_options(
+        p,
+        file_option="--base",
+        file_help="base parameter file (values of everything not varied)",
+        what="base parameter",
+    )
+    p.add_argument(
+        "--n",
+        type=int_type(1, "positive", MAX_SENSITIVITY_N),
+        default=None,
+        metavar="N",
+        help=f"Sobol' base samples (power of 2, default 256) or Morris trajectories (default 20); at most "
+        f"{MAX_SENSITIVITY_N}",
+    )
     p.add_argument("--second-order", action="store_true", help="sobol: also second-order indices")
-    p.add_argument("--unstable", choices=("drop", "clip"), default="drop",
-                   help="treatment of unstable samples (default drop)")
+    p.add_argument(
+        "--unstable", choices=("drop", "clip"), default="drop", help="treatment of unstable samples (default drop)"
+    )
     p.add_argument("--seed", type=seed_type, default=0, metavar="S", help="the one seed (default 0)")
-    p.add_argument("--workers", type=workers_type, default=1, metavar="N", help="local worker processes (default 1)")
-    scheduler_options(p)
+    workers_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue an interrupted analysis in DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier analysis in DIR")
@@ -150,24 +166,39 @@ def run(args) -> int:
     explicit = explicit_experiment(args)
     # the experiment: --experiment, else the one the --data records carry, else niu_cole_2024
     exp = resolve_experiment(records, experiment=explicit) if records else experiment_from_args(args)
-    base = params_from_args(argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param),
-                            explicit or (exp if records else None))
+    base = params_from_args(
+        argparse.Namespace(params=args.base, set=args.set, set_param=args.set_param),
+        explicit or (exp if records else None),
+    )
     trials = numeric_trials(args.trial, exp)
     targets = sensitivity_targets(records, prewhiten=args.prewhiten, experiment=exp)
     if args.method == "identifiability" and not targets:
         raise ParameterError("--method identifiability needs a data set (--data FILE ...)")
     outputs = tuple(args.outputs) if args.outputs else DEFAULT_OUTPUTS + (("cost",) if targets else ())
-    if args.workers > 1 and args.scheduler:
-        raise ParameterError("--workers and --scheduler exclude each other (the cluster has its own workers)")
+    engine = engine_settings(args)
     bar = Progress()
     try:
-        done = run_sensitivity(args.method, out_dir=args.out, trials=trials, base=base, outputs=outputs,
-                               targets=targets, names=names, ranges=ranges, scales=scales, omega=args.omega, n=args.n,
-                               second_order=args.second_order, seed=args.seed, unstable=args.unstable,
-                               workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads,
-                               security=security(args), resume=args.resume, overwrite=args.overwrite,
-                               inputs=args.data or (),
-                               progress=lambda n_done, total: bar(n_done, total, "model evaluations"))
+        done = run_sensitivity(
+            args.method,
+            out_dir=args.out,
+            trials=trials,
+            base=base,
+            outputs=outputs,
+            targets=targets,
+            names=names,
+            ranges=ranges,
+            scales=scales,
+            omega=args.omega,
+            n=args.n,
+            second_order=args.second_order,
+            seed=args.seed,
+            unstable=args.unstable,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            inputs=args.data or (),
+            progress=lambda n_done, total: bar(n_done, total, "model evaluations"),
+            **engine,
+        )
     finally:
         bar.done()
     out(done.report)

@@ -39,8 +39,13 @@ Examples:
 def add_parser(subparsers):
     """Register ``simulate``."""
     p = add_command(subparsers, "simulate", "simulate one driver in one trial and write the record", EPILOG)
-    p.add_argument("--trial", type=int, required=True, metavar="N",
-                   help="trial of the experiment (niu_cole_2024: 1, 2, 3; 4, 5 are trial-3 variants)")
+    p.add_argument(
+        "--trial",
+        type=int,
+        required=True,
+        metavar="N",
+        help="trial of the experiment (niu_cole_2024: 1, 2, 3; 4, 5 are trial-3 variants)",
+    )
     experiment_option(p)
     param_options(p)
     p.add_argument("--seed", type=seed_type, required=True, metavar="S", help="random seed (disturbances and noise)")
@@ -84,16 +89,19 @@ def run(args) -> int:
             check_params_apparatus(params, exp)
         except ParameterError:  # another car without an experiment: the record states its apparatus
             exp = None
-            note = (f"note: the parameters' apparatus is not that of {DEFAULT_EXPERIMENT}; the record states it "
-                    f"in its header, and fitting it needs an experiment with this apparatus (docs/experiment.md)")
+            note = (
+                f"note: the parameters' apparatus is not that of {DEFAULT_EXPERIMENT}; the record states it "
+                f"in its header, and fitting it needs an experiment with this apparatus (docs/experiment.md)"
+            )
     data = simulate(params, t, seed=args.seed, noise=not args.no_noise, driver=args.driver, experiment=exp)
     write_trial_data(data, args.out)
     rms, start = _rms_after_discard(data, ("e", "theta_sw", "a_y"))
     where = f"experiment {exp.name}, " if exp is not None else ""
-    out(f"wrote {args.out}: {where}trial {t.number}, driver {args.driver}, seed {args.seed}, "
-        f"{'noise-free' if args.no_noise else 'with driver noise'}, {data.n_samples} samples at dt = {t.dt:g} s")
+    out(
+        f"wrote {args.out}: {where}trial {t.number}, driver {args.driver}, seed {args.seed}, "
+        f"{'noise-free' if args.no_noise else 'with driver noise'}, {data.n_samples} samples at dt = {t.dt:g} s"
+    )
     if note:
         out(note)
-    out(f"RMS from {start:g} s: e {rms['e']:.4g} m, theta_sw {rms['theta_sw']:.4g} rad, "
-        f"a_y {rms['a_y']:.4g} m/s^2")
+    out(f"RMS from {start:g} s: e {rms['e']:.4g} m, theta_sw {rms['theta_sw']:.4g} rad, a_y {rms['a_y']:.4g} m/s^2")
     return EXIT_OK

@@ -12,16 +12,17 @@ from steerfeel.cli.common import (
     experiment_from_args,
     experiment_option,
     explicit_experiment,
+    fit_trials_option,
     numeric_trials,
     out,
     param_options,
     params_from_args,
     seed_type,
     seeds_type,
-    workers_type,
+    workers_options,
 )
-from steerfeel.errors import ParameterError, SteerfeelError
-from steerfeel.files import check_output_file
+from steerfeel.errors import ParameterError
+from steerfeel.files import check_output_file, make_output_directory
 
 __all__ = ["EPILOG", "add_parser", "run", "sweep_values"]
 
@@ -53,17 +54,20 @@ def add_parser(subparsers):
     g.add_argument("--range", metavar="LO:HI[:N]", help="N evenly spaced values from LO to HI (default N = 11)")
     g.add_argument("--values", metavar="V1,V2,...", help="explicit values (SI units)")
     p.add_argument("--log", action="store_true", help="with --range: geometric spacing (LO > 0)")
-    p.add_argument("--trial", type=int, nargs="+", default=None, metavar="N",
-                   help="trials (default the experiment's fit trials: 1 2 3 in niu_cole_2024)")
+    fit_trials_option(p)
     experiment_option(p)
     param_options(p)
-    p.add_argument("--method", choices=("simulation", "stationary"), default="simulation",
-                   help="simulation: seeded records, RMS after the first 60 s (default); stationary: exact "
-                        "steady-state RMS")
+    p.add_argument(
+        "--method",
+        choices=("simulation", "stationary"),
+        default="simulation",
+        help="simulation: seeded records, RMS after the first 60 s (default); stationary: exact steady-state RMS",
+    )
     p.add_argument("--seed", type=seed_type, default=0, metavar="S", help="first simulation seed (default 0)")
-    p.add_argument("--seeds", type=seeds_type, default=1, metavar="N",
-                   help="number of seeds S..S+N-1 averaged (default 1)")
-    p.add_argument("--workers", type=workers_type, default=1, metavar="N", help="local worker processes (default 1)")
+    p.add_argument(
+        "--seeds", type=seeds_type, default=1, metavar="N", help="number of seeds S..S+N-1 averaged (default 1)"
+    )
+    workers_options(p, scheduler=False)
     p.add_argument("--out", default=None, metavar="DIR", help="output directory (default ./sweep_PARAM)")
     p.add_argument("--overwrite", action="store_true", help="replace sweep.csv and sweep.png of an earlier sweep")
     p.set_defaults(func=run)
@@ -128,16 +132,22 @@ def run(args) -> int:
 
     # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
     with make_engine(workers=args.workers, blas_threads=args.blas_threads) as engine:
-        result = sweep(args.param, values, map=engine.map, params=params, trials=trials, method=args.method,
-                       seed=args.seed, n_seeds=args.seeds)
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SteerfeelError(f"--out {directory}: cannot create directory "
-                             f"({exc.strerror or type(exc).__name__})") from None
+        result = sweep(
+            args.param,
+            values,
+            map=engine.map,
+            params=params,
+            trials=trials,
+            method=args.method,
+            seed=args.seed,
+            n_seeds=args.seeds,
+        )
+    make_output_directory(directory)
     write_sweep_csv(result, directory / "sweep.csv")
     save_figure(plot_sweep(result), directory / "sweep.png")
     out(result.table())
-    out(f"wrote {directory / 'sweep.csv'} and {directory / 'sweep.png'}: {len(values)} value(s) x {len(trials)} "
-        f"trial(s), {result.n_unstable} not stable")
+    out(
+        f"wrote {directory / 'sweep.csv'} and {directory / 'sweep.png'}: {len(values)} value(s) x {len(trials)} "
+        f"trial(s), {result.n_unstable} not stable"
+    )
     return EXIT_OK

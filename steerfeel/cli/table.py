@@ -31,8 +31,7 @@ Examples:
   steerfeel table fit13 --kind parameters --literature mylit.csv
 """
 
-HEADINGS = {"parameters": "Parameters", "drivers": "Parameter sets per driver", "vaf": "VAF",
-            "snr": "SNR parameters"}
+HEADINGS = {"parameters": "Parameters", "drivers": "Parameter sets per driver", "vaf": "VAF", "snr": "SNR parameters"}
 """dict: heading of each kind of table when several are printed one after the other."""
 
 
@@ -40,17 +39,27 @@ def add_parser(subparsers):
     """Register ``table``."""
     p = add_command(subparsers, "table", "paper tables of a fit: parameters (Table 3), drivers, VAF, SNR", EPILOG)
     p.add_argument("results", metavar="RESULTS", help="results directory of 'steerfeel fit'")
-    p.add_argument("--format", default="markdown", choices=("latex", "markdown", "csv"),
-                   help="output format (default markdown)")
-    p.add_argument("--kind", default="all", choices=("parameters", "drivers", "vaf", "snr", "all"),
-                   help="which table (default all)")
-    p.add_argument("--sets", default="single", choices=("single", "snr"),
-                   help="parameter sets of the parameters and drivers tables: the single sets (default) or "
-                        "the SNR re-identification (section 5, the paper's Table 3)")
+    p.add_argument(
+        "--format", default="markdown", choices=("latex", "markdown", "csv"), help="output format (default markdown)"
+    )
+    p.add_argument(
+        "--kind",
+        default="all",
+        choices=("parameters", "drivers", "vaf", "snr", "all"),
+        help="which table (default all)",
+    )
+    p.add_argument(
+        "--sets",
+        default="single",
+        choices=("single", "snr"),
+        help="parameter sets of the parameters and drivers tables: the single sets (default) or "
+        "the SNR re-identification (section 5, the paper's Table 3)",
+    )
     p.add_argument("--literature", metavar="FILE", help="literature file (CSV) instead of the shipped one")
     p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace an existing --out file (never one the fit made or read)")
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace an existing --out file (never one the fit made or read)"
+    )
     p.set_defaults(func=run)
     return p
 
@@ -62,11 +71,12 @@ def run(args) -> int:
     results = tables.load_results(args.results)
     literature = tables.load_literature(args.literature) if args.literature else None
     kinds = tables.KINDS if args.kind == "all" else (args.kind,)
-    makers = {"parameters": lambda: tables.parameter_table(results, fmt=args.format, literature=literature,
-                                                           sets=args.sets),
-              "drivers": lambda: tables.driver_table(results, fmt=args.format, sets=args.sets),
-              "vaf": lambda: tables.vaf_table(results, fmt=args.format),
-              "snr": lambda: tables.snr_table(results, fmt=args.format)}
+    makers = {
+        "parameters": lambda: tables.parameter_table(results, fmt=args.format, literature=literature, sets=args.sets),
+        "drivers": lambda: tables.driver_table(results, fmt=args.format, sets=args.sets),
+        "vaf": lambda: tables.vaf_table(results, fmt=args.format),
+        "snr": lambda: tables.snr_table(results, fmt=args.format),
+    }
     parts = []
     for kind in kinds:
         text = makers[kind]()

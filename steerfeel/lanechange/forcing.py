@@ -166,8 +166,9 @@ def lane_sequence(duration, Ts, *, lane_width=3.5, hold=(6.0, 12.0), n_lanes=2, 
         index[k:] = i
         changes.append(k)
     time = np.arange(n) * Ts
-    return LaneSequence(time=time, lane=lane_width * index, change_times=time[np.array(changes, dtype=int)],
-                        lane_width=lane_width)
+    return LaneSequence(
+        time=time, lane=lane_width * index, change_times=time[np.array(changes, dtype=int)], lane_width=lane_width
+    )
 
 
 def trim_start(seq_or_change_times, *, n_removed=2):
@@ -214,6 +215,7 @@ def trim_start(seq_or_change_times, *, n_removed=2):
     if n_removed == 0:
         return 0.0
     if t.size < n_removed + 1:
-        raise ParameterError(f"trim_start: n_removed = {n_removed} needs at least {n_removed + 1} lane changes, "
-                             f"got {t.size}")
+        raise ParameterError(
+            f"trim_start: n_removed = {n_removed} needs at least {n_removed + 1} lane changes, got {t.size}"
+        )
     return float(0.5 * (t[n_removed - 1] + t[n_removed]))

@@ -111,9 +111,11 @@ class LaneChangeModel:
         unknown = sorted(set(params) - set(self.param_names))
         missing = [n for n in self.param_names if n not in params]
         if unknown or missing:
-            raise ParameterError(f"{self.name}: params need exactly {', '.join(self.param_names)}"
-                                 f"{' (unknown: ' + ', '.join(unknown) + ')' if unknown else ''}"
-                                 f"{' (missing: ' + ', '.join(missing) + ')' if missing else ''}")
+            raise ParameterError(
+                f"{self.name}: params need exactly {', '.join(self.param_names)}"
+                f"{' (unknown: ' + ', '.join(unknown) + ')' if unknown else ''}"
+                f"{' (missing: ' + ', '.join(missing) + ')' if missing else ''}"
+            )
         out = {}
         for n in self.param_names:
             v = float(params[n])
@@ -150,8 +152,9 @@ class LaneChangeModel:
         # donges: (1 - a q) theta = q^d [ b q e - K_psi (1 - a q) psi ]
         a, b, k = p["a_lat"], p["b_lat"], p["K_psi"]
         A = np.array([1.0, -a])
-        return DriverPolynomials(A, {"error": np.concatenate([pad, [0.0, b]]),
-                                     "psi": np.concatenate([pad, [-k, a * k]])})
+        return DriverPolynomials(
+            A, {"error": np.concatenate([pad, [0.0, b]]), "psi": np.concatenate([pad, [-k, a * k]])}
+        )
 
     def poles(self, params):
         """Discrete poles of the model's filter [-] (roots in z)."""
@@ -194,26 +197,41 @@ class LaneChangeModel:
             if reason:
                 return {"exists": False, "reason": reason}
             if self.name == "donges":
-                return {"exists": True, "K_Y": p["b_lat"] / (1.0 - p["a_lat"]), "T": T, "K_psi": p["K_psi"],
-                        "tau": d * Ts}
+                return {
+                    "exists": True,
+                    "K_Y": p["b_lat"] / (1.0 - p["a_lat"]),
+                    "T": T,
+                    "K_psi": p["K_psi"],
+                    "tau": d * Ts,
+                }
             return {"exists": True, "K_R": p["b1"] * T, "T_R": T, "zeta": None, "tau": d * Ts}
         # second-order McRuer
         if d < 1:
             return {"exists": False, "reason": "d_r = 0: the exact ZOH equivalent carries one step, so tau < 0"}
         z = np.roots([1.0, -p["a1"], -p["a2"]])
         if np.any(np.abs(z) >= 1.0):
-            return {"exists": False, "reason": f"pole(s) {', '.join(f'{v:.4g}' for v in z)} outside the unit "
-                                               "circle (unstable filter)"}
+            return {
+                "exists": False,
+                "reason": f"pole(s) {', '.join(f'{v:.4g}' for v in z)} outside the unit circle (unstable filter)",
+            }
         if np.all(np.abs(z.imag) < 1e-12 * np.maximum(1.0, np.abs(z.real))) and np.any(z.real <= 0.0):
-            return {"exists": False, "reason": f"real pole(s) {', '.join(f'{v.real:.4g}' for v in z)} on the "
-                                               "negative real axis or at 0 (no continuous equivalent)"}
+            return {
+                "exists": False,
+                "reason": f"real pole(s) {', '.join(f'{v.real:.4g}' for v in z)} on the "
+                "negative real axis or at 0 (no continuous equivalent)",
+            }
         s = np.array([cmath.log(complex(v)) / Ts for v in z])
         wn2 = float((s[0] * s[1]).real)
         wn = math.sqrt(wn2)
         zeta = float(-(s[0] + s[1]).real / (2.0 * wn))
         T_R = 1.0 / wn
-        return {"exists": True, "K_R": p["b1"] / _mcruer_zoh_gain(T_R, zeta, Ts), "T_R": T_R, "zeta": zeta,
-                "tau": (d - 1) * Ts}
+        return {
+            "exists": True,
+            "K_R": p["b1"] / _mcruer_zoh_gain(T_R, zeta, Ts),
+            "T_R": T_R,
+            "zeta": zeta,
+            "tau": (d - 1) * Ts,
+        }
 
     def from_continuous(self, cont, Ts):
         """Discrete coefficients and delay of a continuous equivalent (inverse of :meth:`continuous`).
@@ -227,8 +245,10 @@ class LaneChangeModel:
         """
         if self.name == "donges":
             a = math.exp(-Ts / cont["T"])
-            return ({"a_lat": a, "b_lat": cont["K_Y"] * (1.0 - a), "K_psi": cont["K_psi"]},
-                    int(round(cont["tau"] / Ts)))
+            return (
+                {"a_lat": a, "b_lat": cont["K_Y"] * (1.0 - a), "K_psi": cont["K_psi"]},
+                int(round(cont["tau"] / Ts)),
+            )
         if self.name == "mcruer1":
             a1 = math.exp(-Ts / cont["T_R"])
             return {"a1": a1, "b1": cont["K_R"] / cont["T_R"]}, int(round(cont["tau"] / Ts))
@@ -238,7 +258,9 @@ class LaneChangeModel:
         z = np.exp(s * Ts)
         a1 = float((z[0] + z[1]).real)
         a2 = float(-(z[0] * z[1]).real)
-        return {"b1": cont["K_R"] * _mcruer_zoh_gain(T_R, zeta, Ts), "a1": a1, "a2": a2}, int(round(cont["tau"] / Ts)) + 1
+        return {"b1": cont["K_R"] * _mcruer_zoh_gain(T_R, zeta, Ts), "a1": a1, "a2": a2}, int(
+            round(cont["tau"] / Ts)
+        ) + 1
 
 
 def _first_order_time_constant(name, a, Ts):
@@ -266,17 +288,26 @@ def _mcruer_zoh_gain(T_R, zeta, Ts):
 
 MODELS = {
     "mcruer": LaneChangeModel(
-        "mcruer", ("b1", "a1", "a2"), ("error",),
+        "mcruer",
+        ("b1", "a1", "a2"),
+        ("error",),
         {"b1": (-5.0, 5.0), "a1": (-2.0, 2.0), "a2": (-1.0, 1.0)},
-        "2nd-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1 - a2 z^-2) z^-d_r (001 eq. 3)"),
+        "2nd-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1 - a2 z^-2) z^-d_r (001 eq. 3)",
+    ),
     "mcruer1": LaneChangeModel(
-        "mcruer1", ("b1", "a1"), ("error",),
+        "mcruer1",
+        ("b1", "a1"),
+        ("error",),
         {"b1": (-5.0, 5.0), "a1": (-1.0, 1.0)},
-        "1st-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1) z^-d_r (000 section 5)"),
+        "1st-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1) z^-d_r (000 section 5)",
+    ),
     "donges": LaneChangeModel(
-        "donges", ("a_lat", "b_lat", "K_psi"), ("error", "psi"),
+        "donges",
+        ("a_lat", "b_lat", "K_psi"),
+        ("error", "psi"),
         {"a_lat": (-1.0, 1.0), "b_lat": (-1.0, 1.0), "K_psi": (-10.0, 10.0)},
-        "first-order Donges model z^-d_r [b_lat / (z - a_lat) error - K_psi psi] (000 Fig. 7)"),
+        "first-order Donges model z^-d_r [b_lat / (z - a_lat) error - K_psi psi] (000 Fig. 7)",
+    ),
 }
 """dict of str to LaneChangeModel: the fitted lane-change driver models."""
 
@@ -286,5 +317,6 @@ def get_model(name) -> LaneChangeModel:
     try:
         return MODELS[name]
     except (KeyError, TypeError):
-        raise ParameterError(f"--model: unknown lane-change driver model {name!r} "
-                             f"(known: {', '.join(MODELS)})") from None
+        raise ParameterError(
+            f"--model: unknown lane-change driver model {name!r} (known: {', '.join(MODELS)})"
+        ) from None

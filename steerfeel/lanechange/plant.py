@@ -95,8 +95,7 @@ class LaneChangePlant:
         """F_S(z), u_p [rad] -> y [m], as a discrete ``control.TransferFunction``."""
         num, den = self.position_polynomials()
         # z^-n polynomials -> positive powers of z: multiply by z^(d_S + 2)
-        return control.tf(num, np.concatenate([den, np.zeros(len(num) - len(den))]), self.Ts,
-                          inputs="u_p", outputs="y")
+        return control.tf(num, np.concatenate([den, np.zeros(len(num) - len(den))]), self.Ts, inputs="u_p", outputs="y")
 
     # -- time response -------------------------------------------------------
 
@@ -129,8 +128,14 @@ class LaneChangePlant:
         dh = self.K_S * self.Ts * u_d
         h = h0 + np.concatenate([[0.0], np.cumsum(dh)])  # h(0..N)
         y = y0 + np.concatenate([[0.0], np.cumsum(self.Ts * h[:-1])])  # y(0..N)
-        return {"y": y[:-1], "h": h[:-1], "psi": h[:-1] / self.U,
-                "y_end": float(y[-1]), "h_end": float(h[-1]), "history_end": full[u.size:].copy()}
+        return {
+            "y": y[:-1],
+            "h": h[:-1],
+            "psi": h[:-1] / self.U,
+            "y_end": float(y[-1]),
+            "h_end": float(h[-1]),
+            "history_end": full[u.size :].copy(),
+        }
 
     def reconstruct(self, u_p, y_measured, *, stop):
         """Plant state at sample ``stop`` from the measured plant input since k = 0.
@@ -168,5 +173,11 @@ class LaneChangePlant:
         else:
             y0, h0 = (float(ym[0]) if stop == 1 else 0.0), 0.0
         out = self.response(u, y0=y0, h0=h0)
-        return {"y0": y0, "h0": h0, "y": out["y"], "h": out["h"], "psi": out["psi"],
-                "state": (out["y_end"], out["h_end"], out["history_end"])}
+        return {
+            "y0": y0,
+            "h0": h0,
+            "y": out["y"],
+            "h": out["h"],
+            "psi": out["psi"],
+            "state": (out["y_end"], out["h_end"], out["history_end"]),
+        }

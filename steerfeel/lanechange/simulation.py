@@ -39,13 +39,20 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from steerfeel.errors import DataError, ParameterError
 from steerfeel.contract import register_driver_model
+from steerfeel.errors import DataError, ParameterError
 from steerfeel.lanechange.models import MODELS, DriverPolynomials, get_model
 from steerfeel.lanechange.plant import LaneChangePlant
 
-__all__ = ["closed_loop", "open_loop", "closed_loop_polynomials", "loop_stability", "LoopStability",
-           "STABILITY_TOL", "LaneChangeDriver"]
+__all__ = [
+    "closed_loop",
+    "open_loop",
+    "closed_loop_polynomials",
+    "loop_stability",
+    "LoopStability",
+    "STABILITY_TOL",
+    "LaneChangeDriver",
+]
 
 STABILITY_TOL = 1e-9
 """float: a closed loop is unstable when its spectral radius exceeds 1 + STABILITY_TOL [-]."""
@@ -128,8 +135,11 @@ def loop_stability(poly: DriverPolynomials, plant: LaneChangePlant) -> LoopStabi
     rho = float(np.max(np.abs(roots))) if roots.size else 0.0
     if not np.isfinite(rho):
         rho = np.inf
-    return LoopStability(stable=bool(rho <= 1.0 + STABILITY_TOL), spectral_radius=rho,
-                         position_unit_pole=bool(len(Dd) < len(np.trim_zeros(D, "b"))))
+    return LoopStability(
+        stable=bool(rho <= 1.0 + STABILITY_TOL),
+        spectral_radius=rho,
+        position_unit_pole=bool(len(Dd) < len(np.trim_zeros(D, "b"))),
+    )
 
 
 def _segment(start, stop, n):
@@ -176,7 +186,7 @@ def _fir(B, u, start, stop):
     if lo >= 0:
         window = u[lo:hi]
     else:
-        window = np.concatenate([np.zeros(-lo), u[:max(hi, 0)]])[: hi - lo]
+        window = np.concatenate([np.zeros(-lo), u[: max(hi, 0)]])[: hi - lo]
     return np.convolve(window, Bt, mode="valid")
 
 
@@ -216,8 +226,20 @@ def open_loop(poly: DriverPolynomials, *, error, theta_sw, psi=None, start, stop
     return scipy.signal.lfilter([1.0], poly.A, s, zi=zi)[0]
 
 
-def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, error, theta_sw,
-                start, stop, reconstruction=None, remnant=None, check_stability=True):
+def closed_loop(
+    poly: DriverPolynomials,
+    *,
+    plant: LaneChangePlant,
+    lane,
+    wind,
+    error,
+    theta_sw,
+    start,
+    stop,
+    reconstruction=None,
+    remnant=None,
+    check_stability=True,
+):
     """The driver model in closed loop with the known plant over [start, stop).
 
     Parameters
@@ -273,12 +295,13 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
     n = stop - start
     nb = max(len(B) for B in poly.B.values())
     P = max(nb, len(poly.A), plant.d_S + 3, 3)
+
     # extended signals: P samples of the past (measured / reconstructed), then the segment
     def past(x, fill=0.0):
         out = np.full(P, fill, float)
         m = min(P, start)
         if m:
-            out[P - m:] = x[start - m:start]
+            out[P - m :] = x[start - m : start]
         return out
 
     ext_theta = np.concatenate([past(theta_m), np.zeros(n)])
@@ -318,13 +341,13 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
         if m <= 0:
             return
         i0 = P + tp
-        u_d = ext_up[i0 - plant.d_S: i0 - plant.d_S + m]
+        u_d = ext_up[i0 - plant.d_S : i0 - plant.d_S + m]
         hh = hcur + np.concatenate([[0.0], np.cumsum(K * T * u_d)])
         yy = ycur + np.concatenate([[0.0], np.cumsum(T * hh[:-1])])
         y_seg[tp:t_end], h_seg[tp:t_end] = yy[:-1], hh[:-1]
         ycur, hcur = yy[-1], hh[-1]
-        ext_err[i0:i0 + m] = ext_lane[i0:i0 + m] - yy[:-1]
-        ext_psi[i0:i0 + m] = hh[:-1] / U
+        ext_err[i0 : i0 + m] = ext_lane[i0 : i0 + m] - yy[:-1]
+        ext_psi[i0 : i0 + m] = hh[:-1] / U
         tp = t_end
 
     def run_blocks(b_start, b_stop):
@@ -339,14 +362,14 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
             s = np.zeros(m)
             for name, (k0, Bt) in split.items():
                 j1 = i0 + m - k0
-                s += np.convolve(inputs[name][j1 - m - (len(Bt) - 1): j1], Bt, mode="valid")
+                s += np.convolve(inputs[name][j1 - m - (len(Bt) - 1) : j1], Bt, mode="valid")
             if zi.size:
                 th, zi = scipy.signal.lfilter([1.0], poly.A, s, zi=zi)
             else:
                 th = s / poly.A[0]
             th = th + rem[b0:b1]
-            ext_theta[i0:i0 + m] = th
-            ext_up[i0:i0 + m] = th + ext_wind[i0:i0 + m]
+            ext_theta[i0 : i0 + m] = th
+            ext_up[i0 : i0 + m] = th + ext_wind[i0 : i0 + m]
             if not np.all(np.abs(th) < _DIVERGED):
                 diverged = True
                 return b1
@@ -363,10 +386,16 @@ def closed_loop(poly: DriverPolynomials, *, plant: LaneChangePlant, lane, wind, 
         # from the first sample at or beyond the divergence limit on, nothing is meaningful
         first = int(np.argmax(~(np.abs(theta_seg[:reached]) < _DIVERGED)))
         theta_seg[first:] = y_seg[first:] = h_seg[first:] = np.nan
-    return {"theta_sw": theta_seg, "error": lane[start:stop] - y_seg, "y": y_seg, "h": h_seg,
-            "psi": h_seg / U, "stable": None if stab is None else stab.stable,
-            "spectral_radius": None if stab is None else stab.spectral_radius,
-            "diverged": diverged}
+    return {
+        "theta_sw": theta_seg,
+        "error": lane[start:stop] - y_seg,
+        "y": y_seg,
+        "h": h_seg,
+        "psi": h_seg / U,
+        "stable": None if stab is None else stab.stable,
+        "spectral_radius": None if stab is None else stab.spectral_radius,
+        "diverged": diverged,
+    }
 
 
 class LaneChangeDriver:
@@ -433,15 +462,21 @@ class LaneChangeDriver:
         """
         unknown = sorted(set(inputs) - set(self.input_names))
         if unknown:
-            raise ParameterError(f"{self.structure.name}: unknown input '{unknown[0]}' "
-                                 f"(known: {', '.join(self.input_names)})")
+            raise ParameterError(
+                f"{self.structure.name}: unknown input '{unknown[0]}' (known: {', '.join(self.input_names)})"
+            )
         if outputs is not None and tuple(outputs) != self.output_names:
             raise ParameterError(f"{self.structure.name}: the only output is theta_sw, got {outputs!r}")
         error = np.asarray(inputs.get("error"), float)
         n = error.size
-        theta = open_loop(self.polynomials, error=error, theta_sw=np.zeros(n),
-                          psi=None if inputs.get("psi") is None else np.asarray(inputs["psi"], float),
-                          start=0, stop=n)
+        theta = open_loop(
+            self.polynomials,
+            error=error,
+            theta_sw=np.zeros(n),
+            psi=None if inputs.get("psi") is None else np.asarray(inputs["psi"], float),
+            start=0,
+            stop=n,
+        )
         return {"theta_sw": theta}
 
 

@@ -109,15 +109,16 @@ import control
 import numpy as np
 import scipy.signal
 
-from steerfeel.cohort import driver_id as _driver_id, trial_file_name
+from steerfeel.cohort import driver_id as _driver_id
+from steerfeel.cohort import trial_file_name
 from steerfeel.errors import ParameterError, SteerfeelError, UnstableClosedLoop
 from steerfeel.files import atomic_directory
 from steerfeel.io import LaneChangeRecord
 from steerfeel.lanechange.forcing import lane_sequence, trim_start
 from steerfeel.lanechange.models import DriverPolynomials
 from steerfeel.lanechange.plant import K_S as _K_S
-from steerfeel.lanechange.plant import U as _U
 from steerfeel.lanechange.plant import LaneChangePlant
+from steerfeel.lanechange.plant import U as _U
 from steerfeel.lanechange.simulation import closed_loop, loop_stability
 from steerfeel.lanechange.wind import SCENARIOS, wind_disturbance
 
@@ -143,10 +144,12 @@ __all__ = [
 FAMILIES = ("single", "multiloop")
 """Names of the virtual-driver families (the index seeds the population stream)."""
 
-PARAMETERS = MappingProxyType({
-    "single": ("K_p", "T_L", "T_I", "T_N", "tau", "remnant_rms", "T_rem"),
-    "multiloop": ("K_Y", "T", "K_psi", "T_N", "tau", "remnant_rms", "T_rem"),
-})
+PARAMETERS = MappingProxyType(
+    {
+        "single": ("K_p", "T_L", "T_I", "T_N", "tau", "remnant_rms", "T_rem"),
+        "multiloop": ("K_Y", "T", "K_psi", "T_N", "tau", "remnant_rms", "T_rem"),
+    }
+)
 """Parameter names of each family (the keys of ``VirtualDriver.params``)."""
 
 # denominator time constants of each input channel (by parameter name)
@@ -191,8 +194,11 @@ def _family(func, family):
 
 
 def _scenario(func, scenario):
-    if isinstance(scenario, (bool, np.bool_)) or not isinstance(scenario, numbers.Integral) \
-            or int(scenario) not in SCENARIOS:
+    if (
+        isinstance(scenario, (bool, np.bool_))
+        or not isinstance(scenario, numbers.Integral)
+        or int(scenario) not in SCENARIOS
+    ):
         raise ParameterError(f"{func}: scenario {scenario!r} unknown (known: {', '.join(map(str, SCENARIOS))})")
     return int(scenario)
 
@@ -233,8 +239,9 @@ class ParameterRange:
                 raise ParameterError(f"{func}: {name} = {v!r} must be a finite number")
             object.__setattr__(self, name, float(v))
         if self.low > self.high or (self.scale == "log-uniform" and self.low <= 0.0):
-            raise ParameterError(f"{func}: range [{self.low!r}, {self.high!r}] is not valid for a "
-                                 f"{self.scale} distribution")
+            raise ParameterError(
+                f"{func}: range [{self.low!r}, {self.high!r}] is not valid for a {self.scale} distribution"
+            )
 
     def draw(self, rng) -> float:
         """One value from ``rng`` (a ``numpy.random.Generator``; exactly one draw)."""
@@ -247,53 +254,97 @@ def _ro(d):
     return MappingProxyType(dict(d))
 
 
-_T_N = ParameterRange(0.08, 0.16, "uniform", "s",
-                      "neuromuscular lag of the arms and steering wheel; McRuer's T_N is about 0.1 s")
-_TAU = ParameterRange(0.12, 0.26, "uniform", "s",
-                      "visual-motor reaction delay of a human operator, 0.1-0.3 s; rounded to a sample")
-_REMNANT = ParameterRange(0.0004, 0.001, "log-uniform", "rad",
-                          "remnant RMS, the same motor noise for both families: 6-20 % of a multiloop "
-                          "driver's scenario-1 steering RMS, 1.5-4 % of a single-loop driver's (whose RMS "
-                          "is dominated by the kicks at the lane steps); more makes a single-loop driver, "
-                          "weak at low frequencies (small K_p), wander by metres")
-_T_REM = ParameterRange(0.1, 0.3, "log-uniform", "s",
-                        "remnant corner 0.5-1.6 Hz: broad-band but below the neuromuscular bandwidth")
+_T_N = ParameterRange(
+    0.08, 0.16, "uniform", "s", "neuromuscular lag of the arms and steering wheel; McRuer's T_N is about 0.1 s"
+)
+_TAU = ParameterRange(
+    0.12, 0.26, "uniform", "s", "visual-motor reaction delay of a human operator, 0.1-0.3 s; rounded to a sample"
+)
+_REMNANT = ParameterRange(
+    0.0004,
+    0.001,
+    "log-uniform",
+    "rad",
+    "remnant RMS, the same motor noise for both families: 6-20 % of a multiloop "
+    "driver's scenario-1 steering RMS, 1.5-4 % of a single-loop driver's (whose RMS "
+    "is dominated by the kicks at the lane steps); more makes a single-loop driver, "
+    "weak at low frequencies (small K_p), wander by metres",
+)
+_T_REM = ParameterRange(
+    0.1, 0.3, "log-uniform", "s", "remnant corner 0.5-1.6 Hz: broad-band but below the neuromuscular bandwidth"
+)
 
-POPULATIONS = MappingProxyType({
-    "single": _ro({
-        "omega_c": ParameterRange(0.7, 1.0, "uniform", "rad/s",
-                                  "crossover frequency; K_p = omega_c / (K_S T_L).  Above 1 rad/s the 0.28 s "
-                                  "plant delay plus the driver's delay and lags leave too little phase; below "
-                                  "0.7 rad/s the lane change settles too slowly"),
-        "T_L": ParameterRange(10.0, 25.0, "log-uniform", "s",
-                              "lead: the driver supplies about 90 deg of lead on the double integrator.  The "
-                              "zero 1/T_L of the type-2 loop leaves a slow overshoot tail; omega_c T_L >= 7 "
-                              "keeps it below about 40 % and within 10 % of the step after 6 s"),
-        "T_I": ParameterRange(0.08, 0.3, "log-uniform", "s",
-                              "lag (perceptual smoothing): limits the steering kick of the error-only lead "
-                              "at a lane step, at 3-17 deg of phase at crossover"),
-        "T_N": _T_N,
-        "tau": _TAU,
-        "remnant_rms": _REMNANT,
-        "T_rem": _T_REM,
-    }),
-    "multiloop": _ro({
-        "K_psi": ParameterRange(0.3, 0.45, "log-uniform", "rad/rad",
-                                "heading gain; the heading loop crosses over near K_psi K_S / U = "
-                                "0.9-1.3 rad/s: higher costs phase margin (delays), lower settles slowly"),
-        "T_p": ParameterRange(2.3, 3.3, "uniform", "s",
-                              "look-ahead time of the aim point (58-83 m at 25 m/s); K_Y = K_psi / (U T_p) "
-                              "= 0.0036-0.0078 rad/m.  A shorter look-ahead (larger K_Y) loses phase margin "
-                              "fast: K_Y = 0.01-0.03 rad/m is unstable or badly damped with this plant"),
-        "T": ParameterRange(0.15, 0.5, "log-uniform", "s",
-                            "lateral-error filter of 000's first-order Donges model (a step response, "
-                            "not a static gain, to a lane step)"),
-        "T_N": _T_N,
-        "tau": _TAU,
-        "remnant_rms": _REMNANT,
-        "T_rem": _T_REM,
-    }),
-})
+POPULATIONS = MappingProxyType(
+    {
+        "single": _ro(
+            {
+                "omega_c": ParameterRange(
+                    0.7,
+                    1.0,
+                    "uniform",
+                    "rad/s",
+                    "crossover frequency; K_p = omega_c / (K_S T_L).  Above 1 rad/s the 0.28 s "
+                    "plant delay plus the driver's delay and lags leave too little phase; below "
+                    "0.7 rad/s the lane change settles too slowly",
+                ),
+                "T_L": ParameterRange(
+                    10.0,
+                    25.0,
+                    "log-uniform",
+                    "s",
+                    "lead: the driver supplies about 90 deg of lead on the double integrator.  The "
+                    "zero 1/T_L of the type-2 loop leaves a slow overshoot tail; omega_c T_L >= 7 "
+                    "keeps it below about 40 % and within 10 % of the step after 6 s",
+                ),
+                "T_I": ParameterRange(
+                    0.08,
+                    0.3,
+                    "log-uniform",
+                    "s",
+                    "lag (perceptual smoothing): limits the steering kick of the error-only lead "
+                    "at a lane step, at 3-17 deg of phase at crossover",
+                ),
+                "T_N": _T_N,
+                "tau": _TAU,
+                "remnant_rms": _REMNANT,
+                "T_rem": _T_REM,
+            }
+        ),
+        "multiloop": _ro(
+            {
+                "K_psi": ParameterRange(
+                    0.3,
+                    0.45,
+                    "log-uniform",
+                    "rad/rad",
+                    "heading gain; the heading loop crosses over near K_psi K_S / U = "
+                    "0.9-1.3 rad/s: higher costs phase margin (delays), lower settles slowly",
+                ),
+                "T_p": ParameterRange(
+                    2.3,
+                    3.3,
+                    "uniform",
+                    "s",
+                    "look-ahead time of the aim point (58-83 m at 25 m/s); K_Y = K_psi / (U T_p) "
+                    "= 0.0036-0.0078 rad/m.  A shorter look-ahead (larger K_Y) loses phase margin "
+                    "fast: K_Y = 0.01-0.03 rad/m is unstable or badly damped with this plant",
+                ),
+                "T": ParameterRange(
+                    0.15,
+                    0.5,
+                    "log-uniform",
+                    "s",
+                    "lateral-error filter of 000's first-order Donges model (a step response, "
+                    "not a static gain, to a lane step)",
+                ),
+                "T_N": _T_N,
+                "tau": _TAU,
+                "remnant_rms": _REMNANT,
+                "T_rem": _T_REM,
+            }
+        ),
+    }
+)
 """Population of each family: drawn quantity -> :class:`ParameterRange`.
 
 Drawn in this order, one value each, from ``numpy.random.default_rng([seed,
@@ -302,8 +353,7 @@ family index])``.  Derived: ``K_p = omega_c / (K_S T_L)`` (single),
 of samples.  The other drawn quantities are the parameters themselves.
 """
 
-ACCEPTANCE = MappingProxyType({"phase_margin": 25.0, "gain_margin": 1.5, "overshoot": 0.40,
-                               "settling_time": 6.0})
+ACCEPTANCE = MappingProxyType({"phase_margin": 25.0, "gain_margin": 1.5, "overshoot": 0.40, "settling_time": 6.0})
 """Acceptance of a drawn driver (besides a stable closed loop):
 phase margin >= 25 deg, gain margin >= 1.5 (3.5 dB), lane-change overshoot
 <= 40 % of the step, and the lane change settled (within 10 % of the step)
@@ -363,9 +413,11 @@ class VirtualDriver:
         unknown = sorted(set(self.params) - set(names))
         missing = [n for n in names if n not in self.params]
         if unknown or missing:
-            raise ParameterError(f"{func}: {self.family} params need exactly {', '.join(names)}"
-                                 f"{' (unknown: ' + ', '.join(map(str, unknown)) + ')' if unknown else ''}"
-                                 f"{' (missing: ' + ', '.join(missing) + ')' if missing else ''}")
+            raise ParameterError(
+                f"{func}: {self.family} params need exactly {', '.join(names)}"
+                f"{' (unknown: ' + ', '.join(map(str, unknown)) + ')' if unknown else ''}"
+                f"{' (missing: ' + ', '.join(missing) + ')' if missing else ''}"
+            )
         zero_ok = {"T_L", "tau", "remnant_rms", "K_psi"}
         p = {n: _positive(func, n, self.params[n], allow_zero=n in zero_ok) for n in names}
         object.__setattr__(self, "params", MappingProxyType(p))
@@ -376,8 +428,7 @@ class VirtualDriver:
     def __eq__(self, other):
         if not isinstance(other, VirtualDriver):
             return NotImplemented
-        return (self.family, self.driver_id, dict(self.params)) == (other.family, other.driver_id,
-                                                                     dict(other.params))
+        return (self.family, self.driver_id, dict(self.params)) == (other.family, other.driver_id, dict(other.params))
 
     def __reduce__(self):
         return (type(self), (self.family, dict(self.params), self.driver_id))
@@ -397,8 +448,7 @@ class VirtualDriver:
         nm = [p["T_N"], 1.0]
         if self.family == "single":
             return {"error": control.tf([p["K_p"] * p["T_L"], p["K_p"]], np.polymul([p["T_I"], 1.0], nm))}
-        return {"error": control.tf([p["K_Y"]], np.polymul([p["T"], 1.0], nm)),
-                "psi": control.tf([-p["K_psi"]], nm)}
+        return {"error": control.tf([p["K_Y"]], np.polymul([p["T"], 1.0], nm)), "psi": control.tf([-p["K_psi"]], nm)}
 
     def frequency_response(self, omega) -> dict:
         """Continuous frequency response with the exact delay e^(-j omega tau).
@@ -464,7 +514,7 @@ class VirtualDriver:
             B[name] = np.concatenate([pad, b])
         return DriverPolynomials(A, B)
 
-    def without_remnant(self) -> "VirtualDriver":
+    def without_remnant(self) -> VirtualDriver:
         """The same driver with ``remnant_rms = 0``."""
         return VirtualDriver(self.family, {**self.params, "remnant_rms": 0.0}, self.driver_id)
 
@@ -568,8 +618,9 @@ def _loop_response(poly, plant, w):
 
     py_num, py_den = plant.position_polynomials()
     pp_num, pp_den = plant.heading_polynomials()
-    return (pv(poly.numerator("error")) * pv(py_num) / pv(py_den)
-            - pv(poly.numerator("psi")) * pv(pp_num) / pv(pp_den)) / pv(poly.A)
+    return (
+        pv(poly.numerator("error")) * pv(py_num) / pv(py_den) - pv(poly.numerator("psi")) * pv(pp_num) / pv(pp_den)
+    ) / pv(poly.A)
 
 
 def _margins(poly, plant):
@@ -624,8 +675,9 @@ def assess_driver(driver, *, Ts=0.007) -> DriverAssessment:
     stab = loop_stability(poly, plant)
     crossover, pm, gm = _margins(poly, plant)
     nan = math.nan
-    step = dict(overshoot=nan, rise_time=nan, settling_time=nan, peak_theta_sw=nan, theta_sw_energy=nan,
-                reference_rms=nan)
+    step = dict(
+        overshoot=nan, rise_time=nan, settling_time=nan, peak_theta_sw=nan, theta_sw_energy=nan, reference_rms=nan
+    )
     if stab.stable:
         n = int(round(_STEP_DURATION / Ts))
         lane = np.ones(n)
@@ -636,14 +688,23 @@ def assess_driver(driver, *, Ts=0.007) -> DriverAssessment:
         outside = np.flatnonzero(np.abs(y - 1.0) > 0.1)
         reached = np.flatnonzero(y >= 0.9)
         energy = float(Ts * np.sum(th * th))
-        step = dict(overshoot=float(max(0.0, y.max() - 1.0)),
-                    rise_time=float(t[reached[0]]) if reached.size else math.inf,
-                    settling_time=float(t[outside[-1]] + Ts) if outside.size else 0.0,
-                    peak_theta_sw=float(np.max(np.abs(th))),
-                    theta_sw_energy=energy,
-                    reference_rms=float(REFERENCE_LANE_WIDTH * math.sqrt(energy / REFERENCE_HOLD)))
-    return DriverAssessment(stable=stab.stable, spectral_radius=stab.spectral_radius, crossover=crossover,
-                            phase_margin=pm, gain_margin=gm, Ts=Ts, **step)
+        step = dict(
+            overshoot=float(max(0.0, y.max() - 1.0)),
+            rise_time=float(t[reached[0]]) if reached.size else math.inf,
+            settling_time=float(t[outside[-1]] + Ts) if outside.size else 0.0,
+            peak_theta_sw=float(np.max(np.abs(th))),
+            theta_sw_energy=energy,
+            reference_rms=float(REFERENCE_LANE_WIDTH * math.sqrt(energy / REFERENCE_HOLD)),
+        )
+    return DriverAssessment(
+        stable=stab.stable,
+        spectral_radius=stab.spectral_radius,
+        crossover=crossover,
+        phase_margin=pm,
+        gain_margin=gm,
+        Ts=Ts,
+        **step,
+    )
 
 
 # --------------------------------------------------------------------------- cohorts
@@ -705,11 +766,15 @@ def _draw_one(family, population, rng, Ts, driver_name):
     v = {n: spec.draw(rng) for n, spec in population.items()}
     tau = round(v["tau"] / Ts) * Ts
     if family == "single":
-        params = {"K_p": v["omega_c"] / (_K_S * v["T_L"]), "T_L": v["T_L"], "T_I": v["T_I"], "T_N": v["T_N"],
-                  "tau": tau}
+        params = {
+            "K_p": v["omega_c"] / (_K_S * v["T_L"]),
+            "T_L": v["T_L"],
+            "T_I": v["T_I"],
+            "T_N": v["T_N"],
+            "tau": tau,
+        }
     else:
-        params = {"K_Y": v["K_psi"] / (_U * v["T_p"]), "T": v["T"], "K_psi": v["K_psi"], "T_N": v["T_N"],
-                  "tau": tau}
+        params = {"K_Y": v["K_psi"] / (_U * v["T_p"]), "T": v["T"], "K_psi": v["K_psi"], "T_N": v["T_N"], "tau": tau}
     params.update(remnant_rms=v["remnant_rms"], T_rem=v["T_rem"])
     driver = VirtualDriver(family, params, driver_name)
     return driver, assess_driver(driver, Ts=Ts)
@@ -770,14 +835,23 @@ def draw_virtual_drivers(n, family, *, seed, Ts=0.007, population=None, max_redr
             redraws += 1
             rejections[failed[0]] += 1
             if redraws > max_redraws:
-                raise ParameterError(f"{func}: more than max_redraws = {max_redraws} rejected draws "
-                                     f"({', '.join(f'{k} {v}' for k, v in rejections.items() if v)}); "
-                                     "the population gives too few acceptable drivers")
+                raise ParameterError(
+                    f"{func}: more than max_redraws = {max_redraws} rejected draws "
+                    f"({', '.join(f'{k} {v}' for k, v in rejections.items() if v)}); "
+                    "the population gives too few acceptable drivers"
+                )
             continue
         drivers.append(driver)
         assessments.append(assessment)
-    return VirtualCohort(drivers=tuple(drivers), redraws=redraws, family=family, seed=seed, Ts=Ts,
-                         rejections=MappingProxyType(rejections), assessments=tuple(assessments))
+    return VirtualCohort(
+        drivers=tuple(drivers),
+        redraws=redraws,
+        family=family,
+        seed=seed,
+        Ts=Ts,
+        rejections=MappingProxyType(rejections),
+        assessments=tuple(assessments),
+    )
 
 
 # --------------------------------------------------------------------------- remnant
@@ -846,8 +920,18 @@ def _driver_key(driver_id):
     return zlib.crc32(driver_id.encode("utf-8"))
 
 
-def simulate_lanechange(driver, scenario, *, duration=200.0, Ts=0.007, seed, wind_rms=None, remnant_rms=None,
-                        lane_width=3.5, hold=(6.0, 12.0)) -> LaneChangeRecord:
+def simulate_lanechange(
+    driver,
+    scenario,
+    *,
+    duration=200.0,
+    Ts=0.007,
+    seed,
+    wind_rms=None,
+    remnant_rms=None,
+    lane_width=3.5,
+    hold=(6.0, 12.0),
+) -> LaneChangeRecord:
     """One simulated lane-change measurement of a virtual driver.
 
     The driver (:meth:`VirtualDriver.polynomials`) steers the plant of [2]_
@@ -928,27 +1012,34 @@ def simulate_lanechange(driver, scenario, *, duration=200.0, Ts=0.007, seed, win
         wind_rms = _positive(func, "wind_rms", wind_rms, allow_zero=True)
         if sc.generator == "none" and wind_rms != 0.0:
             raise ParameterError(f"{func}: wind_rms = {wind_rms!r}: scenario {scenario} has no wind (0 or None)")
-    remnant_rms = driver.params["remnant_rms"] if remnant_rms is None else \
-        _positive(func, "remnant_rms", remnant_rms, allow_zero=True)
+    remnant_rms = (
+        driver.params["remnant_rms"]
+        if remnant_rms is None
+        else _positive(func, "remnant_rms", remnant_rms, allow_zero=True)
+    )
     try:
         seq = lane_sequence(duration, Ts, lane_width=lane_width, hold=hold, seed=_stream_seed(seed, _LANE_STREAM))
     except ParameterError as exc:
         raise ParameterError(f"{func}: {exc}") from None
     lane = np.array(seq.lane)
     wind = wind_disturbance(scenario, n, Ts, seed=_stream_seed(seed, _WIND_STREAM), rms=wind_rms)
-    rng = np.random.default_rng([seed, _REMNANT_STREAM, FAMILIES.index(driver.family),
-                                 _driver_key(driver.driver_id), scenario])
+    rng = np.random.default_rng(
+        [seed, _REMNANT_STREAM, FAMILIES.index(driver.family), _driver_key(driver.driver_id), scenario]
+    )
     remnant = remnant_noise(n, Ts, rms=remnant_rms, T_rem=driver.params["T_rem"], rng=rng)
 
     plant = LaneChangePlant(Ts)
     poly = driver.polynomials(Ts)
     zeros = np.zeros(n)
-    res = closed_loop(poly, plant=plant, lane=lane, wind=wind, error=zeros, theta_sw=zeros, start=0, stop=n,
-                      remnant=remnant)
+    res = closed_loop(
+        poly, plant=plant, lane=lane, wind=wind, error=zeros, theta_sw=zeros, start=0, stop=n, remnant=remnant
+    )
     if not res["stable"] or res["diverged"]:
-        raise UnstableClosedLoop(f"{func}: {driver.driver_id} ({driver.family}) is unstable in closed loop with "
-                                 f"the plant (spectral radius {res['spectral_radius']:.6g})",
-                                 res["spectral_radius"])
+        raise UnstableClosedLoop(
+            f"{func}: {driver.driver_id} ({driver.family}) is unstable in closed loop with "
+            f"the plant (spectral radius {res['spectral_radius']:.6g})",
+            res["spectral_radius"],
+        )
     try:
         fit_start = trim_start(seq)
     except ParameterError:
@@ -975,9 +1066,18 @@ def simulate_lanechange(driver, scenario, *, duration=200.0, Ts=0.007, seed, win
     }
     if fit_start is not None:
         meta["windows"] = {"fit": [fit_start, end]}
-    return LaneChangeRecord.from_arrays(seq.time, metadata=meta, lane=lane, wind=wind, error=res["error"],
-                                        theta_sw=res["theta_sw"], y=res["y"], h=res["h"], psi=res["psi"],
-                                        remnant=remnant)
+    return LaneChangeRecord.from_arrays(
+        seq.time,
+        metadata=meta,
+        lane=lane,
+        wind=wind,
+        error=res["error"],
+        theta_sw=res["theta_sw"],
+        y=res["y"],
+        h=res["h"],
+        psi=res["psi"],
+        remnant=remnant,
+    )
 
 
 def lanechange_cohort(n, family, *, scenarios=(1, 2, 3, 4), seed, duration=200.0, Ts=0.007) -> dict:
@@ -1015,8 +1115,11 @@ def lanechange_cohort(n, family, *, scenarios=(1, 2, 3, 4), seed, duration=200.0
     if not scenarios or len(set(scenarios)) != len(scenarios):
         raise ParameterError(f"{func}: scenarios must be non-empty and distinct (got {scenarios!r})")
     cohort = draw_virtual_drivers(n, family, seed=seed, Ts=Ts)
-    return {(d.driver_id, s): simulate_lanechange(d, s, duration=duration, Ts=Ts, seed=seed)
-            for d in cohort.drivers for s in scenarios}
+    return {
+        (d.driver_id, s): simulate_lanechange(d, s, duration=duration, Ts=Ts, seed=seed)
+        for d in cohort.drivers
+        for s in scenarios
+    }
 
 
 def write_lanechange_cohort(cohort, directory) -> Path:
@@ -1056,8 +1159,12 @@ def write_lanechange_cohort(cohort, directory) -> Path:
         raise ParameterError(f"{func}: cohort must be a non-empty dict of (driver, scenario) to LaneChangeRecord")
     entries = []
     for key, rec in cohort.items():
-        if not (isinstance(key, tuple) and len(key) == 2 and isinstance(key[0], str)
-                and isinstance(key[1], numbers.Integral)) or not isinstance(rec, LaneChangeRecord):
+        if not (
+            isinstance(key, tuple)
+            and len(key) == 2
+            and isinstance(key[0], str)
+            and isinstance(key[1], numbers.Integral)
+        ) or not isinstance(rec, LaneChangeRecord):
             raise ParameterError(f"{func}: cohort entry {key!r} is not (driver, scenario) -> LaneChangeRecord")
         entries.append((key[0], int(key[1]), rec))
     entries.sort(key=lambda e: (e[0], e[1]))
@@ -1073,8 +1180,7 @@ def write_lanechange_cohort(cohort, directory) -> Path:
             for driver, trial, rec in entries:
                 name = trial_file_name(driver, trial)
                 rec.to_csv(tmp / name)
-                files.append({"file": name, "driver": driver, "trial": trial,
-                              "family": rec.metadata.get("family")})
+                files.append({"file": name, "driver": driver, "trial": trial, "family": rec.metadata.get("family")})
             (tmp / "manifest.json").write_text(json.dumps({"files": files}, indent=2) + "\n", encoding="utf-8")
     except ParameterError:
         raise

@@ -70,8 +70,23 @@ FILTER_KINDS = ("none", "first", "second", "fourth")
 GENERATORS = ("none", "white", "prbs")
 """Names of the disturbance generators ([1]_ section 3; ``"none"``: no wind)."""
 
-PRBS_TAPS = {7: 6, 9: 5, 10: 7, 11: 9, 15: 14, 17: 14, 18: 11, 20: 17, 21: 19,
-             22: 21, 23: 18, 25: 22, 28: 25, 29: 27, 31: 28}
+PRBS_TAPS = {
+    7: 6,
+    9: 5,
+    10: 7,
+    11: 9,
+    15: 14,
+    17: 14,
+    18: 11,
+    20: 17,
+    21: 19,
+    22: 21,
+    23: 18,
+    25: 22,
+    28: 25,
+    29: 27,
+    31: 28,
+}
 """Register length L -> tap k of a primitive trinomial ``x^L + x^k + 1``.
 
 The bit sequence obeys ``s[n] = s[n-k] XOR s[n-L]``; since the trinomial is
@@ -198,9 +213,13 @@ def _sos(kind, Ts, Tf):
     else:
         x = Ts / Tf
         p = math.exp(-x)
-        c = [p * x * x * (3.0 - x) / 6.0, -2.0 * p * p * x**3 / 3.0, -p**3 * x * x * (3.0 + x) / 6.0]
-        sos = [[1.0, -1.0, 0.0, 1.0, -p, 0.0], [*c, 1.0, -p, 0.0],
-               [0.0, 1.0, 0.0, 1.0, -p, 0.0], [1.0, 0.0, 0.0, 1.0, -p, 0.0]]
+        c = [p * x * x * (3.0 - x) / 6.0, -2.0 * p * p * x**3 / 3.0, -(p**3) * x * x * (3.0 + x) / 6.0]
+        sos = [
+            [1.0, -1.0, 0.0, 1.0, -p, 0.0],
+            [*c, 1.0, -p, 0.0],
+            [0.0, 1.0, 0.0, 1.0, -p, 0.0],
+            [1.0, 0.0, 0.0, 1.0, -p, 0.0],
+        ]
     sos = np.array(sos, float)
     sos.setflags(write=False)
     return sos
@@ -350,8 +369,9 @@ def _check_register(register_length, func):
     except TypeError:  # unhashable
         known = False
     if not known:
-        raise ParameterError(f"{func}: register_length {register_length!r} unsupported "
-                             f"(known: {', '.join(map(str, PRBS_TAPS))})")
+        raise ParameterError(
+            f"{func}: register_length {register_length!r} unsupported (known: {', '.join(map(str, PRBS_TAPS))})"
+        )
     return int(register_length)
 
 
@@ -457,7 +477,7 @@ def _lfsr_bits(n_bits, state, L):
     s[:L] = state
     for start in range(L, n_bits, k):  # vectorised in blocks of k (all lags >= k)
         stop = min(start + k, n_bits)
-        s[start:stop] = s[start - k:stop - k] ^ s[start - L:stop - L]
+        s[start:stop] = s[start - k : stop - k] ^ s[start - L : stop - L]
     return s[:n_bits]
 
 
@@ -504,7 +524,7 @@ def prbs(n, *, amplitude, clock, rng, register_length=PRBS_REGISTER_LENGTH):
     state = (start >> np.arange(L)) & 1
     n_bits = -(-(n + offset) // clock)
     bits = _lfsr_bits(n_bits, state.astype(np.uint8), L)
-    samples = np.repeat(bits, clock)[offset:offset + n]
+    samples = np.repeat(bits, clock)[offset : offset + n]
     return amplitude * (1.0 - 2.0 * samples.astype(float))
 
 
@@ -564,8 +584,9 @@ SCENARIOS = {
     1: WindScenario(1, "none", "none", None, 0.0, "no wind"),
     2: WindScenario(2, "white", "fourth", 1.0, 0.004, "white noise, 4th-order filter, Tf = 1 s"),
     3: WindScenario(3, "white", "second", None, 0.008, "white noise, 2nd-order filter"),
-    4: WindScenario(4, "prbs", "fourth", 2.0, 0.008, "PRBS (0.5 s clock), 4th-order filter, Tf = 2 s",
-                    clock=PRBS_CLOCK),
+    4: WindScenario(
+        4, "prbs", "fourth", 2.0, 0.008, "PRBS (0.5 s clock), 4th-order filter, Tf = 2 s", clock=PRBS_CLOCK
+    ),
 }
 """The four measurement scenarios of [1]_ section 4 (and [2]_ section III.A).
 
@@ -631,8 +652,11 @@ def wind_disturbance(scenario, n, Ts, *, seed, rms=None):
     func = "wind_disturbance"
     if isinstance(scenario, WindScenario):
         sc = scenario
-    elif isinstance(scenario, numbers.Integral) and not isinstance(scenario, (bool, np.bool_)) \
-            and int(scenario) in SCENARIOS:
+    elif (
+        isinstance(scenario, numbers.Integral)
+        and not isinstance(scenario, (bool, np.bool_))
+        and int(scenario) in SCENARIOS
+    ):
         sc = SCENARIOS[int(scenario)]
     else:
         raise ParameterError(f"{func}: scenario {scenario!r} unknown (known: {', '.join(map(str, SCENARIOS))})")

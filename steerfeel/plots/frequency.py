@@ -50,8 +50,9 @@ def _clip_magnitude_axis(ax, lines, *, margin=30.0):
         ax.set_ylim(vals.min() / margin, vals.max() * margin)
 
 
-def plot_frequency_responses(bands=None, *, responses=None, keys=None, phase_unit="deg", fig=None,
-                             title=None) -> Figure:
+def plot_frequency_responses(
+    bands=None, *, responses=None, keys=None, phase_unit="deg", fig=None, title=None
+) -> Figure:
     """Bode plot: model bands and other responses, one column per transfer.
 
     Parameters
@@ -119,8 +120,15 @@ def plot_frequency_responses(bands=None, *, responses=None, keys=None, phase_uni
             label = f"model{_trial_text(b)}"
             am.loglog(w, np.abs(b.nominal[key]), color=c, lw=1.6, label=label)
             lines.append(np.abs(b.nominal[key]))
-            am.fill_between(w, m.lower, m.upper, color=c, alpha=0.25, lw=0,
-                            label=f"{100 * b.level:.0f} % band ({b.method.replace('_', ' ')})")
+            am.fill_between(
+                w,
+                m.lower,
+                m.upper,
+                color=c,
+                alpha=0.25,
+                lw=0,
+                label=f"{100 * b.level:.0f} % band ({b.method.replace('_', ' ')})",
+            )
             ap.semilogx(w, b.nominal.phase(key) * scale, color=c, lw=1.6)
             ap.fill_between(w, p.lower * scale, p.upper * scale, color=c, alpha=0.25, lw=0)
         for r in responses:

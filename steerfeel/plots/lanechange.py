@@ -57,8 +57,14 @@ def plot_me_bars(results, *, key="closed", output="mean", series=None, title=Non
         for j, (m, meth, k) in enumerate(series):
             vals, unstable = [], []
             for d in drivers:
-                r = next((r for r in results if r["driver"] == d and r["scenario"] == s and r["model"] == m
-                          and r["method"] == meth), None)
+                r = next(
+                    (
+                        r
+                        for r in results
+                        if r["driver"] == d and r["scenario"] == s and r["model"] == m and r["method"] == meth
+                    ),
+                    None,
+                )
                 v = None if r is None else r["me"][k].get(output)
                 vals.append(np.nan if v is None else max(100 * v, 100 * _ME_FLOOR))
                 unstable.append(r is not None and v is None)
@@ -77,8 +83,11 @@ def plot_me_bars(results, *, key="closed", output="mean", series=None, title=Non
     return fig
 
 
-_PARAMS = {"donges": ("K_Y", "T", "K_psi", "tau"), "mcruer": ("K_R", "T_R", "zeta", "tau"),
-           "mcruer1": ("K_R", "T_R", "tau")}
+_PARAMS = {
+    "donges": ("K_Y", "T", "K_psi", "tau"),
+    "mcruer": ("K_R", "T_R", "zeta", "tau"),
+    "mcruer1": ("K_R", "T_R", "tau"),
+}
 _UNITS = {"K_Y": "rad/m", "T": "s", "K_psi": "rad/rad", "tau": "s", "K_R": "rad s/m", "T_R": "s", "zeta": "-"}
 
 
@@ -112,8 +121,11 @@ def plot_lanechange_params(results, *, model, method="indirect", truth_keys=None
         ax.set_xlabel("driver")
         ax.set_ylabel(f"{name} [{_UNITS[name]}]")
     axes[0].legend(fontsize="small")
-    fig.suptitle(title or f"{model} ({method}): continuous parameters, both folds"
-                 f"{f'; {missing} fit(s) without continuous equivalent' if missing else ''}")
+    fig.suptitle(
+        title
+        or f"{model} ({method}): continuous parameters, both folds"
+        f"{f'; {missing} fit(s) without continuous equivalent' if missing else ''}"
+    )
     return fig
 
 

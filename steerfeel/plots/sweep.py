@@ -28,10 +28,15 @@ from steerfeel.signals import SIGNAL_UNITS
 __all__ = ["CSV_COLUMNS", "plot_sweep", "read_sweep_csv", "sweep_csv_text", "write_sweep_csv"]
 
 CSV_COLUMNS = ("parameter", "unit", "value", "trial", "d", "status", "spectral_radius")
-"""tuple of str: leading columns of a sweep CSV; then ``rms_<signal>`` [signal unit], ``method``, ``seeds``, ``reason``."""
+"""tuple of str: leading columns of a sweep CSV; then ``rms_<signal>`` [signal unit], ``method``, ``seeds``,
+``reason``."""
 
-_LABELS = {"e": "RMS path error", "theta_sw": "RMS handwheel angle", "T_a": "RMS muscle activation torque",
-           "a_y": "RMS lateral acceleration"}
+_LABELS = {
+    "e": "RMS path error",
+    "theta_sw": "RMS handwheel angle",
+    "T_a": "RMS muscle activation torque",
+    "a_y": "RMS lateral acceleration",
+}
 _COLOURS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:purple", 5: "tab:brown"}
 
 
@@ -140,9 +145,17 @@ def plot_sweep(result, *, metrics=None, xscale=None, title=None, fig=None) -> Fi
             bad = ~result.stable(t)[order]
             if np.any(bad):
                 # crosses in the trial's colour, one row per trial just above the horizontal axis
-                ax.plot(x[bad], np.full(int(bad.sum()), 0.03 + 0.05 * i), linestyle="none", marker="x",
-                        markersize=7, markeredgewidth=1.8, color=colour, transform=ax.get_xaxis_transform(),
-                        label=f"trial {t}: not stable")
+                ax.plot(
+                    x[bad],
+                    np.full(int(bad.sum()), 0.03 + 0.05 * i),
+                    linestyle="none",
+                    marker="x",
+                    markersize=7,
+                    markeredgewidth=1.8,
+                    color=colour,
+                    transform=ax.get_xaxis_transform(),
+                    label=f"trial {t}: not stable",
+                )
         ax.set_xscale(xscale)
         ax.set_xlabel(f"{result.param} [{result.unit}]")
         ax.set_ylabel(f"{_LABELS.get(name, 'RMS ' + name)} [{SIGNAL_UNITS.get(name, '')}]")
@@ -155,8 +168,13 @@ def plot_sweep(result, *, metrics=None, xscale=None, title=None, fig=None) -> Fi
         seen.setdefault(lab, h)
     axes[0].legend(list(seen.values()), list(seen), fontsize="small", framealpha=0.8)
     if title is None:
-        how = (f"simulation, seeds {result.seeds[0]}-{result.seeds[-1]}" if len(result.seeds) > 1 else
-               f"simulation, seed {result.seeds[0]}" if result.seeds else "stationary RMS")
+        how = (
+            f"simulation, seeds {result.seeds[0]}-{result.seeds[-1]}"
+            if len(result.seeds) > 1
+            else f"simulation, seed {result.seeds[0]}"
+            if result.seeds
+            else "stationary RMS"
+        )
         title = f"RMS metrics against {result.param} ({how})"
     fig.suptitle(title)
     return fig

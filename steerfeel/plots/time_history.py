@@ -28,8 +28,15 @@ from steerfeel.errors import DataError, ParameterError, SteerfeelError
 from steerfeel.files import atomic_open
 from steerfeel.signals import SIGNAL_UNITS
 
-__all__ = ["DEFAULT_SIGNALS", "FIGURE_FORMATS", "SIGNAL_LABELS", "plot_time_histories", "record_label",
-           "resolve_signals", "save_figure"]
+__all__ = [
+    "DEFAULT_SIGNALS",
+    "FIGURE_FORMATS",
+    "SIGNAL_LABELS",
+    "plot_time_histories",
+    "record_label",
+    "resolve_signals",
+    "save_figure",
+]
 
 DEFAULT_SIGNALS = ("theta_sw", "r", "T_d", "e")
 """tuple of str: signals plotted by default (handwheel angle first, as in [1]_ Figure 11)."""
@@ -101,8 +108,10 @@ def _select(record, index, window):
         raise ParameterError(f"--window: need finite start < end, got ({start:g}, {end:g})")
     mask = (record.time >= start) & (record.time <= end)
     if not mask.any():
-        raise DataError(f"{_source(record, index)}: no samples in the time window {start:g} to {end:g} s "
-                        f"(record: {record.time[0]:g} to {record.time[-1]:g} s)")
+        raise DataError(
+            f"{_source(record, index)}: no samples in the time window {start:g} to {end:g} s "
+            f"(record: {record.time[0]:g} to {record.time[-1]:g} s)"
+        )
     return record.time[mask], {k: v[mask] for k, v in record.signals.items()}
 
 
@@ -129,13 +138,13 @@ def resolve_signals(records, signals=None) -> list:
     for s in signals:
         if not any(s in r.signals for r in records):
             have = sorted(set().union(*(r.signals for r in records)))
-            raise DataError(f"--signals: signal {s!r} is in none of the records "
-                            f"(signals found: {', '.join(have)})")
+            raise DataError(f"--signals: signal {s!r} is in none of the records (signals found: {', '.join(have)})")
     return signals
 
 
-def plot_time_histories(records, *, signals=None, window=None, fig=None, title=None, labels=None,
-                        linewidth: float = 0.8) -> Figure:
+def plot_time_histories(
+    records, *, signals=None, window=None, fig=None, title=None, labels=None, linewidth: float = 0.8
+) -> Figure:
     """Time histories of one or more trial records, one subplot per signal.
 
     Like Figure 11 of [1]_ (handwheel angle of the measured and simulated
@@ -236,8 +245,9 @@ def save_figure(fig, path, *, dpi: int = 150) -> None:
     ext = os.path.splitext(src)[1].lower()
     fmt = FIGURE_FORMATS.get(ext)
     if fmt is None:
-        raise ParameterError(f"{src}: unknown figure type {ext or '(no extension)'!r} "
-                             f"(expected {', '.join(FIGURE_FORMATS)})")
+        raise ParameterError(
+            f"{src}: unknown figure type {ext or '(no extension)'!r} (expected {', '.join(FIGURE_FORMATS)})"
+        )
     directory = os.path.dirname(os.path.abspath(src))
     if not os.path.isdir(directory):
         raise SteerfeelError(f"{src}: cannot write figure (directory {directory!r} does not exist)")

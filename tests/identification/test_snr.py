@@ -1,0 +1,222 @@
+"""The SNR parameterisation of Niu & Cole section 5: fixed point, its limit, objective, re-identification."""
+
+import json
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+import steerfeel as sf
+from identification.engine.optimize import OptimizerConfig
+from identification.fit.config import FitConfig
+from identification.fit.objective import PredictionError, TrialTarget
+from identification.fit.snr import (
+    CHANNELS,
+    SNR_NAMES,
+    STD_NAMES,
+    SNRPredictionError,
+    SNRResult,
+    identify_snr,
+    implied_snr,
+    snr_bounds,
+    snr_fixed_point,
+    snr_limits,
+    snr_problem,
+)
+
+SHORT = {"discard": [0.0, 20.0], "identification": [20.0, 100.0], "validation": [100.0, 120.0]}
+UNSTABLE = dict(k_r=20.0, c_a=0.1, I_arm=0.01, tau_theta_a=0.15)  # unstable in trial 1 (tests/model/test_driver.py)
+
+
+def _short(rec):
+    rec.metadata["windows"] = {k: list(v) for k, v in SHORT.items()}
+    return rec
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return sf.DriverParams()
+
+
+@pytest.fixture(scope="module")
+def target3(truth):
+    """Trial 3 (300 s, identification window 60-240 s) from a noise-free record of the defaults."""
+    return TrialTarget.from_record(sf.simulate(truth, sf.trial(3), seed=4, noise=False))
+
+
+@pytest.fixture(scope="module")
+def short_targets(truth):
+    """Noisy 120 s records of trials 2 and 3 (identification 20-100 s), as targets."""
+    return [
+        TrialTarget.from_record(_short(sf.simulate(truth, sf.trial(n, duration=120.0), seed=9, driver="a")))
+        for n in (2, 3)
+    ]
+
+
+def _rms_public(params, target):
+    """RMS of the four channels over the window, from the public DriverModel API only."""
+    model = sf.DriverModel(params, target.trial)
+    k0, k1 = target.window
+    det = model.predict(target.r, target.T_d, outputs=CHANNELS)
+    cov = model.noise_covariance(outputs=CHANNELS)
+    return {c: math.sqrt(float(np.mean(det[c][k0:k1] ** 2)) + cov.var(c)) for c in CHANNELS}
+
+
+def test_fixed_point_recovers_the_stds_that_imply_the_snrs(truth, target3):
+    # known answer: the SNRs the defaults imply (RMS from the model / their own stds) have the
+    # defaults' stds as a fixed point; started from 3x and 1/3x those stds the solver returns them
+    rms = _rms_public(truth, target3)
+    snr = {n: rms[c] / getattr(truth, s) for n, c, s in zip(SNR_NAMES, CHANNELS, STD_NAMES)}
+    assert implied_snr(truth, target3) == pytest.approx(snr, rel=1e-9)
+    for factor in (3.0, 1.0 / 3.0):
+        sol = snr_fixed_point(truth, target3, snr, start={s: factor * getattr(truth, s) for s in STD_NAMES})
+        assert sol.converged, sol.message
+        for s in STD_NAMES:
+            assert sol.stds[s] == pytest.approx(getattr(truth, s), rel=1e-6)
+        assert sol.n_models <= 12
+        # the reported RMS and achieved SNRs are those of the public model at the returned stds
+        assert sol.rms == pytest.approx(_rms_public(sol.params(truth), target3), rel=1e-8)
+        assert sol.snr == pytest.approx(snr, rel=1e-6)
+
+
+def test_fixed_point_with_a_subset_keeps_the_other_stds(truth, target3):
+    snr = {k: v for k, v in implied_snr(truth, target3).items() if k in ("SNR_W", "SNR_e")}
+    start = truth.replace(W=20.0, V_e=0.01, V_psi=0.02)  # V_psi, V_theta_a are kept at these values
+    sol = snr_fixed_point(start, target3, snr)
+    assert sol.converged, sol.message
+    assert sol.stds["V_psi"] == 0.02 and sol.stds["V_theta_a"] == truth.V_theta_a
+    # the kept V_psi changes the Kalman gain, so W and V_e move; the requested SNRs are met, and the
+    # unrequested ones are the SNRs the kept stds imply
+    assert sol.snr["SNR_W"] == pytest.approx(snr["SNR_W"], rel=1e-7)
+    assert sol.snr["SNR_e"] == pytest.approx(snr["SNR_e"], rel=1e-7)
+    assert sol.snr["SNR_psi"] == pytest.approx(sol.rms["psi"] / 0.02, rel=1e-12)
+
+
+def test_snr_W_limit_is_the_T_a_noise_of_w_alone_as_W_grows(truth, target3):
+    lim = snr_limits(truth, target3)
+    # at the defaults: 0.3108 W of T_a noise is due to w at W = 6; as W -> inf the filter relies on
+    # the measurements and the ratio falls to 0.30634; the measurement-noise limits vanish
+    assert lim["SNR_W"] == pytest.approx(0.306343, abs=2e-6)
+    assert lim["SNR_e"] < 1e-3 and lim["SNR_psi"] < 1e-3 and lim["SNR_theta_a"] < 1e-3
+    # verify numerically: RMS(T_a)/W (public API) decreases towards the limit from above
+    ratios = [_rms_public(truth.replace(W=W), target3)["T_a"] / W for W in (6.0, 60.0, 600.0, 6e4)]
+    assert all(a > b for a, b in zip(ratios, ratios[1:]))
+    assert ratios[0] == pytest.approx(implied_snr(truth, target3)["SNR_W"], rel=1e-9)
+    assert 0 < ratios[-1] - lim["SNR_W"] < 1e-4
+
+    below = snr_fixed_point(truth, target3, {"SNR_W": 0.99 * lim["SNR_W"]})
+    assert not below.converged
+    assert "no SNR fixed point" in below.message and "below its limit 0.3063" in below.message
+    assert "\n" not in below.message
+    assert all(math.isfinite(v) and v > 0 for v in below.stds.values())
+    assert below.n_models <= 10
+    above = snr_fixed_point(truth, target3, {"SNR_W": 1.01 * lim["SNR_W"]})
+    assert above.converged, above.message
+    assert above.snr["SNR_W"] == pytest.approx(1.01 * lim["SNR_W"], rel=1e-7)
+    assert above.stds["W"] > 50.0  # close to the limit the noise dominates T_a: W is large
+
+
+def test_unstable_loop_and_bad_input():
+    tg = TrialTarget.from_record(
+        _short(sf.simulate(sf.DriverParams(), sf.trial(1, duration=120.0), seed=2, noise=False))
+    )
+    bad = sf.DriverParams().replace(**UNSTABLE)
+    sol = snr_fixed_point(bad, tg, {"SNR_W": 1.0})
+    assert not sol.converged and "unstable" in sol.message and "\n" not in sol.message
+    assert all(math.isfinite(v) and v > 0 for v in sol.stds.values())
+    with pytest.raises(sf.ParameterError, match="unknown SNR 'SNR_x'"):
+        snr_fixed_point(sf.DriverParams(), tg, {"SNR_x": 1.0})
+    with pytest.raises(sf.ParameterError, match="SNR_e must be a positive"):
+        snr_fixed_point(sf.DriverParams(), tg, {"SNR_e": -1.0})
+    with pytest.raises(sf.ParameterError, match="cannot both be free"):
+        snr_problem(["SNR_W", "W"], targets=[tg], base=sf.DriverParams())
+
+
+def test_objective_equals_the_prediction_error_at_the_implied_stds(truth, short_targets):
+    values = {"SNR_W": 0.55, "SNR_e": 9.0, "SNR_psi": 4.0, "c_a": 2.5}
+    obj = SNRPredictionError(short_targets, base=truth)
+    base = truth.replace(c_a=2.5)
+    expected = 0.0
+    for tg in short_targets:
+        sol = snr_fixed_point(base, tg, {k: v for k, v in values.items() if k.startswith("SNR")}, tol=1e-9)
+        assert sol.converged
+        expected += PredictionError([tg], base=sol.params(base))({})
+    assert obj(values) == pytest.approx(expected, rel=1e-9)
+    # each trial has its own stds from the shared SNRs
+    p2, p3 = obj.trial_params(values)
+    assert p2.W != p3.W and p2.c_a == p3.c_a == 2.5
+    # deterministic and picklable: the same number in a copy
+    assert pickle.loads(pickle.dumps(obj))(values) == obj(values)
+    # no fixed point: UnstableClosedLoop with the fixed point's message ...
+    with pytest.raises(sf.UnstableClosedLoop, match="no SNR fixed point"):
+        obj({"SNR_W": 0.2, "SNR_e": 9.0})
+    # ... which the optimiser's Problem turns into its finite penalty, counted
+    problem = snr_problem(
+        ["SNR_W", "SNR_e"], targets=short_targets, base=truth, bounds={"SNR_W": (0.1, 10.0), "SNR_e": (1.0, 100.0)}
+    )
+    assert problem.transforms == ("log", "log")
+    assert problem.evaluate(problem.to_search({"SNR_W": 0.2, "SNR_e": 9.0})) == problem.penalty
+    assert problem.n_penalised == 1 and problem.penalty_reasons == {"UnstableClosedLoop": 1}
+    assert problem.evaluate(problem.to_search({"SNR_W": 0.55, "SNR_e": 9.0})) < 1e3
+
+
+def test_bounds_start_above_the_limits(truth, short_targets):
+    limits = [snr_limits(truth, tg, names=("SNR_W",))["SNR_W"] for tg in short_targets]
+    b = snr_bounds(truth, short_targets)
+    assert b["SNR_W"][0] == pytest.approx(1.05 * max(limits), rel=1e-12) and b["SNR_W"][1] == 100.0
+    assert b["SNR_e"] == (0.05, 1000.0)
+    problem = snr_problem(["SNR_W", "SNR_psi", "c_a", "k_r", "t_s"], targets=short_targets, base=truth)
+    assert problem.transforms == ("log", "log", "log", "log1p", "linear")
+    assert problem.bounds["SNR_W"] == b["SNR_W"] and problem.bounds["c_a"] == sf.default_bounds()["c_a"]
+    with pytest.raises(sf.ParameterError, match="not below the upper bound"):
+        snr_bounds(truth, short_targets, upper={"SNR_W": 0.3})
+
+
+@pytest.mark.slow
+def test_identify_snr_recovers_the_snrs_and_round_trips(truth, tmp_path):
+    # truth: one SNR set (the one the defaults imply in trial 3), V_theta_a kept (unseen in trials 2
+    # and 3); each trial's stds solve its own fixed point, and its record is simulated with them
+    trials = {n: sf.trial(n, duration=120.0) for n in (2, 3)}
+    clean = {n: TrialTarget.from_record(_short(sf.simulate(truth, trials[n], seed=5, noise=False))) for n in (2, 3)}
+    snr_true = {k: v for k, v in implied_snr(truth, clean[3]).items() if k != "SNR_theta_a"}
+    per_trial = {n: snr_fixed_point(truth, clean[n], snr_true).params(truth) for n in (2, 3)}
+    records = {n: _short(sf.simulate(per_trial[n], trials[n], seed=5, driver="d")) for n in (2, 3)}
+    config = FitConfig(optimizer=OptimizerConfig(pop_size=6, n_gen=1, n_refine=1, sqp_max_iter=4), later_n_gen=1)
+    kw = dict(
+        config=config,
+        seed=1,
+        unseen=("k_r", "tau_theta_a", "V_theta_a"),
+        fixed=("c_a", "I_arm", "q_e", "t_s", "tau_vi"),
+        checkpoint=tmp_path,
+    )
+    res = identify_snr(records, truth, **kw)
+
+    # Tolerances.  SNR_W is scaled to the measured noise: its standard error (delta method) is about 3 %
+    # with these 80 s windows, so 10 % is over 3 se.  SNR_e's sandwich se is 7-10 % here (seeds 5-7
+    # gave errors of 15 %, 4 %, 8 %): 30 %.  SNR_psi is not determined by 80 s of two trials (se of
+    # 100 % or more): the result must say so rather than match.
+    assert set(res.snr) == {"SNR_W", "SNR_e", "SNR_psi"}
+    assert res.snr["SNR_W"] == pytest.approx(snr_true["SNR_W"], rel=0.10)
+    assert abs(res.snr["SNR_W"] - snr_true["SNR_W"]) < 3.5 * res.se["SNR_W"]
+    assert res.snr["SNR_e"] == pytest.approx(snr_true["SNR_e"], rel=0.30)
+    assert abs(res.snr["SNR_e"] - snr_true["SNR_e"]) < 3.5 * res.se["SNR_e"]
+    assert res.se["SNR_psi"] / res.snr["SNR_psi"] > 0.5 > res.se["SNR_e"] / res.snr["SNR_e"]
+    # per trial: the stds the SNRs imply, with the unseen V_theta_a kept and its implied SNR reported
+    for n in (2, 3):
+        p = res.params[n]
+        assert p.V_theta_a == truth.V_theta_a and p.k_r == truth.k_r and p.c_a == truth.c_a
+        assert res.implied_snr[n]["SNR_W"] == pytest.approx(res.snr["SNR_W"], rel=1e-7)
+        assert res.implied_snr[n]["SNR_theta_a"] == pytest.approx(res.rms[n]["theta_a"] / truth.V_theta_a)
+        assert res.vaf[n]["vaf_validation"] > 80.0
+    assert res.params[2].W != res.params[3].W
+    assert res.flags["unseen"] == ["k_r", "tau_theta_a", "V_theta_a"]
+    assert res.flags["kept_stds"] == {"V_theta_a": truth.V_theta_a}
+    assert res.cost["models_per_evaluation"] <= 30
+
+    d = json.loads(json.dumps(res.to_dict(), allow_nan=True))
+    back = SNRResult.from_dict(d)
+    assert back.to_dict() == res.to_dict() and back.params[3] == res.params[3]
+    # resumed from the checkpoints: the same numbers without refitting
+    again = identify_snr(records, truth, **kw)
+    assert again.snr == res.snr and again.fit == res.fit and again.params == res.params
