@@ -83,6 +83,33 @@ LYAPUNOV_METHODS = ("bilinear", "doubling")
 """tuple of str: the methods of :func:`discrete_lyapunov`."""
 
 
+def _bilinear_many(A, Qs) -> list:
+    """scipy's bilinear route for several right-hand sides with one Schur factorisation.
+
+    The same operations, in the same order, as
+    ``scipy.linalg.solve_discrete_lyapunov(A, Q, method="bilinear")`` for
+    each ``Q`` (so the same numbers), with the transformed matrix and its
+    real Schur form computed once.
+    """
+    eye = np.eye(A.shape[0])
+    aH = A.conj().transpose()
+    aHI_inv = scipy.linalg.inv(aH + eye)
+    b = np.dot(aH - eye, aHI_inv)
+    a_inv = scipy.linalg.inv(A + eye)
+    r, u = scipy.linalg.schur(b.conj().transpose(), output="real")
+    (trsyl,) = scipy.linalg.get_lapack_funcs(("trsyl",), (r, r))
+    out = []
+    for Q in Qs:
+        c = 2 * np.dot(np.dot(a_inv, Q), aHI_inv)
+        f = u.conj().T.dot((-c).dot(u))
+        y, scale, info = trsyl(r, r, f, tranb="T")
+        if info < 0:
+            raise ArithmeticError(f"stationary covariance: Lyapunov solve failed (trsyl info {info})")
+        y *= scale
+        out.append(u.dot(y).dot(u.conj().T))
+    return out
+
+
 def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> np.ndarray:
     """Solve the discrete Lyapunov equation ``S = A S A' + Q`` for a stable ``A``.
 
@@ -104,8 +131,10 @@ def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> 
     ----------
     A : ndarray, shape (n, n)
         A stable (Schur) matrix.
-    Q : ndarray, shape (n, n)
-        Symmetric positive semi-definite right-hand side [unit^2].
+    Q : ndarray, shape (n, n), or list of them
+        Symmetric positive semi-definite right-hand side [unit^2]; a list
+        of them gives a list of solutions (with ``"bilinear"``, one Schur
+        factorisation shared by all, each solution the same as alone).
     method : {"bilinear", "doubling"}, optional
         The solver (:data:`LYAPUNOV_METHODS`).
     max_iter : int, optional
@@ -113,8 +142,8 @@ def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> 
 
     Returns
     -------
-    ndarray, shape (n, n)
-        The symmetric solution ``S`` [unit^2].
+    ndarray, shape (n, n), or list of them
+        The symmetric solution ``S`` [unit^2] (one per ``Q`` for a list).
 
     Raises
     ------
@@ -125,7 +154,11 @@ def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> 
         For an unknown ``method``.
     """
     if method == "bilinear":
+        if isinstance(Q, (list, tuple)):
+            return _bilinear_many(np.asarray(A, float), Q)
         return scipy.linalg.solve_discrete_lyapunov(A, Q)
+    if isinstance(Q, (list, tuple)):
+        return [discrete_lyapunov(A, q, method=method, max_iter=max_iter) for q in Q]
     if method != "doubling":
         raise ParameterError(f"method must be one of {', '.join(LYAPUNOV_METHODS)}, got {method!r}")
     S = np.array(Q, float)
@@ -673,6 +706,44 @@ class DriverModel:
         return OutputCovariance(
             names=names, matrix=0.5 * (cov + cov.T), component=component, per_unit_variance=bool(per_unit_variance)
         )
+
+    def unit_noise_covariances(self, *, outputs=None) -> dict:
+        """Stationary output covariance per unit variance of each driver noise, all four at once.
+
+        The same numbers as ``stationary_covariance(outputs=outputs,
+        component=name, per_unit_variance=True)`` for each of ``"w"``,
+        ``"v_e"``, ``"v_psi"``, ``"v_theta_a"``, with one Schur factorisation
+        of the closed loop shared by the four (the SNR fixed point needs all
+        four at every evaluation).
+
+        Parameters
+        ----------
+        outputs : sequence of str, optional
+            Closed-loop outputs (:data:`CLOSED_LOOP_OUTPUTS`; default all).
+
+        Returns
+        -------
+        dict of str to OutputCovariance
+            Noise input name -> covariance [unit_i unit_j / source unit^2].
+
+        Raises
+        ------
+        UnstableClosedLoop
+            If the loop is unstable (no stationary value).
+        ParameterError
+            For an unknown output.
+        """
+        self._require_stable()
+        names, rows = self._output_rows(outputs)
+        A, B, C, D = self._A, self._B, self._C, self._D
+        cols = [CLOSED_LOOP_INPUTS.index(nm) for nm in _NOISE_INPUTS]
+        Ss = discrete_lyapunov(A, [np.outer(B[:, j], B[:, j]) for j in cols], method="bilinear")
+        out = {}
+        for nm, j, S in zip(_NOISE_INPUTS, cols, Ss):
+            Dn = D[np.ix_(rows, [j])]
+            cov = C[rows] @ S @ C[rows].T + Dn @ Dn.T
+            out[nm] = OutputCovariance(names=names, matrix=0.5 * (cov + cov.T), component=nm, per_unit_variance=True)
+        return out
 
     def __repr__(self):
         return (

@@ -176,15 +176,14 @@ class _Point:
 def _unit_variances(model):
     """(4, 4) array: stationary variance of each channel per unit variance of each noise source.
 
-    Column ``j`` is the diagonal of
-    :meth:`steerfeel.DriverModel.stationary_covariance` for source ``j``
-    alone, per unit variance (one discrete Lyapunov equation per source,
-    Smith's doubling).
+    Column ``j`` is the diagonal of the covariance per unit variance of
+    source ``j`` alone (:meth:`steerfeel.DriverModel.unit_noise_covariances`:
+    the four sources share one Schur factorisation of the closed loop).
     """
+    covs = model.unit_noise_covariances(outputs=CHANNELS)
     out = np.empty((len(CHANNELS), len(_NOISE_INPUTS)))
     for j, source in enumerate(_NOISE_INPUTS):
-        cov = model.stationary_covariance(outputs=CHANNELS, component=source, per_unit_variance=True)
-        out[:, j] = np.diag(cov.matrix)
+        out[:, j] = np.diag(covs[source].matrix)
     return out
 
 

@@ -462,3 +462,17 @@ def test_noise_covariance_matches_monte_carlo(model, n):
         v = np.var(out[nm][skip:])
         assert v == pytest.approx(cov.var(nm), rel=0.05), (nm, v / cov.var(nm) - 1, se[i])
         assert cov.std(nm) == pytest.approx(math.sqrt(cov.var(nm)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_unit_noise_covariances_equal_one_source_at_a_time(n):
+    # one Schur factorisation shared by the four sources gives each source's stationary_covariance
+    # (per unit variance) to the bilinear route's accuracy (measured at most 7e-10 relative on the diagonal)
+    model = sf.DriverModel(sf.DriverParams(), sf.trial(n))
+    outputs = ("T_a", "e", "psi", "theta_a")
+    many = model.unit_noise_covariances(outputs=outputs)
+    assert sorted(many) == sorted(("w", "v_e", "v_psi", "v_theta_a"))
+    for name, cov in many.items():
+        one = model.stationary_covariance(outputs=outputs, component=name, per_unit_variance=True)
+        assert cov.names == one.names and cov.per_unit_variance and cov.component == name
+        np.testing.assert_allclose(np.diag(cov.matrix), np.diag(one.matrix), rtol=1e-8, atol=0)
