@@ -60,6 +60,8 @@ __all__ = [
     "driver_id",
     "trial_file_name",
     "rms_summary",
+    "rms_summary_lines",
+    "PAPER_RMS",
     "atomic_directory",
 ]
 
@@ -88,6 +90,10 @@ DISTRIBUTION = {name: ("normal" if name == "t_s" else "lognormal") for name in I
 
 SUMMARY_SIGNALS = ("e", "theta_sw", "a_y")
 """tuple of str: signals whose RMS :func:`make_cohort` records per driver and trial."""
+
+PAPER_RMS = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
+"""dict: RMS path error e [m] and handwheel angle theta_sw [rad], trial 2 and trial 3 group means of Niu & Cole
+(2024), section 3.4 (13 drivers)."""
 
 _SEED_STREAM = 2  # SeedSequence([seed, 2]): 0 = disturbances, 1 = driver noise (simulation)
 _MANIFEST = "manifest.json"
@@ -397,6 +403,44 @@ def rms_summary(rms: dict) -> dict:
         rows = by_trial[n]
         out[n] = {s: float(np.mean([r[s] for r in rows])) for s in rows[0]}
     return out
+
+
+def rms_summary_lines(summary: dict, *, n_drivers: int, experiment) -> list:
+    """Text lines of a cohort's RMS summary per trial (printed by ``steerfeel cohort`` and the demo).
+
+    Parameters
+    ----------
+    summary : dict
+        ``trial -> {signal: mean RMS}`` as returned by :func:`rms_summary`
+        (e [m], theta_sw [rad], a_y [m/s^2]).
+    n_drivers : int
+        Drivers averaged [-].
+    experiment : steerfeel.design.Experiment
+        The experiment of the trials (their names; in ``niu_cole_2024`` the
+        trial 2 vs trial 3 comparison with :data:`PAPER_RMS` is added).
+
+    Returns
+    -------
+    list of str
+    """
+    lines = [
+        f"RMS after the discard window (identification + validation windows), mean of {n_drivers} driver(s):",
+        f"  {'trial':<6}{'e [m]':>9}{'theta_sw [rad]':>16}{'a_y [m/s^2]':>13}   description",
+    ]
+    for n, v in summary.items():
+        lines.append(f"  {n:<6}{v['e']:>9.3f}{v['theta_sw']:>16.3f}{v['a_y']:>13.3f}   {experiment.trial(n).name}")
+    if 2 in summary and 3 in summary and experiment.name == "niu_cole_2024":
+        s2, s3 = summary[2], summary[3]
+        lines.append("")
+        lines.append("Trial 3 (trail d = 0.03 m: steering torque feedback) vs trial 2 (no trail):")
+        for name, unit in (("e", "m"), ("theta_sw", "rad")):
+            p2, p3 = PAPER_RMS[name]
+            change, measured = 100 * (s3[name] / s2[name] - 1), 100 * (p3 / p2 - 1)
+            lines.append(
+                f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({change:+.1f} %); "
+                f"measured group means {p2:.3f} -> {p3:.3f} {unit} ({measured:+.1f} %)"
+            )
+    return lines
 
 
 def make_cohort(

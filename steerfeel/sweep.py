@@ -36,7 +36,8 @@ solution) is a legal outcome of a sweep: the point is reported with its
 status, reason and spectral radius and NaN metrics; nothing is raised.
 
 This module does no I/O; :mod:`steerfeel.plots.sweep` writes the CSV file
-and draws the figure.
+and draws the figure, and :mod:`steerfeel.plots.sweep_output` writes both
+into a sweep's output directory (what ``steerfeel sweep`` calls).
 
 References
 ----------

@@ -376,7 +376,7 @@ class IdentificationResult:
         """
         from identification.report.figures import plot_parameter_sets
 
-        return plot_parameter_sets({self.driver: self.to_dict()}, names=names)
+        return plot_parameter_sets({self.driver: self}, names=names)
 
 
 def local_problem(targets, params, free, config):

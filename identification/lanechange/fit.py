@@ -60,6 +60,7 @@ import numpy as np
 from identification.engine.optimize import refine_least_squares
 from identification.engine.problem import Problem
 from identification.metrics import model_efficiency
+from steerfeel.contract import build_driver_model
 from steerfeel.errors import DataError, ParameterError, SteerfeelError
 from steerfeel.files import to_jsonable
 from steerfeel.io import LaneChangeRecord
@@ -76,6 +77,7 @@ __all__ = [
     "fit_lanechange",
     "evaluate",
     "cross_validate",
+    "driver_model",
     "simulate_segment",
 ]
 
@@ -227,11 +229,31 @@ def prepare(record: LaneChangeRecord, *, n_removed=2, change_times=None) -> Lane
 # criteria
 
 
-def _me_pair(data, segment, sim):
-    a, b = segment
-    me_e = model_efficiency(data.error[a:b], sim["error"])
-    me_t = model_efficiency(data.theta_sw[a:b], sim["theta_sw"])
-    return me_e, me_t
+def driver_model(model: str, params: dict, delay: int, Ts: float):
+    """A lane-change driver model built through the driver-model registry.
+
+    Every model the lane-change fit simulates is built here, by name, with
+    :func:`steerfeel.contract.build_driver_model` (the builder registered
+    under ``model``, called with ``(params plus "delay", Ts)``).
+
+    Parameters
+    ----------
+    model : str
+        Its registered name (``"mcruer"``, ``"mcruer1"``, ``"donges"``).
+    params : dict of str to float
+        Its discrete coefficients [their units].
+    delay : int
+        Its delay [samples].
+    Ts : float
+        Sample period [s].
+
+    Returns
+    -------
+    steerfeel.lanechange.simulation.LaneChangeDriver
+        The model (a :class:`steerfeel.contract.DriverModelProtocol`); the
+        simulators use its ``polynomials``.
+    """
+    return build_driver_model(model, {**params, "delay": delay}, Ts)
 
 
 def simulate_segment(model, params, delay, data, segment, loop, *, check_stability=True):
@@ -239,10 +261,12 @@ def simulate_segment(model, params, delay, data, segment, loop, *, check_stabili
 
     Parameters
     ----------
-    model : steerfeel.lanechange model
-        The driver model (:func:`steerfeel.lanechange.get_model`).
+    model : str or steerfeel.lanechange.LaneChangeModel
+        The driver model's registered name (or its structure,
+        :func:`steerfeel.lanechange.get_model`); it is built with
+        :func:`driver_model`.
     params : dict
-        Its parameters [their units].
+        Its discrete coefficients [their units].
     delay : int
         Its delay [samples].
     data : LaneChangeData
@@ -260,7 +284,7 @@ def simulate_segment(model, params, delay, data, segment, loop, *, check_stabili
     dict of str to numpy.ndarray
         ``theta_sw`` [rad] (and, closed loop, ``error`` [m]) over the segment.
     """
-    poly = model.polynomials(params, delay)
+    poly = driver_model(getattr(model, "name", model), params, delay, data.Ts).polynomials
     a, b = segment
     if loop == "open":
         return {"theta_sw": open_loop(poly, error=data.error, theta_sw=data.theta_sw, psi=data.psi, start=a, stop=b)}
@@ -292,7 +316,7 @@ class _Criterion:
         self._sst_e = float(np.sum((data.error[a:b] - data.error[a:b].mean()) ** 2))
 
     def residuals(self, values):
-        model = get_model(self.model_name)
+        model = self.model_name
         a, b = self.segment
         with np.errstate(all="ignore"):  # an unstable candidate filter: non-finite -> rejected / penalised
             if self.method == "direct":
@@ -327,35 +351,16 @@ def _bounds(model, Ts):
 
 
 def _arx_start(model, delay, data, segment):
-    """Equation-error least-squares estimate of the coefficients at one delay (the SQP start)."""
+    """The equation-error start of ``model`` at one delay (:meth:`LaneChangeModel.equation_error_start`)."""
     a, b = segment
-    k = np.arange(max(a, delay + 3), b)
-    th, e, psi = data.theta_sw, data.error, data.psi
-    if model.name in ("mcruer", "mcruer1"):
-        de = e[k - delay] - e[k - delay - 1]
-        cols = [de, th[k - 1]] + ([th[k - 2]] if model.name == "mcruer" else [])
-        coef, *_ = np.linalg.lstsq(np.column_stack(cols), th[k], rcond=None)
-        names = ["b1", "a1"] + (["a2"] if model.name == "mcruer" else [])
-        x = dict(zip(names, coef))
-    else:
-        # theta(k) = a theta(k-1) + b e(k-d-1) - K psi(k-d) + a K psi(k-d-1): linear in (a, b, K, aK)
-        X = np.column_stack([th[k - 1], e[k - delay - 1], -psi[k - delay], psi[k - delay - 1]])
-        coef, *_ = np.linalg.lstsq(X, th[k], rcond=None)
-        x = {"a_lat": coef[0], "b_lat": coef[1], "K_psi": coef[2]}
-    return {n: float(v) for n, v in x.items()}
-
-
-# a generic stable driver of each structure (crossover near 1 rad/s with the papers' plant): the
-# second start of every indirect fit, besides the direct estimate
-_PRIOR = {
-    "donges": {"K_Y": 0.005, "T": 0.3, "K_psi": 0.4, "tau": 0.2},
-    "mcruer": {"K_R": 0.005, "T_R": 0.4, "zeta": 0.7, "tau": 0.2},
-    "mcruer1": {"K_R": 0.005, "T_R": 0.4, "tau": 0.2},
-}
+    return model.equation_error_start(
+        theta_sw=data.theta_sw, error=data.error, psi=data.psi, delay=delay, start=a, stop=b
+    )
 
 
 def _prior_start(model, Ts):
-    return model.from_continuous(_PRIOR[model.name], Ts)[0]
+    """The model's generic stable driver (:attr:`LaneChangeModel.prior`) as discrete coefficients."""
+    return model.from_continuous(model.prior, Ts)[0]
 
 
 def _best_start(model, delay, data, segment, method, starts):
@@ -407,7 +412,7 @@ class LaneChangeFit:
     params : dict
         Discrete coefficients by name (b1, a1[, a2] for McRuer; a_lat, b_lat,
         K_psi for Donges); with ``delay_steps`` they feed straight back into
-        ``get_model(model).polynomials(params, delay_steps)``.
+        ``driver_model(model, params, delay_steps, Ts)`` (:func:`driver_model`).
     delay_steps : int
         Driver delay d_r [samples].
     Ts : float
@@ -447,7 +452,8 @@ class LaneChangeFit:
     at_delay_bound: bool = False
 
     def polynomials(self):
-        return get_model(self.model).polynomials(self.params, self.delay_steps)
+        """The identified model's difference equation (a :class:`steerfeel.lanechange.DriverPolynomials`)."""
+        return driver_model(self.model, self.params, self.delay_steps, self.Ts).polynomials
 
     def to_dict(self):
         d = {
@@ -564,7 +570,8 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
     train = {"theta_sw": me["open"]["theta_sw"] if method == "direct" else me["closed"]["theta_sw"]}
     if method == "indirect":
         train.update(error=me["closed"]["error"], mean=me["closed"]["mean"])
-    stab = loop_stability(m.polynomials(params, best), data.plant)
+    identified = driver_model(m.name, params, best, data.Ts)
+    stab = loop_stability(identified.polynomials, data.plant)
     return LaneChangeFit(
         model=m.name,
         method=method,
@@ -574,7 +581,7 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
         criterion=scan[best],
         me_train=train,
         scan=dict(sorted(scan.items())),
-        continuous=m.continuous(params, best, data.Ts),
+        continuous=identified.structure.continuous(params, best, data.Ts),
         stable=stab.stable,
         spectral_radius=stab.spectral_radius,
         segment=seg,
@@ -595,17 +602,17 @@ def evaluate(model, params, delay, data: LaneChangeData, segment, *, loops=("clo
         ("unstable", never a number); ``raw`` keeps the finite values
         computed before any divergence, for the record.
     """
-    m = get_model(model)
+    m = get_model(model)  # a lane-change model (one message for an unknown name)
     out = {}
     if "open" in loops:
         a, b = segment
         with np.errstate(all="ignore"):
-            sim = simulate_segment(m, params, delay, data, segment, "open")
+            sim = simulate_segment(m.name, params, delay, data, segment, "open")
             me_t = model_efficiency(data.theta_sw[a:b], sim["theta_sw"])
         me_t = me_t if math.isfinite(me_t) else None  # the model's own filter diverged
         out["open"] = {"theta_sw": me_t, "mean": me_t}
     if "closed" in loops:
-        sim = simulate_segment(m, params, delay, data, segment, "closed")
+        sim = simulate_segment(m.name, params, delay, data, segment, "closed")
         unstable = (not sim["stable"]) or sim["diverged"]
         with np.errstate(over="ignore", invalid="ignore"):
             finite = np.isfinite(sim["error"]) & np.isfinite(sim["theta_sw"])

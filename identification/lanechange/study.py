@@ -346,13 +346,11 @@ def summary_latex(summary) -> str:
 
 def _validation_traces(spec, result, fold):
     """Measured and predicted signals of one task on the validation fold of fold ``fold``'s model."""
-    from steerfeel.lanechange import get_model
-
     _, rec = record_for(spec, result["driver_index"], result["scenario"])
     data = prepare(rec)
     fit = result["fits"][fold]
     seg = tuple(data.folds[1 - fold])
-    m = get_model(result["model"])
+    m = result["model"]
     with np.errstate(all="ignore"):
         cl = simulate_segment(m, fit["params"], fit["delay_steps"], data, seg, "closed")
         ol = simulate_segment(m, fit["params"], fit["delay_steps"], data, seg, "open")

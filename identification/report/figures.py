@@ -9,10 +9,15 @@
 * :func:`plot_fit_time_history`: measured against simulated handwheel angle
   (Figure 11).
 
-The figures take ``driver -> result`` where a result is an
-:class:`identification.IdentificationResult` (or anything with a
-``to_dict()``) or the dict it writes to ``result.json``.  They are built as
-those of :mod:`steerfeel.plots.time_history` are; save them with its
+The figures of a cohort take ``driver -> IdentificationResult`` (typed
+results, e.g. from :func:`identification.report.tables.load_results`; a
+dict of ``result.json`` dicts converts with
+:func:`identification.report.tables.as_results`) and read their attributes;
+the SNR figures read each result's SNR re-identification as an
+:class:`~identification.fit.snr.SNRResult`
+(:func:`identification.report.inputs.snr_result`).  Each function draws
+into a new Agg figure unless given ``fig`` (cleared first) or ``ax``, as
+those of :mod:`steerfeel.plots.time_history` do; save the figures with its
 :func:`~steerfeel.plots.time_history.save_figure`.
 
 References
@@ -27,14 +32,15 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Mapping
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from identification import metrics
+from identification.report.inputs import parameter_status, snr_result, typed_results
 from steerfeel.errors import DataError, ParameterError
-from steerfeel.plots.time_history import SIGNAL_LABELS
+from steerfeel.plots.time_history import SIGNAL_LABELS, prepare_figure, time_window
 from steerfeel.signals import SIGNAL_UNITS
 
 __all__ = [
@@ -63,11 +69,12 @@ _VAF_SERIES = (
 _VALIDATION_OFFSET = 0.25  # [driver spacing] validation markers sit beside the identification ones
 
 
-def _result_dicts(results) -> dict:
-    """``driver -> result dict``; objects with ``to_dict()`` are converted."""
-    if not isinstance(results, dict) or not results:
-        raise ParameterError("results: expected a non-empty dict driver -> result dict")
-    return {str(d): (r.to_dict() if hasattr(r, "to_dict") else r) for d, r in results.items()}
+def _cohort(results) -> dict:
+    """``driver -> IdentificationResult`` of a figure's ``results`` (:func:`typed_results`), not empty."""
+    res = typed_results(results)
+    if not res:
+        raise ParameterError("results: expected a non-empty dict driver -> IdentificationResult")
+    return res
 
 
 def _driver_order(drivers) -> list:
@@ -96,22 +103,12 @@ def _finite(value) -> float:
     return v if math.isfinite(v) else float("nan")
 
 
-def _by_trial(table) -> dict:
-    """A ``{trial: ...}`` dict with int trial keys (result.json has str keys)."""
-    out = {}
-    for k, v in (table or {}).items():
-        try:
-            out[int(k)] = v
-        except (TypeError, ValueError):
-            continue
-    return out
-
-
 def _vaf_value(res, source, key, trial):
+    """VAF ``key`` [%] of a result's single set or per-trial set in ``trial`` (nan where missing)."""
     if source == "single":
-        row = _by_trial(res.get("vaf")).get(trial) or {}
+        row = res.vaf.get(trial) or {}
     else:
-        row = (_by_trial(res.get("per_trial")).get(trial) or {}).get("vaf") or {}
+        row = (res.per_trial.get(trial) or {}).get("vaf") or {}
     return _finite(row.get(key))
 
 
@@ -128,33 +125,32 @@ def plot_vaf(results, *, ax=None) -> Figure:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> result dict`` as in ``result.json`` (``vaf``:
-        ``{trial: {vaf_identification, vaf_validation,
-        bj_vaf_identification, ...}}``, ``per_trial``: ``{trial: {vaf}}``).
+    results : dict of str to IdentificationResult
+        ``driver -> result``; read: ``vaf`` (``{trial: {vaf_identification,
+        vaf_validation, bj_vaf_identification, ...}}``) and ``per_trial``
+        (``{trial: {"vaf": ...}}``).
     ax : matplotlib.axes.Axes or sequence of Axes, optional
-        Axes to draw into, one per trial (in trial order); default a new
-        Agg figure.
+        Axes to draw into, one per trial (in trial order).
 
     Returns
     -------
     matplotlib.figure.Figure
+        The new figure, or that of ``ax`` (legend in its first Axes).
 
     Raises
     ------
     ParameterError
-        Empty ``results``, or ``ax`` not one Axes per trial.
+        Empty ``results`` (or result dicts), or ``ax`` not one Axes per trial.
     DataError
         No result has a VAF table.
     """
-    res = _result_dicts(results)
+    res = _cohort(results)
     drivers = _driver_order(res)
-    trials = sorted({n for r in res.values() for n in _by_trial(r.get("vaf"))})
+    trials = sorted({int(n) for r in res.values() for n in r.vaf})
     if not trials:
         raise DataError("results: no VAF table in any result (nothing to plot)")
     if ax is None:
-        fig = Figure(figsize=(max(6.5, 2.0 + 0.45 * len(drivers)), 1.4 + 2.2 * len(trials)), layout="constrained")
-        FigureCanvasAgg(fig)
+        fig = prepare_figure(None, figsize=(max(6.5, 2.0 + 0.45 * len(drivers)), 1.4 + 2.2 * len(trials)))
         axes = list(fig.subplots(len(trials), 1, sharex=True, squeeze=False)[:, 0])
     else:
         axes = [ax] if hasattr(ax, "plot") else list(ax)
@@ -218,23 +214,14 @@ def plot_vaf(results, *, ax=None) -> Figure:
     return fig
 
 
-def _status(res, name) -> str:
-    flags = res.get("flags") or {}
-    if name in (flags.get("unseen") or ()):
-        return "unseen"
-    if name in (flags.get("at_bound") or ()):
-        return "at_bound"
-    return "identified"
-
-
 def _unit_text(unit: str) -> str:
     """A unit for an axis label, powers as superscripts (``kg m^2`` -> ``kg m$^{2}$``)."""
     return re.sub(r"\^(-?\d+)", r"$^{\1}$", unit)
 
 
 def _set_value(res, name):
-    """``(value, se, status)`` of parameter ``name`` in a single-set result dict."""
-    return _finite(res["params"][name]), _finite((res.get("se") or {}).get(name)), _status(res, name)
+    """``(value, se, status)`` of parameter ``name`` in a result's single set."""
+    return _finite(getattr(res.params, name)), _finite(res.se.get(name)), parameter_status(res.flags, name)
 
 
 _DRIVER_MARKER = {
@@ -299,11 +286,7 @@ def _parameter_panels(fig, names, units, individual, averaged, value_of, *, top,
     """
     ncols = min(4, len(names))
     nrows = math.ceil(len(names) / ncols)
-    if fig is None:
-        fig = Figure(figsize=(2.9 * ncols, top + 2.3 * nrows), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
+    fig = prepare_figure(fig, figsize=(2.9 * ncols, top + 2.3 * nrows))
     x = np.arange(1, len(individual) + 1, dtype=float)
     legend = {}
     for i, name in enumerate(names):
@@ -388,18 +371,19 @@ def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> result dict`` as in ``result.json`` (``params``, ``se``,
-        ``flags``: ``{unseen, at_bound}``).
+    results : dict of str to IdentificationResult
+        ``driver -> result``; read: ``params``, ``se`` and ``flags``
+        (``unseen``, ``at_bound``).
     names : sequence of str, optional
         Parameters to show, one panel each (default the eleven identified
         parameters, in the paper's order).
     fig : matplotlib.figure.Figure, optional
-        Figure to draw into (cleared first); default a new Agg figure.
+        Figure to draw into.
 
     Returns
     -------
     matplotlib.figure.Figure
+        One panel per parameter, at most four a row, a shared legend below.
 
     Raises
     ------
@@ -410,13 +394,13 @@ def plot_parameter_sets(results, *, names=None, fig=None) -> Figure:
     """
     from steerfeel.parameters import IDENTIFIED, parameter_info
 
-    res = _result_dicts(results)
+    res = _cohort(results)
     names = list(IDENTIFIED if names is None else ([names] if isinstance(names, str) else names))
     if not names:
         raise ParameterError("names: no parameter given")
     units = {n: parameter_info(n)["unit"] for n in names}
     for d, r in res.items():
-        missing = [n for n in names if n not in (r.get("params") or {})]
+        missing = [n for n in names if not hasattr(r.params, n)]
         if missing:
             raise DataError(f"result of driver {d}: no value of parameter '{missing[0]}'")
     individual = {d: res[d] for d in _driver_order(d for d in res if d != AVERAGED_DRIVER)}
@@ -459,18 +443,20 @@ def plot_fit_time_history(
     title : str, optional
         Figure title (default: "handwheel angle, measured and simulated").
     fig : matplotlib.figure.Figure, optional
-        Figure to draw into (cleared first); default a new Agg figure.
+        Figure to draw into.
     linewidth : float
         Line width [pt].
 
     Returns
     -------
     matplotlib.figure.Figure
+        One Axes: measured (black) and simulated (red) over time.
 
     Raises
     ------
     ParameterError
-        Arrays of different lengths or not 1-D, a bad ``window``.
+        Arrays of different lengths or not 1-D, a bad ``window``
+        (:func:`steerfeel.plots.time_history.time_window`).
     DataError
         No samples (in the window).
     """
@@ -482,21 +468,12 @@ def plot_fit_time_history(
             f"time, measured, simulated: expected 1-D arrays of one length, got shapes {t.shape}, {y.shape}, {s.shape}"
         )
     if window is not None:
-        try:
-            start, end = (float(v) for v in window)
-        except (TypeError, ValueError):
-            raise ParameterError(f"window: expected (start, end) in s, got {window!r}") from None
-        if not (math.isfinite(start) and math.isfinite(end) and start < end):
-            raise ParameterError(f"window: need finite start < end, got ({start:g}, {end:g})")
+        start, end = time_window(window, what="window")
         mask = (t >= start) & (t < end)
         t, y, s = t[mask], y[mask], s[mask]
     if t.size == 0:
         raise DataError("no samples to plot" + ("" if window is None else f" in the window {start:g} to {end:g} s"))
-    if fig is None:
-        fig = Figure(figsize=(9.0, 3.2), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
+    fig = prepare_figure(fig, figsize=(9.0, 3.2))
     ax = fig.subplots()
     vaf = _vaf_percent(y, s)
     ax.plot(t, y, color="k", linewidth=linewidth, label="measured")
@@ -529,17 +506,19 @@ _NOISE_CHANNELS = (  # (channel, std name, signal label, signal unit)
 )
 
 
-def _plain(obj):
-    """A result object as its plain dict (``to_dict()``), dicts unchanged."""
-    return obj.to_dict() if hasattr(obj, "to_dict") else obj
+def _typed(obj, what, expected):
+    """``obj`` itself, a ParameterError when it is a dict (the figures read result objects)."""
+    if isinstance(obj, Mapping):
+        raise ParameterError(f"{what}: expected {expected}, got a dict")
+    return obj
 
 
 def _origin_line(ax, line, x_max, *, colour="k", label_prefix=""):
-    """Draw ``y = slope x`` from 0 to ``x_max`` with slope and R^2 in the label; returns the handle."""
-    slope = _finite((line or {}).get("slope"))
+    """Draw ``y = slope x`` (an OriginLine, or None) from 0 to ``x_max`` with slope and R^2 in the label."""
+    slope = _finite(getattr(line, "slope", None))
     if not (math.isfinite(slope) and x_max > 0):
         return None
-    r2 = _finite((line or {}).get("r_squared"))
+    r2 = _finite(getattr(line, "r_squared", None))
     label = f"{label_prefix}line through origin, slope {slope:.3g}" + (f", R² {r2:.2f}" if math.isfinite(r2) else "")
     (h,) = ax.plot([0.0, x_max], [0.0, slope * x_max], color=colour, linewidth=1.0, label=label)
     return h
@@ -559,41 +538,40 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
 
     Parameters
     ----------
-    noise : dict
-        As ``identification.studies.signal_noise.SignalDependentNoise.to_dict()``
-        (objects with ``to_dict()`` are converted): ``drivers``, a list of
-        ``{driver, W [N m], rms_T_a [N m], snr [-]}``; ``line``,
-        ``{slope, slope_se, r_squared, n}``; ``mean_snr`` [-].
-    measurement : dict, optional
-        As ``identification.studies.signal_noise.MeasurementNoiseSignal.to_dict()``:
-        ``trials``, a list of ``{trial, stds: {V_e [m], V_psi [rad],
-        V_theta_a [rad]}, rms: {e [m], psi [rad], theta_a [rad]}}``, and
-        ``lines`` per channel.  Without it panel (c) is left out.
+    noise : identification.studies.signal_noise.SignalDependentNoise
+        Its ``drivers`` (each ``driver``, ``W`` [N m], ``rms_T_a`` [N m],
+        ``snr`` [-]), ``line`` (``slope`` [-], ``r_squared`` [-]) and
+        ``mean_snr`` [-].
+    measurement : identification.studies.signal_noise.MeasurementNoiseSignal, optional
+        Its ``trials`` (each ``trial``, ``stds``: ``V_e`` [m], ``V_psi``
+        [rad], ``V_theta_a`` [rad]; ``rms``: ``e`` [m], ``psi`` [rad],
+        ``theta_a`` [rad]) and ``lines`` per channel.  Without it panel (c)
+        is left out.
     fig : matplotlib.figure.Figure, optional
-        Figure to draw into (cleared first); default a new Agg figure.
+        Figure to draw into.
 
     Returns
     -------
     matplotlib.figure.Figure
+        Panels (a) and (b) in the top row, the three panels (c) below them.
 
     Raises
     ------
+    ParameterError
+        ``noise`` or ``measurement`` is a dict, not the result object.
     DataError
         No driver in ``noise`` (or no trial in ``measurement``).
     """
-    noise = _plain(noise) or {}
-    drivers = list(noise.get("drivers") or ())
+    noise = _typed(noise, "noise", "a SignalDependentNoise")
+    drivers = list(noise.drivers or ())
     if not drivers:
         raise DataError("noise: no driver to plot (W against RMS T_a(exp))")
-    measurement = _plain(measurement) if measurement is not None else None
-    trials = list((measurement or {}).get("trials") or ())
+    if measurement is not None:
+        measurement = _typed(measurement, "measurement", "a MeasurementNoiseSignal")
+    trials = list(measurement.trials or ()) if measurement is not None else []
     if measurement is not None and not trials:
         raise DataError("measurement: no trial to plot (measurement noise against RMS signal)")
-    if fig is None:
-        fig = Figure(figsize=(10.0, 7.2 if trials else 3.8), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
+    fig = prepare_figure(fig, figsize=(10.0, 7.2 if trials else 3.8))
     if trials:
         grid = fig.add_gridspec(2, 6)
         ax_a, ax_b = fig.add_subplot(grid[0, :3]), fig.add_subplot(grid[0, 3:])
@@ -601,17 +579,17 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
     else:
         ax_a, ax_b = fig.subplots(1, 2)
         ax_c = []
-    order = _driver_order(str(d["driver"]) for d in drivers)
-    by_id = {str(d["driver"]): d for d in drivers}
+    order = _driver_order(str(d.driver) for d in drivers)
+    by_id = {str(d.driver): d for d in drivers}
     labels = dict(zip(order, _driver_labels(order)))
-    x = np.array([_finite(by_id[d].get("rms_T_a")) for d in order])
-    y = np.array([_finite(by_id[d].get("W")) for d in order])
+    x = np.array([_finite(by_id[d].rms_T_a) for d in order])
+    y = np.array([_finite(by_id[d].W) for d in order])
     ax_a.plot(x, y, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3, label="driver")
     for d, xi, yi in zip(order, x, y):
         if math.isfinite(xi) and math.isfinite(yi):
             ax_a.annotate(labels[d], (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7)
     finite_x = x[np.isfinite(x)]
-    _origin_line(ax_a, noise.get("line"), 1.1 * float(finite_x.max()) if finite_x.size else 0.0)
+    _origin_line(ax_a, noise.line, 1.1 * float(finite_x.max()) if finite_x.size else 0.0)
     ax_a.set_xlim(left=0.0)
     ax_a.set_ylim(bottom=0.0)
     ax_a.set_xlabel("RMS T_a(exp) [N m]")
@@ -619,10 +597,10 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
     ax_a.set_title("(a) process noise against RMS muscle torque", fontsize="medium")
     ax_a.legend(loc="upper left", fontsize="small", framealpha=0.8)
 
-    snr = np.array([_finite(by_id[d].get("snr")) for d in order])
+    snr = np.array([_finite(by_id[d].snr) for d in order])
     pos = np.arange(1, len(order) + 1, dtype=float)
     ax_b.plot(pos, snr, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3, label="driver")
-    mean = _finite(noise.get("mean_snr"))
+    mean = _finite(noise.mean_snr)
     if math.isfinite(mean):
         ax_b.axhline(mean, color="k", linewidth=1.2, label=f"mean SNR {mean:.3g}")
     ax_b.set_xlim(0.4, len(order) + 0.6)
@@ -638,16 +616,14 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
         a.grid(True, linewidth=0.4, alpha=0.6)
 
     if trials:
-        lines = measurement.get("lines") or {}
+        lines = measurement.lines or {}
         for ax, (channel, std, what, unit) in zip(ax_c, _NOISE_CHANNELS):
-            xs = np.array([_finite((t.get("rms") or {}).get(channel)) for t in trials])
-            ys = np.array([_finite((t.get("stds") or {}).get(std)) for t in trials])
+            xs = np.array([_finite((t.rms or {}).get(channel)) for t in trials])
+            ys = np.array([_finite((t.stds or {}).get(std)) for t in trials])
             ax.plot(xs, ys, linestyle="none", marker="x", color="k", markersize=7, markeredgewidth=1.3, label="trial")
             for t, xi, yi in zip(trials, xs, ys):
                 if math.isfinite(xi) and math.isfinite(yi):
-                    ax.annotate(
-                        f"trial {t.get('trial')}", (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7
-                    )
+                    ax.annotate(f"trial {t.trial}", (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7)
             fx = xs[np.isfinite(xs)]
             _origin_line(ax, lines.get(channel), 1.1 * float(fx.max()) if fx.size else 0.0)
             ax.set_xlim(left=0.0)
@@ -661,12 +637,6 @@ def plot_signal_noise(noise, *, measurement=None, fig=None) -> Figure:
     return fig
 
 
-def _snr_block(res) -> dict:
-    """The SNR re-identification of a result dict (``{}`` when absent or failed)."""
-    block = res.get("snr") or {}
-    return block if isinstance(block, dict) and block.get("snr") is not None and "error" not in block else {}
-
-
 def _snr_value(block, name):
     """(value, se, status) of one parameter of an SNR re-identification.
 
@@ -674,26 +644,26 @@ def _snr_value(block, name):
     the geometric mean over the trials of the SNR it implies, status
     ``unseen``.  Other parameters: their value (shared by the trials).
     """
-    flags = block.get("flags") or {}
+    flags = block.flags or {}
     unseen = set(flags.get("unseen") or ())
-    se = _finite((block.get("se") or {}).get(name))
+    se = _finite((block.se or {}).get(name))
     status = (
         "at_bound"
         if name in (flags.get("at_bound") or ())
         else ("poorly identified" if name in (flags.get("poorly_identified") or ()) else "identified")
     )
     if name in SNR_PARAMETERS:
-        value = _finite((block.get("snr") or {}).get(name))
+        value = _finite((block.snr or {}).get(name))
         if not math.isfinite(value):
-            implied = [_finite((v or {}).get(name)) for v in _by_trial(block.get("implied_snr")).values()]
+            implied = [_finite((v or {}).get(name)) for v in block.implied_snr.values()]
             implied = [v for v in implied if math.isfinite(v) and v > 0]
             value = float(np.exp(np.mean(np.log(implied)))) if implied else float("nan")
             status = "unseen"
         elif _STD_OF_SNR[name] in unseen:
             status = "unseen"
         return value, se, status
-    per_trial = _by_trial(block.get("params"))
-    value = _finite((per_trial[min(per_trial)] if per_trial else {}).get(name))
+    per_trial = block.params
+    value = _finite(getattr(per_trial[min(per_trial)], name, None) if per_trial else None)
     return value, se, ("unseen" if name in unseen else status)
 
 
@@ -713,31 +683,34 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> result dict`` as in ``result.json``; its ``snr`` entry
-        is ``identification.fit.snr.SNRResult.to_dict()`` (``snr``, ``se``,
+    results : dict of str to IdentificationResult
+        ``driver -> result``; read: the SNR re-identification of each
+        (:func:`~identification.report.inputs.snr_result`: ``snr``, ``se``,
         ``params`` per trial, ``implied_snr`` per trial, ``flags``).
     names : sequence of str, optional
         Parameters, one panel each (default: the eleven identified
         parameters in the paper's order, the four noise stds replaced by
         their SNRs).
     fig : matplotlib.figure.Figure, optional
-        Figure to draw into (cleared first); default a new Agg figure.
+        Figure to draw into.
 
     Returns
     -------
     matplotlib.figure.Figure
+        One panel per parameter; the drivers without an SNR result are
+        named in its title.
 
     Raises
     ------
     ParameterError
-        Empty ``results`` or ``names``, an unknown parameter name.
+        Empty ``results`` (or result dicts) or ``names``, an unknown
+        parameter name.
     DataError
         No result has an SNR re-identification.
     """
     from steerfeel.parameters import IDENTIFIED, parameter_info
 
-    res = _result_dicts(results)
+    res = _cohort(results)
     names = (
         [_SNR_OF_STD.get(n, n) for n in IDENTIFIED]
         if names is None
@@ -748,7 +721,7 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
     units = {}
     for n in names:
         units[n] = "-" if n in SNR_PARAMETERS else parameter_info(n)["unit"]
-    blocks = {d: _snr_block(r) for d, r in res.items()}
+    blocks = {d: snr_result(r) for d, r in res.items()}
     missing = [d for d in _driver_order(res) if not blocks[d]]
     have = {d: b for d, b in blocks.items() if b}
     if not have:
@@ -786,7 +759,7 @@ def plot_snr_parameters(results, *, names=None, fig=None) -> Figure:
         fig.legend(
             list(legend.values()), list(legend), loc="outside lower center", ncol=min(len(legend), 4), fontsize="small"
         )
-    trials = sorted({int(n) for b in have.values() for n in (b.get("trials") or ())})
+    trials = sorted({int(n) for b in have.values() for n in (b.trials or ())})
     title = "parameter sets with SNR noise parameters" + (f", trials {', '.join(map(str, trials))}" if trials else "")
     title += " (bars: ±1.96 standard errors)"
     if missing:
@@ -808,12 +781,13 @@ def validation_vaf(results, *, source="snr") -> dict:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> result dict`` (``result.json``).
+    results : dict of str to IdentificationResult
+        ``driver -> result``.
     source : {"snr", "single"}
-        ``"snr"``: the VAF table of the SNR re-identification
-        (``result["snr"]["vaf"]``, trials 2 and 3); ``"single"``: that of
-        the single parameter set (``result["vaf"]``, every fitted trial).
+        ``"snr"``: the VAF table of the SNR re-identification (the ``vaf``
+        of :func:`~identification.report.inputs.snr_result`, trials 2 and
+        3); ``"single"``: that of the single parameter set (the result's
+        ``vaf``, every fitted trial).
 
     Returns
     -------
@@ -827,9 +801,12 @@ def validation_vaf(results, *, source="snr") -> dict:
     if source not in ("snr", "single"):
         raise ParameterError(f"source: expected 'snr' or 'single', got {source!r}")
     out = {}
-    for d, r in _result_dicts(results).items():
-        table = _snr_block(r).get("vaf") if source == "snr" else r.get("vaf")
-        rows = _by_trial(table)
+    for d, r in _cohort(results).items():
+        if source == "snr":
+            snr = snr_result(r)
+            rows = snr.vaf if snr is not None else {}
+        else:
+            rows = r.vaf
         if not rows:
             continue
         entry = {
@@ -860,23 +837,25 @@ def plot_validation_vaf(results, *, source="snr", ax=None) -> Figure:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> result dict`` as in ``result.json``.
+    results : dict of str to IdentificationResult
+        ``driver -> result``.
     source : {"snr", "single"}
         The parameter sets: the SNR re-identification of [1]_ section 5
         (default, as the paper's figure) or the single sets of all trials
         (see :func:`validation_vaf`).
     ax : matplotlib.axes.Axes, optional
-        Axes to draw into; default a new Agg figure.
+        Axes to draw into.
 
     Returns
     -------
     matplotlib.figure.Figure
+        The new figure or that of ``ax``: one line per VAF series over the
+        drivers.
 
     Raises
     ------
     ParameterError
-        Empty ``results`` or an unknown ``source``.
+        Empty ``results`` (or result dicts) or an unknown ``source``.
     DataError
         No result has the VAF table of ``source``.
     """
@@ -886,8 +865,7 @@ def plot_validation_vaf(results, *, source="snr", ax=None) -> Figure:
         raise DataError(f"results: no result has {what} (nothing to plot)")
     drivers = _driver_order(table)
     if ax is None:
-        fig = Figure(figsize=(max(6.5, 2.0 + 0.5 * len(drivers)), 4.2), layout="constrained")
-        FigureCanvasAgg(fig)
+        fig = prepare_figure(None, figsize=(max(6.5, 2.0 + 0.5 * len(drivers)), 4.2))
         ax = fig.subplots()
     else:
         fig = ax.figure

@@ -55,7 +55,7 @@ import numpy as np
 
 import steerfeel as sf
 from identification.fit.data import average_driver
-from identification.fit.procedure import IdentificationResult, profile_interval_text
+from identification.fit.procedure import profile_interval_text
 from identification.report.figures import (
     AVERAGED_DRIVER,
     plot_parameter_sets,
@@ -64,6 +64,7 @@ from identification.report.figures import (
     plot_vaf,
     plot_validation_vaf,
 )
+from identification.report.inputs import snr_error, snr_result
 from identification.report.results import (
     MAX_TIME_HISTORY_DRIVERS,
     fitted_trials,
@@ -71,6 +72,7 @@ from identification.report.results import (
     time_history_drivers,
     time_history_figure,
 )
+from identification.report.tables import load_results
 from steerfeel.plots.time_history import save_figure
 
 __all__ = ["REPORT_PAGE", "REPORT_MARKER", "FIGURE_FORMATS", "write_report", "load_fit_records", "markdown_table_html"]
@@ -99,17 +101,16 @@ def _driver_key(driver):
 
 
 def _load_results(root: Path):
-    """(results, failed, notes): the finished drivers, the failed ones with their reason, problems met."""
-    results, failed, notes = {}, {}, []
+    """(results, failed, notes): the finished drivers (:func:`load_results`), the failed ones with their reason,
+    problems met."""
+    unreadable, failed, notes = {}, {}, []
+    results = load_results(root, unreadable=unreadable)
     for sub in sorted((p for p in root.iterdir() if p.is_dir()), key=lambda p: _driver_key(p.name)):
-        path = sub / "result.json"
-        if path.is_file():
-            try:
-                results[sub.name] = IdentificationResult.load(sub)
-            except (OSError, ValueError, KeyError, TypeError, AttributeError, sf.SteerfeelError) as exc:
-                notes.append(f"{path}: unreadable result ({_one_line(exc)}); driver {sub.name} left out")
-                failed[sub.name] = f"unreadable result.json ({_one_line(exc)})"
-        elif (sub / "error.txt").is_file():
+        if sub.name in unreadable:
+            reason = unreadable[sub.name]
+            notes.append(f"{sub / 'result.json'}: unreadable result ({reason}); driver {sub.name} left out")
+            failed[sub.name] = f"unreadable result.json ({reason})"
+        elif not (sub / "result.json").is_file() and (sub / "error.txt").is_file():
             lines = (sub / "error.txt").read_text(errors="replace").splitlines()
             failed[sub.name] = lines[0] if lines else "failed (empty error.txt)"
     summary = root / "summary.json"
@@ -456,10 +457,7 @@ def _tables_section(results, out_tables: Path):
             f"tables left out: identification.report.tables does not import ({_one_line(exc)})"
         ]
     parts, notes = [], []
-    has_snr = any(
-        isinstance(r.snr, dict) and isinstance(r.snr.get("snr"), dict) and "error" not in r.snr
-        for r in results.values()
-    )
+    has_snr = any(snr_result(r) is not None for r in results.values())
     specs = [
         ("Parameters (Table 3 layout), single parameter sets", lambda: tables.parameter_table(results, fmt="markdown"))
     ]
@@ -846,14 +844,14 @@ def _flags_rows(results, failed):
             )
             or "–"
         )
-        snr = res.snr or {}
-        if not snr:
+        snr, error = snr_result(res), snr_error(res)
+        if error:
+            snr_text = f"<span class='flag'>{_e(error)}</span>"
+        elif snr is None:
             snr_text = "not run"
-        elif snr.get("error"):
-            snr_text = f"<span class='flag'>{_e(snr['error'])}</span>"
         else:
-            sf_ = snr.get("flags") or {}
-            for n, v in sorted((snr.get("vaf") or {}).items()):
+            sf_ = snr.flags or {}
+            for n, v in sorted(snr.vaf.items()):
                 if any(k in (v or {}) and v[k] is None for k in ("vaf_identification", "vaf_validation")):
                     unstable.append(f"SNR set, trial {n}")
             bits = [f"unseen (kept): {_status_list(sf_.get('unseen') or ())}"]
@@ -932,7 +930,6 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
     manifest = _read_manifest(root)
     records, rec_notes = load_fit_records(root, drivers=results)
     notes += rec_notes
-    dicts = {d: r.to_dict() for d, r in results.items()}
     fig_dir = tmp / "figures"
     fig_dir.mkdir()
     figs = _Figures(fig_dir)
@@ -969,7 +966,7 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
     section("tables", "Tables", body)
 
     # Figure 6, 7
-    png = figs.attempt("vaf", lambda: plot_vaf(dicts))
+    png = figs.attempt("vaf", lambda: plot_vaf(results))
     section(
         "fig6",
         "VAF per driver and trial (Figure 6)",
@@ -983,7 +980,7 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
             "(see the flags).",
         ),
     )
-    png = figs.attempt("parameters", lambda: plot_parameter_sets(dicts))
+    png = figs.attempt("parameters", lambda: plot_parameter_sets(results))
     section(
         "fig7",
         "Identified parameter sets (Figure 7)",
@@ -1040,17 +1037,11 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
     section("fig8", "Noise against RMS muscle torque (Figure 8)", body)
 
     # Figure 9, 10
-    has_snr = {
-        d: r
-        for d, r in dicts.items()
-        if isinstance(r.get("snr"), dict) and r["snr"].get("snr") is not None and "error" not in r["snr"]
-    }
-    snr_errors = {
-        d: r["snr"]["error"] for d, r in dicts.items() if isinstance(r.get("snr"), dict) and r["snr"].get("error")
-    }
+    has_snr = {d: r for d, r in results.items() if snr_result(r) is not None}
+    snr_errors = {d: snr_error(r) for d, r in results.items() if snr_error(r)}
     err_note = "".join(f"<p class='note'>{_e(d)}: {_e(m)}</p>" for d, m in snr_errors.items())
     if has_snr:
-        png = figs.attempt("snr_parameters", lambda: plot_snr_parameters(dicts))
+        png = figs.attempt("snr_parameters", lambda: plot_snr_parameters(results))
         body = (
             figs.html(
                 "snr_parameters",
@@ -1072,7 +1063,7 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
         notes.append("Figure 9 left out: no SNR re-identification in this fit; Figure 10 shows the single sets")
     section("fig9", "SNR parameter sets (Figure 9)", body)
     source = "snr" if has_snr else "single"
-    png = figs.attempt("validation_vaf", lambda: plot_validation_vaf(dicts, source=source))
+    png = figs.attempt("validation_vaf", lambda: plot_validation_vaf(results, source=source))
     what = (
         "the SNR parameter sets (section 5 of the paper), mean over trials 2 and 3"
         if has_snr
@@ -1094,12 +1085,12 @@ def _build(root: Path, tmp: Path, sensitivity_dir, workers):
     )
 
     # Figure 11
-    chosen = time_history_drivers(dicts, records)
+    chosen = time_history_drivers(results, records)
     parts = []
     for d in chosen:
-        for n in fitted_trials(dicts[d], records[d]):
+        for n in fitted_trials(results[d], records[d]):
             stem = f"timehistory_{safe_name(d)}_trial{n}"
-            png = figs.attempt(stem, lambda d=d, rec=records[d][n]: time_history_figure(d, dicts[d], rec))
+            png = figs.attempt(stem, lambda d=d, rec=records[d][n]: time_history_figure(d, results[d], rec))
             parts.append(
                 figs.html(
                     stem,

@@ -31,6 +31,7 @@ import numpy as np
 import steerfeel as sf
 from identification.fit.objective import identification_window, record_inputs, trial_for_record
 from identification.report.figures import AVERAGED_DRIVER, plot_fit_time_history, plot_parameter_sets, plot_vaf
+from identification.report.inputs import parameter_status, typed_result, typed_results
 from steerfeel.files import atomic_write_text
 from steerfeel.plots.time_history import save_figure
 
@@ -77,18 +78,6 @@ LATEX_NAMES = {
 # -- tables -------------------------------------------------------------------------------------------------
 
 
-def _as_dict(result) -> dict:
-    return result.to_dict() if hasattr(result, "to_dict") else result
-
-
-def _status(flags, name) -> str:
-    if name in (flags.get("unseen") or ()):
-        return "unseen"
-    if name in (flags.get("at_bound") or ()):
-        return "at_bound"
-    return "identified"
-
-
 def _float(value) -> float:
     try:
         return float(value)
@@ -101,8 +90,8 @@ def parameter_rows(result, *, names=None) -> list:
 
     Parameters
     ----------
-    result : IdentificationResult or dict
-        A result or its ``to_dict()`` (``result.json``).
+    result : IdentificationResult
+        The result; read: ``params``, ``se``, ``crb`` and ``flags``.
     names : sequence of str, optional
         Parameters (default the eleven identified ones, paper order).
 
@@ -113,21 +102,18 @@ def parameter_rows(result, *, names=None) -> list:
         estimated); ``status`` one of ``identified``, ``unseen``,
         ``at_bound`` (as in ``params.csv``).
     """
-    params = result.params.as_dict() if hasattr(getattr(result, "params", None), "as_dict") else result["params"]
-    se = getattr(result, "se", None) if not isinstance(result, dict) else result.get("se")
-    crb = getattr(result, "crb", None) if not isinstance(result, dict) else result.get("crb")
-    flags = getattr(result, "flags", None) if not isinstance(result, dict) else result.get("flags")
-    se, crb, flags = se or {}, crb or {}, flags or {}
+    result = typed_result(result)
+    se, crb = result.se or {}, result.crb or {}
     rows = []
     for name in sf.IDENTIFIED if names is None else names:
         rows.append(
             {
                 "name": name,
-                "value": float(params[name]),
+                "value": float(getattr(result.params, name)),
                 "se": _float(se.get(name)),
                 "crb": _float(crb.get(name)),
                 "unit": sf.parameter_info(name)["unit"],
-                "status": _status(flags, name),
+                "status": parameter_status(result.flags, name),
             }
         )
     return rows
@@ -136,8 +122,16 @@ def parameter_rows(result, *, names=None) -> list:
 def result_frame(result):
     """The parameter table of a result as a :class:`pandas.DataFrame` (index: parameter).
 
-    Columns ``value, se, crb, unit, status``, one row per identified
-    parameter.
+    Parameters
+    ----------
+    result : IdentificationResult
+        The result (:func:`parameter_rows`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``value, se, crb, unit, status``, one row per identified
+        parameter.
 
     Raises
     ------
@@ -204,6 +198,13 @@ def latex_table(result, *, names=None) -> str:
     siunitx ``\num{}``, rounded by :func:`round_to_se`.  Needs
     ``\usepackage{booktabs, siunitx}``.
 
+    Parameters
+    ----------
+    result : IdentificationResult
+        The result (:func:`parameter_rows`).
+    names : sequence of str, optional
+        Parameters, one row each (default the eleven identified ones).
+
     Returns
     -------
     str
@@ -251,13 +252,8 @@ def time_history_drivers(results, records) -> list:
 
 
 def fitted_trials(result, driver_records) -> list:
-    """The trials of ``driver_records`` (``trial -> record``) that the result dict's ``vaf`` covers (all if none)."""
-    fitted = set()
-    for k in result.get("vaf") or {}:
-        try:
-            fitted.add(int(k))
-        except (TypeError, ValueError):
-            continue
+    """The trials of ``driver_records`` (``trial -> record``) that the result's ``vaf`` covers (all if none)."""
+    fitted = {int(k) for k in result.vaf or {}}
     trials = sorted(int(n) for n in driver_records)
     return [n for n in trials if n in fitted] if fitted else trials
 
@@ -269,8 +265,8 @@ def time_history_figure(driver, result, record):
     ----------
     driver : str
         Driver id (the title).
-    result : dict
-        The result (:meth:`IdentificationResult.to_dict`; its ``params``).
+    result : IdentificationResult
+        The result (its ``params``, the single set).
     record : steerfeel.TrialData
         The prepared record; its validation window is shown when it has one.
 
@@ -283,9 +279,8 @@ def time_history_figure(driver, result, record):
     steerfeel.UnstableClosedLoop
         The closed loop of the set is unstable in the record's trial.
     """
-    params = sf.DriverParams(**result["params"])
     trial = trial_for_record(record)
-    model = sf.DriverModel(params, trial)
+    model = sf.DriverModel(result.params, trial)
     if not model.is_stable:
         raise sf.UnstableClosedLoop(
             f"driver {driver}: closed loop of the identified set is unstable in trial {record.metadata.get('trial')}"
@@ -310,8 +305,9 @@ def write_fit_figures(fit_dir, results, records=None) -> list:
     ----------
     fit_dir : str or os.PathLike
         The fit's results directory (created if missing).
-    results : dict
-        ``driver -> IdentificationResult`` or result dict (``result.json``).
+    results : dict of str to IdentificationResult
+        ``driver -> result`` (e.g. from
+        :func:`identification.report.tables.load_results`).
     records : dict, optional
         ``driver -> {trial -> steerfeel.TrialData}`` (the averaged driver's
         under ``"averaged"``); without them no time histories are drawn.
@@ -331,7 +327,7 @@ def write_fit_figures(fit_dir, results, records=None) -> list:
     """
     fig_dir = Path(fit_dir) / FIGURES_DIR
     fig_dir.mkdir(parents=True, exist_ok=True)
-    dicts = {str(d): _as_dict(r) for d, r in results.items()}
+    results = typed_results(results)
     written, errors = [], []
 
     def attempt(filename, build):
@@ -344,15 +340,15 @@ def write_fit_figures(fit_dir, results, records=None) -> list:
         else:
             written.append(path)
 
-    if dicts:
-        attempt("vaf.png", lambda: plot_vaf(dicts))
-        attempt("parameters.png", lambda: plot_parameter_sets(dicts))
-    for driver in time_history_drivers(dicts, records):
-        for n in fitted_trials(dicts[driver], records[driver]):
+    if results:
+        attempt("vaf.png", lambda: plot_vaf(results))
+        attempt("parameters.png", lambda: plot_parameter_sets(results))
+    for driver in time_history_drivers(results, records):
+        for n in fitted_trials(results[driver], records[driver]):
             record = records[driver][n]
             attempt(
                 f"timehistory_{safe_name(driver)}_trial{n}.png",
-                lambda d=driver, rec=record: time_history_figure(d, dicts[d], rec),
+                lambda d=driver, rec=record: time_history_figure(d, results[d], rec),
             )
     err = fig_dir / "error.txt"
     if errors:

@@ -50,6 +50,7 @@ import numpy as np
 import steerfeel as sf
 from identification.fit.data import AVERAGED
 from identification.fit.procedure import IdentificationResult
+from identification.report.inputs import snr_error, snr_result
 from identification.report.results import LATEX_NAMES, parameter_rows, round_to_se
 from steerfeel.files import atomic_write_text, csv_text
 
@@ -59,7 +60,9 @@ __all__ = [
     "SETS",
     "LITERATURE_COLUMNS",
     "SNR_PARAMETERS",
+    "load_result",
     "load_results",
+    "as_results",
     "load_literature",
     "parameter_table",
     "driver_table",
@@ -112,12 +115,45 @@ def _driver_key(driver: str):
     return (str(driver) == AVERAGED, natural)
 
 
-def _load_one(path: Path) -> IdentificationResult:
+def _reason(exc) -> str:
+    """``Type: first line`` of an exception (the type alone without a message)."""
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _read_result(path: Path):
+    """``(result, None)`` of a result.json, or ``(None, reason)`` when it cannot be read."""
     try:
-        return IdentificationResult.from_dict(json.loads(path.read_text()))
+        return IdentificationResult.from_dict(json.loads(path.read_text())), None
     except (OSError, ValueError, KeyError, TypeError, AttributeError, sf.SteerfeelError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise sf.DataError(f"{path}: unreadable result ({type(exc).__name__}: {reason})") from None
+        return None, _reason(exc)
+
+
+def load_result(path) -> IdentificationResult:
+    """One driver's result: a ``result.json`` or the directory holding it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``<driver>/result.json`` (:meth:`IdentificationResult.save`) or
+        ``<driver>/``.
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    steerfeel.DataError
+        The file cannot be read or is not a result (the message names it).
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "result.json"
+    res, reason = _read_result(path)
+    if res is None:
+        raise sf.DataError(f"{path}: unreadable result ({reason})")
+    return res
 
 
 def input_files(results_dir, literature=None) -> list:
@@ -143,8 +179,8 @@ def input_files(results_dir, literature=None) -> list:
     return out
 
 
-def load_results(results_dir) -> dict:
-    """Every driver's result of a fit directory.
+def load_results(results_dir, *, unreadable=None) -> dict:
+    """Every driver's result of a fit directory: the one loader of the presentation room.
 
     Parameters
     ----------
@@ -152,6 +188,10 @@ def load_results(results_dir) -> dict:
         The output directory of ``steerfeel fit`` /
         :func:`identification.fit_cohort` (``<driver>/result.json`` per
         driver, ``averaged/result.json``), or one driver's directory.
+    unreadable : dict, optional
+        When given, a ``result.json`` that cannot be read does not raise:
+        its driver is left out and entered here (``driver -> reason``, one
+        line), and a directory without a readable result gives ``{}``.
 
     Returns
     -------
@@ -164,22 +204,59 @@ def load_results(results_dir) -> dict:
     ------
     steerfeel.DataError
         The directory does not exist, holds no result, or a ``result.json``
-        cannot be read.
+        cannot be read (without ``unreadable``).
     """
     root = Path(results_dir)
     if not root.is_dir():
         raise sf.DataError(f"{root}: no such results directory")
     if (root / "result.json").is_file():
-        res = _load_one(root / "result.json")
-        return {str(res.driver): res}
+        paths = {None: root / "result.json"}
+    else:
+        paths = {p.name: p / "result.json" for p in sorted(root.iterdir()) if (p / "result.json").is_file()}
     found = {}
-    for sub in sorted(p for p in root.iterdir() if p.is_dir()):
-        path = sub / "result.json"
-        if path.is_file():
-            found[sub.name] = _load_one(path)
-    if not found:
+    for driver, path in paths.items():
+        if unreadable is None:
+            res = load_result(path)
+        else:
+            res, reason = _read_result(path)
+            if res is None:
+                unreadable[driver or root.name] = reason
+                continue
+        found[str(res.driver) if driver is None else driver] = res
+    if not found and unreadable is None:
         raise sf.DataError(f"{root}: no results (no <driver>/result.json; run 'steerfeel fit' first)")
     return {d: found[d] for d in sorted(found, key=_driver_key)}
+
+
+def as_results(results) -> dict:
+    """``driver -> IdentificationResult`` of results or ``result.json`` dicts: the one converter.
+
+    Parameters
+    ----------
+    results : mapping of str to IdentificationResult or dict
+        Results, or their :meth:`IdentificationResult.to_dict` (the dicts
+        of ``result.json``), which are converted
+        (:meth:`IdentificationResult.from_dict`).
+
+    Returns
+    -------
+    dict of str to IdentificationResult
+        In natural driver order, the averaged driver last.
+
+    Raises
+    ------
+    steerfeel.DataError
+        A dict that is not a result.
+    """
+    out = {}
+    for d, r in results.items():
+        if not isinstance(r, IdentificationResult):
+            try:
+                r = IdentificationResult.from_dict(r)
+            except (KeyError, TypeError, ValueError, AttributeError, sf.SteerfeelError) as exc:
+                raise sf.DataError(f"results: driver {d}: not a result ({_reason(exc)})") from None
+        out[str(d)] = r
+    return {d: out[d] for d in sorted(out, key=_driver_key)}
 
 
 def experiment_line(results, *, fmt: str) -> str:
@@ -190,8 +267,7 @@ def experiment_line(results, *, fmt: str) -> str:
     experiment is in each ``result.json``).  Results that predate
     experiments count as ``niu_cole_2024``.
     """
-    _check_fmt(fmt)
-    results = _normalise(results)
+    results = _table_input(results, fmt)
     seen = {}
     for res in results.values():
         e = res.experiment or {"name": sf.DEFAULT_EXPERIMENT, "hash": sf.EXPERIMENTS[sf.DEFAULT_EXPERIMENT].hash}
@@ -202,13 +278,13 @@ def experiment_line(results, *, fmt: str) -> str:
     return {"latex": f"% experiment: {text}\n", "markdown": f"Experiment: {text}\n\n", "csv": ""}[fmt]
 
 
-def _normalise(results) -> dict:
+def _table_input(results, fmt="latex", sets="single") -> dict:
+    """The checked input of a table: ``fmt`` and ``sets`` known, ``results`` not empty, typed (:func:`as_results`)."""
+    _check_fmt(fmt)
+    _check_sets(sets)
     if not results:
         raise sf.DataError("no results to tabulate")
-    out = {}
-    for d, r in results.items():
-        out[str(d)] = r if isinstance(r, IdentificationResult) else IdentificationResult.from_dict(r)
-    return {d: out[d] for d in sorted(out, key=_driver_key)}
+    return as_results(results)
 
 
 def _known_unit(name: str):
@@ -442,27 +518,21 @@ def _as_float(x):
     return x
 
 
-def _snr_available(result) -> bool:
-    d = result.snr or {}
-    return isinstance(d, dict) and isinstance(d.get("snr"), dict) and "error" not in d
-
-
 def _entries(result, sets) -> dict:
     """name -> {value, se, status} of one result's chosen set; {} when the set is absent."""
     if sets == "single":
         return {r["name"]: {"value": r["value"], "se": r["se"], "status": r["status"]} for r in parameter_rows(result)}
-    if not _snr_available(result):
+    snr = snr_result(result)
+    if snr is None:
         return {}
-    d = result.snr
-    flags = d.get("flags") or {}
+    flags = snr.flags or {}
     unseen = set(flags.get("unseen") or ()) | set(flags.get("poorly_identified") or ())
     at_bound, fixed = set(flags.get("at_bound") or ()), set(flags.get("fixed") or ())
-    se = d.get("se") or {}
-    trial_params = d.get("params") or {}
-    first = trial_params[min(trial_params, key=int)] if trial_params else {}
+    se = snr.se or {}
+    first = snr.params[min(snr.params)] if snr.params else None
     out = {}
     for name in SNR_PARAMETERS:
-        value = (d["snr"] or {}).get(name)
+        value = (snr.snr or {}).get(name)
         seen = value is not None and name not in unseen and _STD_OF[name] not in unseen
         status = (
             "unseen"
@@ -475,7 +545,7 @@ def _entries(result, sets) -> dict:
         )
         out[name] = {"value": _as_float(value), "se": _as_float(se.get(name)), "status": status}
     for name in sf.IDENTIFIED:
-        if name in _STD_OF.values() or name not in first:
+        if name in _STD_OF.values() or first is None or not hasattr(first, name):
             continue
         status = (
             "unseen"
@@ -486,7 +556,7 @@ def _entries(result, sets) -> dict:
             if name in at_bound
             else "identified"
         )
-        out[name] = {"value": _as_float(first[name]), "se": _as_float(se.get(name)), "status": status}
+        out[name] = {"value": _as_float(getattr(first, name)), "se": _as_float(se.get(name)), "status": status}
     return out
 
 
@@ -599,9 +669,10 @@ def parameter_table(results, *, fmt: str, literature=None, sets: str = "single")
 
     Parameters
     ----------
-    results : dict
-        ``driver -> IdentificationResult`` (or its ``to_dict()``), e.g.
-        :func:`load_results`; the driver ``"averaged"`` is the averaged one.
+    results : dict of str to IdentificationResult
+        ``driver -> result`` (e.g. :func:`load_results`; ``result.json``
+        dicts are converted by :func:`as_results`); the driver
+        ``"averaged"`` is the averaged one.
     fmt : {"latex", "markdown", "csv"}
     literature : str, os.PathLike or list of dict, optional
         A literature file (:func:`load_literature`) or its rows; default
@@ -634,11 +705,9 @@ def parameter_table(results, *, fmt: str, literature=None, sets: str = "single")
     steerfeel.DataError
         No results; an unreadable literature file.
     """
-    _check_fmt(fmt)
-    _check_sets(sets)
-    results = _normalise(results)
+    results = _table_input(results, fmt, sets)
     lit_rows = _literature_rows(literature)
-    if sets == "snr" and not any(_snr_available(r) for r in results.values()):
+    if sets == "snr" and not any(snr_result(r) is not None for r in results.values()):
         text = f"No result has {_set_text(sets)}."
         return {"latex": f"% {text}\n", "markdown": text + "\n", "csv": "parameter\n"}[fmt]
     summary = _summary(results, sets)
@@ -742,8 +811,8 @@ def driver_table(results, *, fmt: str, sets: str = "single") -> str:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> IdentificationResult`` (or its ``to_dict()``).
+    results : dict of str to IdentificationResult
+        ``driver -> result``, as in :func:`parameter_table`.
     fmt : {"latex", "markdown", "csv"}
     sets : {"single", "snr"}, optional
         As in :func:`parameter_table`.
@@ -762,9 +831,7 @@ def driver_table(results, *, fmt: str, sets: str = "single") -> str:
     steerfeel.ParameterError
         Unknown ``fmt`` or ``sets``.
     """
-    _check_fmt(fmt)
-    _check_sets(sets)
-    results = _normalise(results)
+    results = _table_input(results, fmt, sets)
     entries = {d: _entries(r, sets) for d, r in results.items()}
     drivers = [d for d in results if entries[d]]
     missing = [d for d in results if not entries[d]]
@@ -841,8 +908,9 @@ def vaf_table(results, *, fmt: str) -> str:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> IdentificationResult`` (or its ``to_dict()``).
+    results : dict of str to IdentificationResult
+        ``driver -> result`` (as in :func:`parameter_table`); read: ``vaf``
+        and ``per_trial``.
     fmt : {"latex", "markdown", "csv"}
 
     Returns
@@ -859,9 +927,10 @@ def vaf_table(results, *, fmt: str) -> str:
     ------
     steerfeel.ParameterError
         Unknown ``fmt``.
+    steerfeel.DataError
+        No results, or a result dict that does not convert (:func:`as_results`).
     """
-    _check_fmt(fmt)
-    results = _normalise(results)
+    results = _table_input(results, fmt)
     rows = _vaf_rows(results)
     keys = [(k, label) for k, label in _VAF_KEYS if any(k in r for _, _, r in rows)]
     if fmt == "csv":
@@ -896,8 +965,9 @@ def snr_table(results, *, fmt: str) -> str:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> IdentificationResult`` (or its ``to_dict()``).
+    results : dict of str to IdentificationResult
+        ``driver -> result`` (as in :func:`parameter_table`); read: the SNR
+        re-identification (:func:`identification.report.inputs.snr_result`).
     fmt : {"latex", "markdown", "csv"}
 
     Returns
@@ -916,11 +986,13 @@ def snr_table(results, *, fmt: str) -> str:
     ------
     steerfeel.ParameterError
         Unknown ``fmt``.
+    steerfeel.DataError
+        No results, or a result whose SNR block cannot be read.
     """
-    _check_fmt(fmt)
-    results = _normalise(results)
-    with_snr = [d for d, r in results.items() if _snr_available(r)]
-    failed = {d: str(r.snr.get("error")) for d, r in results.items() if isinstance(r.snr, dict) and r.snr.get("error")}
+    results = _table_input(results, fmt)
+    snrs = {d: snr_result(r) for d, r in results.items()}
+    with_snr = [d for d, snr in snrs.items() if snr is not None]
+    failed = {d: snr_error(r) for d, r in results.items() if snr_error(r)}
     if not with_snr:
         text = "No result has SNR re-identification (section 5 of Niu & Cole 2024)"
         if failed:
@@ -929,7 +1001,7 @@ def snr_table(results, *, fmt: str) -> str:
         if fmt == "csv":
             return "driver\n"
         return f"% {text}\n" if fmt == "latex" else text + "\n"
-    trials = sorted({int(n) for d in with_snr for n in (results[d].snr.get("vaf") or {})})
+    trials = sorted({int(n) for d in with_snr for n in snrs[d].vaf})
     entries = {d: _entries(results[d], "snr") for d in with_snr}
     if fmt == "csv":
         cols = ["driver"] + [c for s in SNR_PARAMETERS for c in (s, f"se_{s}", f"status_{s}")]
@@ -940,7 +1012,7 @@ def snr_table(results, *, fmt: str) -> str:
             for s in SNR_PARAMETERS:
                 e = entries[d][s]
                 row.update({s: _nan_none(e["value"]), f"se_{s}": _nan_none(e["se"]), f"status_{s}": e["status"]})
-            vaf = {int(k): v for k, v in (results[d].snr.get("vaf") or {}).items()}
+            vaf = snrs[d].vaf
             unstable = []
             for n in trials:
                 for w in ("identification", "validation"):
@@ -958,7 +1030,7 @@ def snr_table(results, *, fmt: str) -> str:
         cells = [_text(d)] + [
             _value_se_cell(entries[d][s]["value"], entries[d][s]["se"], entries[d][s]["status"]) for s in SNR_PARAMETERS
         ]
-        vaf = {int(k): v for k, v in (results[d].snr.get("vaf") or {}).items()}
+        vaf = snrs[d].vaf
         cells += [_vaf_cell(vaf.get(n), "vaf_identification") for n in trials]
         cells += [_vaf_cell(vaf.get(n), "vaf_validation") for n in trials]
         body.append(cells)
@@ -996,8 +1068,8 @@ def write_tables(results, out_dir, *, literature=None) -> list:
 
     Parameters
     ----------
-    results : dict
-        ``driver -> IdentificationResult`` (or its ``to_dict()``).
+    results : dict of str to IdentificationResult
+        ``driver -> result``, as in :func:`parameter_table`.
     out_dir : str or os.PathLike
     literature : str, os.PathLike or list of dict, optional
         As in :func:`parameter_table`.
@@ -1007,7 +1079,7 @@ def write_tables(results, out_dir, *, literature=None) -> list:
     list of pathlib.Path
         The files written.
     """
-    results = _normalise(results)
+    results = _table_input(results)
     lit_rows = _literature_rows(literature)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1016,7 +1088,7 @@ def write_tables(results, out_dir, *, literature=None) -> list:
         ("drivers", lambda f: driver_table(results, fmt=f)),
         ("vaf", lambda f: vaf_table(results, fmt=f)),
     ]
-    if any(_snr_available(r) for r in results.values()):
+    if any(snr_result(r) is not None for r in results.values()):
         makers += [
             ("parameters_snr", lambda f: parameter_table(results, fmt=f, literature=lit_rows, sets="snr")),
             ("snr", lambda f: snr_table(results, fmt=f)),

@@ -13,7 +13,6 @@ from steerfeel.cli.common import (
     fit_trials_option,
     out,
     seed_type,
-    summary_lines,
 )
 
 __all__ = ["EPILOG", "add_parser", "run"]
@@ -56,7 +55,7 @@ def add_parser(subparsers):
 
 def run(args) -> int:
     """Build the cohort, print where it is and its RMS summary."""
-    from steerfeel.cohort import make_cohort
+    from steerfeel.cohort import make_cohort, rms_summary_lines
 
     exp = experiment_from_args(args)
     progress = Progress()
@@ -83,6 +82,6 @@ def run(args) -> int:
     for reason in result.redraw_reasons:
         out(f"    {reason}")
     out("")
-    for line in summary_lines(result.summary(), len(result.params), exp):
+    for line in rms_summary_lines(result.summary(), n_drivers=len(result.params), experiment=exp):
         out(line)
     return EXIT_OK

@@ -25,7 +25,6 @@ __all__ = [
     "MAX_SEEDS",
     "MAX_WORKERS",
     "MAX_SENSITIVITY_N",
-    "PAPER_RMS",
     "UsageError",
     "Parser",
     "Formatter",
@@ -57,7 +56,6 @@ __all__ = [
     "params_from_args",
     "parse_window",
     "check_extension",
-    "summary_lines",
 ]
 
 EXIT_OK = 0
@@ -75,11 +73,6 @@ MAX_WORKERS = 256
 """int: most local worker processes (--workers)."""
 MAX_SENSITIVITY_N = 2**20
 """int: most Sobol' base samples or Morris trajectories (--n)."""
-
-# Group means measured by Niu & Cole (2024), section 3.4: trial 2 -> trial 3 (13 drivers)
-PAPER_RMS = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
-"""dict: RMS path error e [m] and handwheel angle theta_sw [rad], trial 2 and trial 3 group means of Niu & Cole
-(2024), section 3.4 (13 drivers)."""
 
 
 class UsageError(Exception):
@@ -443,25 +436,3 @@ def check_extension(path, allowed, option="--out"):
         raise ParameterError(
             f"{option} {path}: unknown file type {ext or '(no extension)'!r} (expected {', '.join(allowed)})"
         )
-
-
-def summary_lines(summary, n_drivers, exp):
-    """Lines of a cohort's RMS summary per trial, with the paper's trial 2 vs 3 comparison in niu_cole_2024."""
-    lines = [
-        f"RMS after the discard window (identification + validation windows), mean of {n_drivers} driver(s):",
-        f"  {'trial':<6}{'e [m]':>9}{'theta_sw [rad]':>16}{'a_y [m/s^2]':>13}   description",
-    ]
-    for n, v in summary.items():
-        lines.append(f"  {n:<6}{v['e']:>9.3f}{v['theta_sw']:>16.3f}{v['a_y']:>13.3f}   {exp.trial(n).name}")
-    if 2 in summary and 3 in summary and exp.name == "niu_cole_2024":
-        s2, s3 = summary[2], summary[3]
-        lines.append("")
-        lines.append("Trial 3 (trail d = 0.03 m: steering torque feedback) vs trial 2 (no trail):")
-        for name, unit in (("e", "m"), ("theta_sw", "rad")):
-            p2, p3 = PAPER_RMS[name]
-            change, measured = 100 * (s3[name] / s2[name] - 1), 100 * (p3 / p2 - 1)
-            lines.append(
-                f"  RMS {name:<8} {s2[name]:.3f} -> {s3[name]:.3f} {unit:<3} ({change:+.1f} %); "
-                f"measured group means {p2:.3f} -> {p3:.3f} {unit} ({measured:+.1f} %)"
-            )
-    return lines

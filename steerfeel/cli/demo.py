@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from pathlib import Path
 
-from steerfeel import __version__
+from identification.demo import DEMO_DIR, DEMO_DRIVERS, DEMO_SEED, DEMO_TRIALS
 from steerfeel.cli.common import (
     EXIT_OK,
     Progress,
@@ -15,33 +14,11 @@ from steerfeel.cli.common import (
     drivers_type,
     out,
     seed_type,
-    summary_lines,
 )
 from steerfeel.cli.report import print_report_location
 from steerfeel.errors import SteerfeelError
 
-__all__ = [
-    "DEMO_DRIVERS",
-    "DEMO_TRIALS",
-    "DEMO_SEED",
-    "DEMO_DIR",
-    "DEMO_MARKER",
-    "EPILOG",
-    "add_parser",
-    "run",
-    "demo_fit",
-]
-
-DEMO_DRIVERS = 3
-"""int: synthetic drivers of the demo (--drivers)."""
-DEMO_TRIALS = (1, 2, 3)
-"""tuple of int: trials of the demo."""
-DEMO_SEED = 2024
-"""int: seed of the demo (--seed)."""
-DEMO_DIR = "steerfeel-demo"
-"""str: directory of the demo (--out)."""
-DEMO_MARKER = "demo.json"
-"""str: the file that marks a directory as the demo's (it may be replaced)."""
+__all__ = ["EPILOG", "add_parser", "run", "demo_fit"]  # the DEMO_* constants: identification.demo
 
 EPILOG = f"""\
 Builds {DEMO_DRIVERS} synthetic drivers (or --drivers N) in trials 1-3 into ./{DEMO_DIR}/ (or --out),
@@ -85,69 +62,26 @@ def add_parser(subparsers):
 
 def run(args) -> int:
     """Build the demo directory (cohort, figures, summary), print it, then identify it (unless --no-fit)."""
-    from steerfeel.cohort import make_cohort, trial_file_name
-    from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS
-    from steerfeel.files import atomic_directory
-    from steerfeel.io import read_trial_data
-    from steerfeel.plots.time_history import plot_time_histories, save_figure
+    from identification.demo import build_demo
+    from steerfeel.cohort import trial_file_name
 
-    cohort_experiment = EXPERIMENTS[DEFAULT_EXPERIMENT]
     directory = Path(args.out)
-    seed = args.seed
     n_drivers = args.drivers
     progress = Progress()
-    n_steps = n_drivers * len(DEMO_TRIALS) + len(DEMO_TRIALS)
-    figures = []
     try:
-        with atomic_directory(directory, overwrite=True, marker=DEMO_MARKER, also=("fit", "report")) as tmp:
-            cohort = make_cohort(
-                tmp / "cohort",
-                n_drivers=n_drivers,
-                seed=seed,
-                trials=DEMO_TRIALS,
-                progress=lambda step, total, text: progress(step, n_steps, text),
-            )
-            drivers = list(cohort.params)
-            for i, n in enumerate(DEMO_TRIALS):
-                progress(len(cohort.files) + i + 1, n_steps, f"figure of trial {n}")
-                records = [read_trial_data(cohort.out_dir / trial_file_name(d, n)) for d in drivers]
-                fig = plot_time_histories(
-                    records, window="validation", title=f"trial {n}: {n_drivers} synthetic drivers, validation window"
-                )
-                name = f"figure_trial_{n}.png"
-                save_figure(fig, tmp / name)
-                figures.append(name)
-            summary = cohort.summary()
-            lines = [
-                f"steerfeel {__version__} demo: {n_drivers} synthetic drivers drawn around the default "
-                f"driver, trials {', '.join(map(str, DEMO_TRIALS))}, seed {seed}",
-                f"(unstable draws redrawn: {cohort.redraws})",
-                "",
-            ]
-            lines += summary_lines(summary, n_drivers, cohort_experiment)
-            (tmp / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
-            marker = {
-                "steerfeel_version": __version__,
-                "seed": seed,
-                "drivers": drivers,
-                "trials": list(DEMO_TRIALS),
-                "figures": figures,
-                "cohort": "cohort",
-                "summary": {str(k): v for k, v in summary.items()},
-            }
-            (tmp / DEMO_MARKER).write_text(json.dumps(marker, indent=2) + "\n", encoding="utf-8")
+        demo = build_demo(directory, n_drivers=n_drivers, seed=args.seed, progress=progress)
     finally:
         progress.done()
-    for line in lines:
+    for line in demo.lines:
         out(line)
-    example = directory / "cohort" / trial_file_name(drivers[0], 3)
+    example = directory / "cohort" / trial_file_name(demo.drivers[0], 3)
     out("")
     out(f"Files in {directory}{os.sep}:")
     out(
-        f"  cohort{os.sep}{'':<13}{len(cohort.files)} records driver_XX_trial_N.csv, true parameters truth.csv "
+        f"  cohort{os.sep}{'':<13}{demo.n_records} records driver_XX_trial_N.csv, true parameters truth.csv "
         f"and driver_XX.toml, manifest.json"
     )
-    for name, n in zip(figures, DEMO_TRIALS):
+    for name, n in zip(demo.figures, DEMO_TRIALS):
         out(f"  {name:<20}trial {n}: time histories of the {n_drivers} drivers, 240-300 s")
     out(f"  {'summary.txt':<20}this summary")
     out("")
@@ -159,7 +93,7 @@ def run(args) -> int:
         out("Identify the eleven driver parameters from these records:")
         out(f"  steerfeel fit {directory / 'cohort'} --profile quick --workers 2 --out {directory}-fit")
         return EXIT_OK
-    return demo_fit(directory, dict(cohort.params), seed, profile_name=args.profile)
+    return demo_fit(directory, demo.truth, args.seed, profile_name=args.profile)
 
 
 def _fit_progress(ev):
@@ -188,27 +122,17 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
     int
         0 when every driver was fitted and the report written, else 1.
     """
-    from identification.fit.config import profile
-    from identification.fit.runner import fit_cohort
+    from identification.demo import fit_demo
     from steerfeel.parameters import IDENTIFIED, parameter_info
 
     directory = Path(directory)
-    config = profile(profile_name).replace(per_trial=False, snr=False)
     out("")
     out(
         f"Identifying the {len(truth)} driver{'s and the averaged driver' if len(truth) > 1 else ''} "
         f"({profile_name} profile, 2 workers; "
         f"{'a few minutes' if profile_name == 'quick' else 'a minute or two'}) ..."
     )
-    fit = fit_cohort(
-        directory / "cohort",
-        directory / "fit",
-        config=config,
-        seed=seed,
-        workers=2,
-        progress=_fit_progress,
-        resume=resume,
-    )
+    fit = fit_demo(directory, seed=seed, resume=resume, profile_name=profile_name, progress=_fit_progress)
     for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):
         res = fit.results[driver]
         out("")
@@ -238,10 +162,10 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
     out("")
     out(f"Fit results in {directory / 'fit'}{os.sep} (summary.csv, <driver>/result.json). The paper's full settings:")
     out(f"  steerfeel fit {directory / 'cohort'} --workers 2 --out {directory}-fit")
-    from identification.report.html import write_report
+    from identification.demo import write_demo_report
 
     try:
-        page = write_report(directory / "fit", directory / "report", workers=2)
+        page = write_demo_report(directory)
     except SteerfeelError as exc:
         out(f"Report not written: {' '.join(str(exc).split())}")
         return 1

@@ -22,7 +22,6 @@ from steerfeel.cli.common import (
     workers_options,
 )
 from steerfeel.errors import ParameterError
-from steerfeel.files import check_output_file, make_output_directory
 
 __all__ = ["EPILOG", "add_parser", "run", "sweep_values"]
 
@@ -113,8 +112,7 @@ def sweep_values(args):
 
 def run(args) -> int:
     """Sweep the parameter, write sweep.csv and sweep.png, print the table."""
-    from steerfeel.plots.sweep import plot_sweep, write_sweep_csv
-    from steerfeel.plots.time_history import save_figure
+    from steerfeel.plots.sweep_output import check_sweep_output, write_sweep_output
     from steerfeel.sweep import sweep, sweep_parameter_info
 
     sweep_parameter_info(args.param)  # unknown PARAM: one line, before any work
@@ -123,11 +121,7 @@ def run(args) -> int:
     trials = numeric_trials(args.trial or exp.fit_trials, exp)
     params = params_from_args(args, explicit_experiment(args))
     directory = Path(args.out if args.out is not None else f"sweep_{args.param}")
-    if directory.exists() and not directory.is_dir():
-        raise ParameterError(f"--out {directory}: exists and is not a directory")
-    if directory.is_dir():
-        for name in ("sweep.csv", "sweep.png"):
-            check_output_file(directory / name, overwrite=args.overwrite)
+    check_sweep_output(directory, overwrite=args.overwrite)
     from identification.engine.parallel import make_engine
 
     # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
@@ -142,12 +136,10 @@ def run(args) -> int:
             seed=args.seed,
             n_seeds=args.seeds,
         )
-    make_output_directory(directory)
-    write_sweep_csv(result, directory / "sweep.csv")
-    save_figure(plot_sweep(result), directory / "sweep.png")
+    csv_path, figure_path = write_sweep_output(result, directory)
     out(result.table())
     out(
-        f"wrote {directory / 'sweep.csv'} and {directory / 'sweep.png'}: {len(values)} value(s) x {len(trials)} "
+        f"wrote {csv_path} and {figure_path}: {len(values)} value(s) x {len(trials)} "
         f"trial(s), {result.n_unstable} not stable"
     )
     return EXIT_OK

@@ -94,6 +94,11 @@ class LaneChangeModel:
         Search bounds of each coefficient (keep the filter poles inside the
         unit circle).
     description : str
+    prior : dict
+        A generic stable driver of this structure, in continuous parameters
+        (:meth:`continuous`'s keys: gains [rad/m] or [-], time constants and
+        ``tau`` [s]), with its crossover near 1 rad/s for the papers' plant:
+        a second starting point of the indirect fit.
     """
 
     name: str
@@ -101,6 +106,7 @@ class LaneChangeModel:
     inputs: tuple
     bounds: dict
     description: str
+    prior: dict
 
     # -- polynomials -----------------------------------------------------------
 
@@ -233,6 +239,43 @@ class LaneChangeModel:
             "tau": (d - 1) * Ts,
         }
 
+    def equation_error_start(self, *, theta_sw, error, psi, delay, start, stop) -> dict:
+        """Equation-error least-squares estimate of the coefficients at one delay.
+
+        The model's difference equation with the measured handwheel angle on
+        both sides, solved as a linear least-squares problem: the starting
+        point of the direct fit (and of the indirect fit's SQP).
+
+        Parameters
+        ----------
+        theta_sw, error, psi : numpy.ndarray
+            Measured handwheel angle [rad], path error [m] and heading [rad]
+            (``psi`` used by Donges only), one sample period apart.
+        delay : int
+            Driver delay d_r [samples].
+        start, stop : int
+            The samples of the segment fitted (``stop`` excluded).
+
+        Returns
+        -------
+        dict of str to float
+            The coefficients by :attr:`param_names`.
+        """
+        k = np.arange(max(start, delay + 3), stop)
+        th, e = theta_sw, error
+        if self.name in ("mcruer", "mcruer1"):
+            de = e[k - delay] - e[k - delay - 1]
+            cols = [de, th[k - 1]] + ([th[k - 2]] if self.name == "mcruer" else [])
+            coef, *_ = np.linalg.lstsq(np.column_stack(cols), th[k], rcond=None)
+            names = ["b1", "a1"] + (["a2"] if self.name == "mcruer" else [])
+            x = dict(zip(names, coef))
+        else:
+            # theta(k) = a theta(k-1) + b e(k-d-1) - K psi(k-d) + a K psi(k-d-1): linear in (a, b, K, aK)
+            X = np.column_stack([th[k - 1], e[k - delay - 1], -psi[k - delay], psi[k - delay - 1]])
+            coef, *_ = np.linalg.lstsq(X, th[k], rcond=None)
+            x = {"a_lat": coef[0], "b_lat": coef[1], "K_psi": coef[2]}
+        return {n: float(v) for n, v in x.items()}
+
     def from_continuous(self, cont, Ts):
         """Discrete coefficients and delay of a continuous equivalent (inverse of :meth:`continuous`).
 
@@ -293,6 +336,7 @@ MODELS = {
         ("error",),
         {"b1": (-5.0, 5.0), "a1": (-2.0, 2.0), "a2": (-1.0, 1.0)},
         "2nd-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1 - a2 z^-2) z^-d_r (001 eq. 3)",
+        {"K_R": 0.005, "T_R": 0.4, "zeta": 0.7, "tau": 0.2},
     ),
     "mcruer1": LaneChangeModel(
         "mcruer1",
@@ -300,6 +344,7 @@ MODELS = {
         ("error",),
         {"b1": (-5.0, 5.0), "a1": (-1.0, 1.0)},
         "1st-order McRuer model b1 (1 - z^-1) / (1 - a1 z^-1) z^-d_r (000 section 5)",
+        {"K_R": 0.005, "T_R": 0.4, "tau": 0.2},
     ),
     "donges": LaneChangeModel(
         "donges",
@@ -307,6 +352,7 @@ MODELS = {
         ("error", "psi"),
         {"a_lat": (-1.0, 1.0), "b_lat": (-1.0, 1.0), "K_psi": (-10.0, 10.0)},
         "first-order Donges model z^-d_r [b_lat / (z - a_lat) error - K_psi psi] (000 Fig. 7)",
+        {"K_Y": 0.005, "T": 0.3, "K_psi": 0.4, "tau": 0.2},
     ),
 }
 """dict of str to LaneChangeModel: the fitted lane-change driver models."""

@@ -33,9 +33,11 @@ __all__ = [
     "FIGURE_FORMATS",
     "SIGNAL_LABELS",
     "plot_time_histories",
+    "prepare_figure",
     "record_label",
     "resolve_signals",
     "save_figure",
+    "time_window",
 ]
 
 DEFAULT_SIGNALS = ("theta_sw", "r", "T_d", "e")
@@ -62,6 +64,61 @@ SIGNAL_LABELS = {
     "alpha_rd": "reflex command",
     "u": "muscle command",
 }
+
+
+def time_window(window, *, what: str = "window", expected: str = "(start, end) in s") -> tuple:
+    """``(start, end)`` [s] of a time window given as two numbers, checked.
+
+    Parameters
+    ----------
+    window : (float, float)
+        Start and end time [s].
+    what : str, optional
+        The argument's name, for the error message (``"window"``,
+        ``"--window"``).
+    expected : str, optional
+        What the argument may be, for the error message.
+
+    Returns
+    -------
+    tuple of (float, float)
+        ``(start, end)`` [s], finite, ``start < end``.
+
+    Raises
+    ------
+    ParameterError
+        Not two numbers, not finite, or ``start >= end``.
+    """
+    try:
+        start, end = (float(v) for v in window)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what}: expected {expected}, got {window!r}") from None
+    if not (math.isfinite(start) and math.isfinite(end) and start < end):
+        raise ParameterError(f"{what}: need finite start < end, got ({start:g}, {end:g})")
+    return start, end
+
+
+def prepare_figure(fig, *, figsize: tuple) -> Figure:
+    """The figure to draw into: ``fig`` cleared, or a new constrained-layout figure on the Agg canvas.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure or None
+        A figure to reuse (e.g. ``matplotlib.pyplot.figure()``), or None.
+    figsize : (float, float)
+        Size of a new figure [in].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Empty; a new one needs no display and touches no pyplot state.
+    """
+    if fig is None:
+        fig = Figure(figsize=figsize, layout="constrained")
+        FigureCanvasAgg(fig)
+    else:
+        fig.clear()
+    return fig
 
 
 def _source(record, index):
@@ -100,12 +157,7 @@ def _select(record, index, window):
         if part.n_samples == 0:
             raise DataError(f"{_source(record, index)}: window {window!r} holds no samples")
         return part.time, part.signals
-    try:
-        start, end = (float(v) for v in window)
-    except (TypeError, ValueError):
-        raise ParameterError(f"--window: expected a window name or (start, end) in s, got {window!r}") from None
-    if not (math.isfinite(start) and math.isfinite(end) and start < end):
-        raise ParameterError(f"--window: need finite start < end, got ({start:g}, {end:g})")
+    start, end = time_window(window, what="--window", expected="a window name or (start, end) in s")
     mask = (record.time >= start) & (record.time <= end)
     if not mask.any():
         raise DataError(
@@ -199,11 +251,7 @@ def plot_time_histories(
     signals = resolve_signals(records, signals)
     selected = [_select(r, i, window) for i, r in enumerate(records)]
 
-    if fig is None:
-        fig = Figure(figsize=(9.0, 1.2 + 1.9 * len(signals)), layout="constrained")
-        FigureCanvasAgg(fig)
-    else:
-        fig.clear()
+    fig = prepare_figure(fig, figsize=(9.0, 1.2 + 1.9 * len(signals)))
     axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
     for ax, name in zip(axes, signals):
         units = {r.metadata.get("units", {}).get(name) for r in records if name in r.signals}

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import steerfeel as sf
+from identification.engine.optimize import OptimizerConfig
 from identification.fit.config import PROFILES, FitConfig, load_config
 from identification.fit.data import average_driver, load_records
 from identification.fit.runner import fit_cohort
@@ -47,7 +48,11 @@ def make_short_cohort(directory, *, n_drivers=2, seed=5, trials=(1, 2, 3), pertu
     return params
 
 
-CI = PROFILES["ci"].replace(per_trial=False, bj_delay_range=(0, 25))
+SMALL_OPTIMIZER = {"pop_size": 8, "n_gen": 2, "n_refine": 1, "sqp_max_iter": 4}
+"""GA and SQP sizes of these machinery tests: smaller than the ``ci`` profile's (16 individuals, 12 SQP
+iterations), which the renovation fixture and the demo test run; the same code paths, half the time."""
+
+CI = PROFILES["ci"].replace(per_trial=False, bj_delay_range=(0, 25), optimizer=OptimizerConfig(**SMALL_OPTIMIZER))
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +122,10 @@ def test_same_seed_same_result_on_one_and_two_workers(serial_fit, cohort, tmp_pa
 def test_resume_after_sigterm_gives_identical_results(serial_fit, cohort, tmp_path):
     out = tmp_path / "resumed"
     cfg = tmp_path / "ci.toml"
-    cfg.write_text("per_trial = false\nbj_delay_range = [0, 25]\n")
+    cfg.write_text(
+        "per_trial = false\nbj_delay_range = [0, 25]\n[optimizer]\n"
+        + "".join(f"{k} = {v}\n" for k, v in SMALL_OPTIMIZER.items())
+    )
     cmd = [
         sys.executable,
         "-m",

@@ -15,10 +15,17 @@ import control
 import numpy as np
 import pytest
 
-from identification.lanechange.fit import LaneChangeConfig, cross_validate, evaluate, fit_lanechange, prepare
+from identification.lanechange.fit import (
+    LaneChangeConfig,
+    cross_validate,
+    evaluate,
+    fit_lanechange,
+    prepare,
+    simulate_segment,
+)
 from steerfeel.cli import main
 from steerfeel.io import LaneChangeRecord
-from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_stability, open_loop
+from steerfeel.lanechange import LaneChangePlant, closed_loop, get_model, loop_stability
 from steerfeel.lanechange.forcing import lane_sequence
 from steerfeel.lanechange.wind import wind_disturbance
 
@@ -107,21 +114,11 @@ def test_a_segment_restarts_exactly_from_the_reconstructed_state(model):
     params, delay = donges_truth() if model == "donges" else mcruer_truth()
     rec = noise_free_log(model, params, delay, duration=60.0)
     data = prepare(rec)
-    poly = get_model(model).polynomials(params, delay)
     a, b = data.folds[1]
-    out = closed_loop(
-        poly,
-        plant=data.plant,
-        lane=data.lane,
-        wind=data.wind,
-        error=data.error,
-        theta_sw=data.theta_sw,
-        start=a,
-        stop=b,
-    )
+    out = simulate_segment(model, params, delay, data, (a, b), "closed")
     np.testing.assert_allclose(out["theta_sw"], data.theta_sw[a:b], atol=1e-9 * np.max(np.abs(data.theta_sw)))
     np.testing.assert_allclose(out["error"], data.error[a:b], atol=1e-7)
-    ol = open_loop(poly, error=data.error, theta_sw=data.theta_sw, psi=data.psi, start=a, stop=b)
+    ol = simulate_segment(model, params, delay, data, (a, b), "open")["theta_sw"]
     np.testing.assert_allclose(ol, data.theta_sw[a:b], atol=1e-9 * np.max(np.abs(data.theta_sw)))
 
 

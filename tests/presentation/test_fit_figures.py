@@ -5,6 +5,7 @@ synthetic records, so the module takes seconds.
 """
 
 import builtins
+import dataclasses
 import json
 import math
 import re
@@ -74,15 +75,20 @@ def fake_result(driver, shift=0.0, *, unseen=(), at_bound=(), per_trial=True, na
     )
 
 
+def _reloaded(result):
+    """``result`` as read back from its result.json (IdentificationResult.from_dict)."""
+    return IdentificationResult.from_dict(json.loads(json.dumps(result.to_dict())))
+
+
 @pytest.fixture(scope="module")
 def results():
-    """Two drivers and the averaged driver, as result dicts (result.json layout)."""
+    """Two drivers and the averaged driver, as read back from result.json."""
     res = {
         "driver_01": fake_result("driver_01", 0.0, at_bound=["q_e"]),
         "driver_02": fake_result("driver_02", 1.0, unseen=["V_theta_a", "tau_theta_a"]),
         "averaged": fake_result("averaged", 0.5, unseen=["V_theta_a"]),
     }
-    return {d: json.loads(json.dumps(r.to_dict())) for d, r in res.items()}
+    return {d: _reloaded(r) for d, r in res.items()}
 
 
 @pytest.fixture(scope="module")
@@ -138,10 +144,10 @@ def test_plot_vaf_one_panel_per_trial_and_a_marker_per_driver(results, tmp_path)
 
 
 def test_plot_vaf_skips_missing_sets_and_unstable_values_and_accepts_axes(results):
-    res = {d: dict(r) for d, r in results.items()}
-    res["driver_01"] = {**res["driver_01"], "per_trial": {}}
-    res["driver_02"] = json.loads(json.dumps(res["driver_02"]))
-    res["driver_02"]["vaf"]["2"]["vaf_identification"] = None  # unstable loop
+    res = dict(results)
+    res["driver_01"] = dataclasses.replace(res["driver_01"], per_trial={})
+    res["driver_02"] = _reloaded(res["driver_02"])
+    res["driver_02"].vaf[2]["vaf_identification"] = None  # unstable loop
     fig = Figure()
     axes = fig.subplots(3, 1)
     assert plot_vaf(res, ax=axes) is fig
@@ -189,7 +195,7 @@ def test_plot_parameter_sets_panels_crosses_bars_averaged_line_and_unseen(result
     assert line.get_ydata()[0] == pytest.approx(2.5)
     # bars are +-1.96 se
     seg = by_name["c_a"].containers[0].lines[2][0].get_segments()[0]
-    assert seg[1][1] - seg[0][1] == pytest.approx(2 * 1.96 * results["driver_01"]["se"]["c_a"])
+    assert seg[1][1] - seg[0][1] == pytest.approx(2 * 1.96 * results["driver_01"].se["c_a"])
     path = tmp_path / "parameters.png"
     save_figure(fig, path)
     assert _is_png(path)
@@ -240,9 +246,8 @@ def test_write_fit_figures_writes_every_figure(results, records, tmp_path):
     assert names == expected
     assert all(p.parent == tmp_path / "figures" and _is_png(p) for p in paths)
     assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == sorted(expected)  # no temporary files
-    # results as IdentificationResult objects work too; no records: no time histories
-    objs = {d: IdentificationResult.from_dict(r) for d, r in results.items()}
-    assert [p.name for p in write_fit_figures(tmp_path / "b", objs)] == ["vaf.png", "parameters.png"]
+    # no records: no time histories
+    assert [p.name for p in write_fit_figures(tmp_path / "b", results)] == ["vaf.png", "parameters.png"]
 
 
 def test_time_history_drivers_in_a_large_cohort(results):
@@ -254,8 +259,9 @@ def test_time_history_drivers_in_a_large_cohort(results):
 
 
 def test_a_failing_figure_is_reported_and_the_others_written(results, records, tmp_path):
-    bad = json.loads(json.dumps(results))
-    bad["driver_02"]["params"]["k_r"] = -1.0  # not a valid parameter set: its time histories fail
+    bad = dict(results)
+    short = results["driver_02"].params.replace(tau_vi=0.005)  # shorter than 2 samples: no closed loop
+    bad["driver_02"] = dataclasses.replace(results["driver_02"], params=short)  # its time histories fail
     paths = write_fit_figures(tmp_path, bad, records)
     assert "timehistory_driver_01_trial1.png" in [p.name for p in paths]
     assert not any("driver_02" in p.name for p in paths)
@@ -274,13 +280,12 @@ def test_fit_cohort_reports_figure_failures_without_losing_results(results, tmp_
 
     monkeypatch.setattr(report, "write_fit_figures", boom)
     failed = {}
-    objs = {d: IdentificationResult.from_dict(r) for d, r in results.items()}
-    runner._write_figures(tmp_path, objs, {}, failed)
+    runner._write_figures(tmp_path, results, {}, failed)
     assert "no figures today" in failed["figures"] and "results are complete" in failed["figures"]
     assert (tmp_path / "figures" / "error.txt").read_text().startswith("RuntimeError: no figures today")
     monkeypatch.undo()
     failed = {}
-    runner._write_figures(tmp_path, objs, {}, failed)
+    runner._write_figures(tmp_path, results, {}, failed)
     assert failed == {} and not (tmp_path / "figures" / "error.txt").exists()
 
 
@@ -320,7 +325,7 @@ def test_to_latex_is_a_booktabs_table_with_rounded_numbers():
     assert body[0].startswith(r"$c_\mathrm{a}$ & N\,m\,s/rad")
     assert body[2].endswith(r"unseen \\") and body[7].endswith(r"at bound \\")
     assert "& -- &" in body[3]  # W: se nan
-    assert text == latex_table(res.to_dict())  # the same from result.json
+    assert text == latex_table(_reloaded(res))  # the same from result.json
 
 
 def test_to_frame_without_pandas_is_a_one_line_error(monkeypatch):

@@ -10,6 +10,7 @@ Debian packages ``chromium`` and ``chromium-driver`` and the Python package
 ``selenium``; without them it is skipped with the reason.
 """
 
+import dataclasses
 import json
 import math
 import os
@@ -26,6 +27,7 @@ from identification.fit.procedure import IdentificationResult
 from identification.report import html as html_report
 from identification.report.figures import plot_signal_noise, plot_snr_parameters, plot_validation_vaf, validation_vaf
 from identification.report.html import load_fit_records, markdown_table_html, write_report
+from identification.studies import signal_noise
 from steerfeel.cli import main
 
 CHROMIUM = "/usr/bin/chromium"
@@ -601,16 +603,22 @@ def _lines(ax, label):
     return [ln for ln in ax.get_lines() if ln.get_label() == label]
 
 
+def _reloaded(result):
+    """``result`` as read back from its result.json (IdentificationResult.from_dict)."""
+    return IdentificationResult.from_dict(json.loads(json.dumps(result.to_dict())))
+
+
 def test_plot_signal_noise_points_origin_line_and_mean_snr():
     # W = 2 RMS(T_a) exactly: the line through the origin has slope 2 and R^2 = 1; SNR 0.5 for every driver
-    noise = {
-        "drivers": [
-            {"driver": "driver_01", "W": 0.2, "rms_T_a": 0.1, "snr": 0.5},
-            {"driver": "driver_02", "W": 0.6, "rms_T_a": 0.3, "snr": 0.5},
-        ],
-        "line": {"slope": 2.0, "slope_se": 0.0, "r_squared": 1.0, "n": 2},
-        "mean_snr": 0.5,
-    }
+    noise = signal_noise.SignalDependentNoise(
+        drivers=(
+            signal_noise.DriverNoise(driver="driver_01", W=0.2, rms_T_a=0.1, snr=0.5, rms_by_trial={}, n_samples=0),
+            signal_noise.DriverNoise(driver="driver_02", W=0.6, rms_T_a=0.3, snr=0.5, rms_by_trial={}, n_samples=0),
+        ),
+        line=signal_noise.OriginLine(slope=2.0, slope_se=0.0, r_squared=1.0, n=2),
+        mean_snr=0.5,
+        snr_std=0.0,
+    )
     fig = plot_signal_noise(noise)
     ax_a, ax_b = fig.axes
     (pts,) = _lines(ax_a, "driver")
@@ -621,33 +629,33 @@ def test_plot_signal_noise_points_origin_line_and_mean_snr():
     assert line.get_ydata()[1] == pytest.approx(2.0 * line.get_xdata()[1])
     (mean,) = _lines(ax_b, "mean SNR 0.5")
     assert mean.get_ydata()[0] == 0.5
-    measurement = {
-        "trials": [
-            {
-                "trial": n,
-                "stds": {"V_e": 0.01 * k, "V_psi": 0.02 * k, "V_theta_a": 0.03 * k},
-                "rms": {"e": 0.1 * k, "psi": 0.1 * k, "theta_a": 0.1 * k},
-            }
+    measurement = signal_noise.MeasurementNoiseSignal(
+        trials=tuple(
+            signal_noise.TrialNoise(
+                trial=n,
+                target_std=0.0,
+                stds={"V_e": 0.01 * k, "V_psi": 0.02 * k, "V_theta_a": 0.03 * k},
+                rms={"e": 0.1 * k, "psi": 0.1 * k, "theta_a": 0.1 * k},
+            )
             for n, k in ((3, 1.0), (4, 2.0), (5, 0.5))
-        ],
-        "lines": {
-            "e": {"slope": 0.1, "r_squared": 1.0},
-            "psi": {"slope": 0.2, "r_squared": 1.0},
-            "theta_a": {"slope": 0.3, "r_squared": 1.0},
+        ),
+        lines={
+            c: signal_noise.OriginLine(slope=slope, slope_se=0.0, r_squared=1.0, n=3)
+            for c, slope in (("e", 0.1), ("psi", 0.2), ("theta_a", 0.3))
         },
-    }
+    )
     fig = plot_signal_noise(noise, measurement=measurement)
     assert len(fig.axes) == 5
     assert [ax.get_ylabel() for ax in fig.axes[2:]] == ["V_e [m]", "V_psi [rad]", "V_theta_a [rad]"]
     with pytest.raises(sf.DataError):
-        plot_signal_noise({"drivers": []})
+        plot_signal_noise(dataclasses.replace(noise, drivers=()))
 
 
 def test_validation_vaf_is_the_mean_over_trials_with_unstable_trials_flagged():
     res = {
-        "driver_01": fake_result("driver_01", 0.0).to_dict(),
-        "driver_02": fake_result("driver_02", 1.0, unstable_snr_trial=3).to_dict(),
-        "averaged": fake_result("averaged", 0.5).to_dict(),
+        "driver_01": _reloaded(fake_result("driver_01", 0.0)),
+        "driver_02": _reloaded(fake_result("driver_02", 1.0, unstable_snr_trial=3)),
+        "averaged": _reloaded(fake_result("averaged", 0.5)),
     }
     table = validation_vaf(res)
     # driver_01: identification VAF 82 - 2 = 80 and 82 - 3 = 79 -> mean 79.5; Box-Jenkins (88 + 87) / 2
@@ -667,15 +675,15 @@ def test_validation_vaf_is_the_mean_over_trials_with_unstable_trials_flagged():
     single = validation_vaf(res, source="single")  # the single sets over trials 2-4: 80 - mean(2, 3, 4) = 77
     assert single["driver_01"]["vaf_identification"] == pytest.approx(77.0)
     with pytest.raises(sf.DataError):
-        plot_validation_vaf({d: {**r, "snr": {}} for d, r in res.items()})
+        plot_validation_vaf({d: dataclasses.replace(r, snr={}) for d, r in res.items()})
 
 
 def test_plot_snr_parameters_panels_unseen_and_mean_snr_w_line():
     res = {
-        "driver_01": fake_result("driver_01", 0.0).to_dict(),
-        "driver_02": fake_result("driver_02", 1.0).to_dict(),
-        "averaged": fake_result("averaged", 0.5).to_dict(),
-        "driver_04": fake_result("driver_04", snr=False).to_dict(),
+        "driver_01": _reloaded(fake_result("driver_01", 0.0)),
+        "driver_02": _reloaded(fake_result("driver_02", 1.0)),
+        "averaged": _reloaded(fake_result("averaged", 0.5)),
+        "driver_04": _reloaded(fake_result("driver_04", snr=False)),
     }
     fig = plot_snr_parameters(res)
     by_name = {ax.get_ylabel().split(" [")[0]: ax for ax in fig.axes}
