@@ -19,6 +19,36 @@ from scipy.optimize import linear_sum_assignment  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 
+# The test files that take longest on 2 cores (the CI log's durations, slowest first): with
+# --dist loadfile --no-loadscope-reorder (pyproject.toml) xdist hands files to its workers in
+# collection order, so these start first and the short files fill in around them, instead of
+# the longest one starting last (xdist's default order is by number of tests per file).
+LONGEST_FIRST = (
+    "identification/test_recovery.py",
+    "identification/test_fit.py",
+    "project/test_experiments_smoke.py",
+    "identification/test_lanechange_findings.py",
+    "cli/test_cli.py",
+    "identification/test_experiment_fit.py",
+    "identification/test_profile.py",
+    "cli/test_hardening.py",
+    "identification/test_renovation_fixture.py",
+    "identification/test_snr.py",
+    "identification/test_logs_fit.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the files of :data:`LONGEST_FIRST` first, in that order; the rest keep their order."""
+    tests_dir = os.path.dirname(os.path.abspath(__file__))
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+
+    def key(item):
+        rel = os.path.relpath(str(item.path), tests_dir).replace(os.sep, "/")
+        return rank.get(rel, len(rank))
+
+    items.sort(key=key)
+
 
 @functools.lru_cache(maxsize=64)
 def _cached_model(params, trial):
