@@ -350,19 +350,6 @@ def _bounds(model, Ts):
     return out
 
 
-def _arx_start(model, delay, data, segment):
-    """The equation-error start of ``model`` at one delay (:meth:`LaneChangeModel.equation_error_start`)."""
-    a, b = segment
-    return model.equation_error_start(
-        theta_sw=data.theta_sw, error=data.error, psi=data.psi, delay=delay, start=a, stop=b
-    )
-
-
-def _prior_start(model, Ts):
-    """The model's generic stable driver (:attr:`LaneChangeModel.prior`) as discrete coefficients."""
-    return model.from_continuous(model.prior, Ts)[0]
-
-
 def _best_start(model, delay, data, segment, method, starts):
     """The start with the lowest criterion (one simulation each); returns ([start], evaluations)."""
     if len(starts) == 1:
@@ -511,7 +498,10 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
         nonlocal n_eval
         if d not in direct:
             near = min(direct, key=lambda k: abs(k - d)) if direct else None
-            starts = [_arx_start(m, d, data, seg)] + ([direct[near][0]] if near is not None else [])
+            arx = m.equation_error_start(
+                theta_sw=data.theta_sw, error=data.error, psi=data.psi, delay=d, start=seg[0], stop=seg[1]
+            )
+            starts = [arx] + ([direct[near][0]] if near is not None else [])
             starts, ne = _best_start(m, d, data, seg, "direct", starts)
             n_eval += ne
             p, f, ne = _fit_delay(m, d, data, seg, "direct", cfg, starts)
@@ -531,7 +521,7 @@ def fit_lanechange(data: LaneChangeData, *, model, method, segment=None, config=
             nonlocal n_eval
             if delay in fits and max_iter <= cfg.coarse_iter:
                 return
-            starts = [direct_at(delay)[0], _prior_start(m, data.Ts), *extra_starts]
+            starts = [direct_at(delay)[0], m.from_continuous(m.prior, data.Ts)[0], *extra_starts]
             starts, ne = _best_start(m, delay, data, seg, "indirect", starts)
             n_eval += ne
             p, f, ne = _fit_delay(m, delay, data, seg, "indirect", cfg, starts, max_iter=max_iter)
