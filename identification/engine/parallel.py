@@ -123,6 +123,20 @@ class Engine:
     def close(self) -> None:
         """Release the workers (idempotent)."""
 
+    @contextlib.contextmanager
+    def events(self, callback):
+        """A picklable ``send(event)`` that delivers ``event`` to ``callback`` in this process.
+
+        For progress reports of tasks that run on workers (a driver's fit
+        on a Dask worker): inside the ``with`` block, ``send(event)`` called
+        in a task calls ``callback(event)`` here, at once in a serial engine,
+        through the scheduler's event stream for Dask (``callback`` then runs
+        in the client's thread, so it must be thread-safe; events are small
+        dicts of str, numbers and lists).  Outside a task, ``send`` is a
+        direct call.
+        """
+        yield callback
+
     def __enter__(self):
         return self
 
@@ -188,6 +202,32 @@ class SerialEngine(Engine):
 
     def __repr__(self):
         return f"SerialEngine(blas_threads={self.blas_threads!r})"
+
+
+class _TopicSender:
+    """``send(event)`` of :meth:`DaskEngine.events`: on a worker, an event on the scheduler's topic.
+
+    In the client process (no worker), the callback is called directly; it
+    is not pickled with the sender.
+    """
+
+    def __init__(self, topic, callback):
+        self.topic = topic
+        self._callback = callback
+
+    def __getstate__(self):
+        return {"topic": self.topic, "_callback": None}
+
+    def __call__(self, event):
+        from distributed import get_worker
+
+        try:
+            worker = get_worker()
+        except ValueError:  # not in a task: this is the client
+            if self._callback is not None:
+                self._callback(event)
+            return
+        worker.log_event(self.topic, event)
 
 
 def _apply(fn, item):
@@ -407,6 +447,20 @@ class DaskEngine(Engine):
     def submit(self, fn, /, *args, **kwargs):
         self._check_open()
         return self._client.submit(fn, *args, pure=False, **kwargs)
+
+    @contextlib.contextmanager
+    def events(self, callback):
+        import uuid
+
+        self._check_open()
+        topic = f"steerfeel-events-{uuid.uuid4().hex}"
+        client = self._client
+        client.subscribe_topic(topic, lambda event: callback(event[1]))
+        try:
+            yield _TopicSender(topic, callback)
+        finally:
+            with contextlib.suppress(Exception):
+                client.unsubscribe_topic(topic)
 
     def close(self) -> None:
         client, cluster = self._client, self._cluster

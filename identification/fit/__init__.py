@@ -10,5 +10,7 @@
 * :mod:`~identification.fit.snr`: the SNR re-identification;
 * :mod:`~identification.fit.uncertainty`: standard errors, Cramér–Rao bounds,
   profile intervals;
-* :mod:`~identification.fit.runner`: a cohort of drivers, resumable.
+* :mod:`~identification.fit.runner`: a cohort of drivers, resumable;
+* :mod:`~identification.fit.plan`: the stages a fit reports and their
+  expected costs (for progress displays).
 """

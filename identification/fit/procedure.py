@@ -52,6 +52,7 @@ from identification.fit.checkpoint import Checkpoint, RestoredNoiseModel, derive
 from identification.fit.config import FitConfig
 from identification.fit.noise import propagate_W_uncertainty, scale_process_noise
 from identification.fit.objective import PredictionError, TrialTarget, identification_window, trial_for_record
+from identification.fit.plan import stage_plan
 from identification.fit.uncertainty import assess_uncertainty, profile_interval
 from identification.fit.validation import validation_table
 from steerfeel.files import atomic_write_json, atomic_write_text, json_default
@@ -438,6 +439,25 @@ class FitContext:
         if self.progress:
             self.progress({"driver": self.driver, "stage": stage, "event": event, **info})
 
+    def search_progress(self, stage):
+        """The optimiser's progress callback for ``stage``: ``"progress"`` events with ``fraction`` done.
+
+        A GA generation ``g`` of ``n_gen`` counts as ``(g + 1) / (n_gen + 1)``
+        of the search's first half, SQP start ``k`` of ``n`` finished as
+        ``(k + 1) / n`` of its second half (a display's estimate only).
+        """
+
+        def forward(ev):
+            if ev.get("stage") == "ga":
+                gen, n_gen = int(ev.get("gen") or 0), int(ev.get("n_gen") or 0)
+                fraction = 0.5 * (gen + 1) / (n_gen + 1)
+                self.report(stage, "progress", part=f"GA generation {gen}/{n_gen}", fraction=fraction)
+            elif ev.get("stage") == "sqp":
+                k, n = int(ev.get("start", 0)), max(int(ev.get("n_starts", 1)), 1)
+                self.report(stage, "progress", part=f"SQP start {k + 1}/{n}", fraction=0.5 + 0.5 * (k + 1) / n)
+
+        return forward
+
 
 def _run_step(ctx: FitContext, stage, *, free, base, targets, seed_key, initial, n_gen):
     """One GA + SQP search of ``free`` from ``initial``, seeded by ``derived_seed(ctx.seed, seed_key)``."""
@@ -456,6 +476,7 @@ def _run_step(ctx: FitContext, stage, *, free, base, targets, seed_key, initial,
             n_gen=n_gen,
             initial=[{n: min(max(initial[n], bounds[n][0]), bounds[n][1]) for n in free}],
             engine=ctx.engine,
+            progress=ctx.search_progress(stage) if ctx.progress else None,
         )
         ckpt.save(stage, fit.to_dict())
     ctx.report(stage, "done", fun=fit.fun)
@@ -497,6 +518,7 @@ def _uncertainty(ctx: FitContext, stage, *, targets, params, free):
     ckpt, config = ctx.checkpoint, ctx.config
     saved = ckpt.load(stage)
     if saved is None:
+        ctx.report(stage, "start", free=list(free))
         objective, problem = local_problem(targets, params, free, config)
         values = {n: getattr(params, n) for n in free}
         try:
@@ -520,6 +542,7 @@ def _uncertainty(ctx: FitContext, stage, *, targets, params, free):
                 "message": f"uncertainty not computed: {exc}",
             }
         ckpt.save(stage, saved)
+        ctx.report(stage, "done", fun=float("nan"))
     return saved
 
 
@@ -746,6 +769,10 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
         identification_window(rec)
     ckpt = Checkpoint(checkpoint, fingerprint(records, config, seed))
     ctx = FitContext(config=config, seed=seed, engine=engine, progress=progress, checkpoint=ckpt, driver=driver)
+    if progress:
+        snr_planned = tuple(n for n in exp.snr_trials if n in records)
+        plan = stage_plan(config, trials=config.trials, snr_trials=snr_planned)
+        ctx.report("driver", "start", plan=[[st.name, st.weight] for st in plan])
     record_stds = {n: exp.record_stds(rec) for n, rec in records.items()}
     exp_info = {**exp.header(), "record_stds": {str(n): v for n, v in record_stds.items() if v}}
 

@@ -28,6 +28,7 @@ driver, the objective evaluations are.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -121,12 +122,13 @@ def _fit_manifest(data, config, seed, drivers, notes, out_dir):
 class _DriverTask:
     """Picklable task: fit one driver, write its result; returns (driver, result dict or error)."""
 
-    def __init__(self, out_dir, *, config, seed, experiment, blas_threads):
+    def __init__(self, out_dir, *, config, seed, experiment, blas_threads, progress=None):
         self.out_dir = str(out_dir)
         self.config = config
         self.seed = seed
         self.experiment = experiment
         self.blas_threads = blas_threads
+        self.progress = progress
 
     def __call__(self, item):
         driver, records, W_fixed = item
@@ -137,7 +139,7 @@ class _DriverTask:
             config=self.config,
             seed=self.seed,
             engine=None,
-            progress=None,
+            progress=self.progress,
             W_fixed=W_fixed,
             experiment=self.experiment,
             blas_threads=self.blas_threads,
@@ -400,6 +402,16 @@ def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engi
     # task beside them (otherwise it runs last, on the W of their results)
     parallel_averaged = not averaged_done and config.averaged_W == "scaled"
     n_tasks = len(todo) + parallel_averaged
+    if progress:
+        progress(
+            {
+                "driver": "",
+                "stage": "cohort",
+                "event": "start",
+                "todo": list(todo) + ([AVERAGED] if not averaged_done else []),
+                "resumed": list(resumed),
+            }
+        )
 
     def fit_here(d, recs, *, engine, W_fixed=None):
         # one driver in this process, its outcome collected
@@ -418,13 +430,17 @@ def _fit_drivers(out_dir, records, averaged, drivers, *, config, seed, exp, engi
         _collect(d_, res, msg, results, failed, progress)
 
     if n_tasks > 1 and engine.n_workers > 1:
-        task = _DriverTask(out_dir, config=config, seed=seed, experiment=exp, blas_threads=blas_threads)
         items = [(d, records[d], None) for d in todo]
         if parallel_averaged:
             items.append((AVERAGED, averaged, None))
             averaged_done = True
-        for _, (d, res, msg) in engine.map_unordered(task, items):
-            _collect(d, res, msg, results, failed, progress)
+        # the drivers' stage reports come back from the workers through the engine's events
+        with engine.events(progress) if progress else contextlib.nullcontext() as send:
+            task = _DriverTask(
+                out_dir, config=config, seed=seed, experiment=exp, blas_threads=blas_threads, progress=send
+            )
+            for _, (d, res, msg) in engine.map_unordered(task, items):
+                _collect(d, res, msg, results, failed, progress)
     else:
         for d in todo:
             fit_here(d, records[d], engine=engine if engine.n_workers > 1 else SerialEngine(blas_threads=blas_threads))

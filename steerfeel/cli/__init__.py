@@ -10,7 +10,9 @@ status 2, no traceback and no partial output file.
 
 One module per command (:mod:`steerfeel.cli.simulate`, ...), each with
 ``add_parser(subparsers)`` and ``run(args) -> int``; what they share is in
-:mod:`steerfeel.cli.common`; :mod:`steerfeel.cli.app` builds the parser and
+:mod:`steerfeel.cli.common`, the progress display of the long commands
+(elapsed time, estimate of what is left, ``--quiet``) in
+:mod:`steerfeel.cli.progress`; :mod:`steerfeel.cli.app` builds the parser and
 runs a command.  The command modules import the ``identification`` package
 and matplotlib only when they run.
 """

@@ -5,13 +5,13 @@ from __future__ import annotations
 from steerfeel.cli.common import (
     EXIT_OK,
     MAX_DRIVERS,
-    Progress,
     add_command,
     drivers_type,
     experiment_from_args,
     experiment_option,
     fit_trials_option,
     out,
+    quiet_option,
     seed_type,
 )
 
@@ -49,16 +49,18 @@ def add_parser(subparsers):
     experiment_option(p)
     p.add_argument("--no-noise", action="store_true", help="noise-free responses")
     p.add_argument("--overwrite", action="store_true", help="replace an existing cohort directory")
+    quiet_option(p)
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
     """Build the cohort, print where it is and its RMS summary."""
+    from steerfeel.cli.progress import CountProgress
     from steerfeel.cohort import make_cohort, rms_summary_lines
 
     exp = experiment_from_args(args)
-    progress = Progress()
+    progress = CountProgress(quiet=args.quiet)
     try:
         result = make_cohort(
             args.out,

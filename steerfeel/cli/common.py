@@ -1,6 +1,6 @@
 """What the command modules of :mod:`steerfeel.cli` share: the parser, option helpers, output.
 
-The parser classes (one-line errors), the progress line, the integer option
+The parser classes (one-line errors), the ``--quiet`` option, the integer option
 types and their limits, the experiment and parameter options, the
 ``--scheduler`` / TLS options, and the printing of results (stdout) and
 errors (stderr, exit status 2).  Nothing here imports the
@@ -28,8 +28,8 @@ __all__ = [
     "UsageError",
     "Parser",
     "Formatter",
-    "Progress",
     "out",
+    "quiet_option",
     "error",
     "int_type",
     "seed_type",
@@ -96,42 +96,6 @@ class Formatter(argparse.RawDescriptionHelpFormatter):
 # ----------------------------------------------------------------------------
 # output
 # ----------------------------------------------------------------------------
-
-
-class Progress:
-    """A progress line on stderr, rewritten in place; silent unless stderr is a TTY.
-
-    Parameters
-    ----------
-    stream : file, optional
-        Where the line goes (default ``sys.stderr``).
-    enabled : bool, optional
-        Draw the line (default: when ``stream`` is a TTY).
-    """
-
-    def __init__(self, stream=None, *, enabled=None):
-        self.stream = sys.stderr if stream is None else stream
-        if enabled is None:
-            isatty = getattr(self.stream, "isatty", None)
-            enabled = bool(isatty and isatty())
-        self.enabled = enabled
-        self._width = 0
-
-    def __call__(self, step, total, text):
-        if not self.enabled:
-            return
-        line = f"[{step}/{total}] {text}"
-        pad = max(self._width - len(line), 0)
-        self._width = len(line)
-        self.stream.write("\r" + line + " " * pad)
-        self.stream.flush()
-
-    def done(self):
-        """Erase the line."""
-        if self.enabled and self._width:
-            self.stream.write("\r" + " " * self._width + "\r")
-            self.stream.flush()
-            self._width = 0
 
 
 def out(text=""):
@@ -271,6 +235,11 @@ def fit_trials_option(p, *, option="--trial"):
 def sampling_option(p, *, help_):
     """Add ``--sampling auto|mean|resample`` (default None: by the records' jitter) with help text ``help_``."""
     p.add_argument("--sampling", choices=("auto", "mean", "resample"), default=None, help=help_)
+
+
+def quiet_option(p):
+    """Add ``--quiet``: no progress lines on stderr (results and errors are still printed)."""
+    p.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
 def workers_options(p, *, scheduler=True):

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 from identification.demo import DEMO_DIR, DEMO_DRIVERS, DEMO_SEED, DEMO_TRIALS
 from steerfeel.cli.common import (
     EXIT_OK,
-    Progress,
     add_command,
     drivers_type,
     out,
+    quiet_option,
     seed_type,
 )
 from steerfeel.cli.report import print_report_location
@@ -49,6 +48,7 @@ def add_parser(subparsers):
         help=f"synthetic drivers (default {DEMO_DRIVERS}; the averaged driver needs 2 or more)",
     )
     p.add_argument("--no-fit", action="store_true", help="simulate and plot only (skip the identification)")
+    quiet_option(p)
     p.add_argument(
         "--profile",
         choices=("quick", "ci"),
@@ -63,11 +63,12 @@ def add_parser(subparsers):
 def run(args) -> int:
     """Build the demo directory (cohort, figures, summary), print it, then identify it (unless --no-fit)."""
     from identification.demo import build_demo
+    from steerfeel.cli.progress import CountProgress
     from steerfeel.cohort import trial_file_name
 
     directory = Path(args.out)
     n_drivers = args.drivers
-    progress = Progress()
+    progress = CountProgress(quiet=args.quiet, finished=True)
     try:
         demo = build_demo(directory, n_drivers=n_drivers, seed=args.seed, progress=progress)
     finally:
@@ -93,15 +94,10 @@ def run(args) -> int:
         out("Identify the eleven driver parameters from these records:")
         out(f"  steerfeel fit {directory / 'cohort'} --profile quick --workers 2 --out {directory}-fit")
         return EXIT_OK
-    return demo_fit(directory, demo.truth, args.seed, profile_name=args.profile)
+    return demo_fit(directory, demo.truth, args.seed, profile_name=args.profile, quiet=args.quiet)
 
 
-def _fit_progress(ev):
-    if ev.get("stage") == "driver" and ev.get("event") in ("done", "failed"):
-        print(f"  {ev['driver']}: {ev['event']}", file=sys.stderr, flush=True)
-
-
-def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> int:
+def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick", quiet=False) -> int:
     """The demo's identification: quick profile (or ci) on the embedded cohort, true vs identified.
 
     Parameters
@@ -116,6 +112,8 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
         Continue an interrupted fit.
     profile_name : {"quick", "ci"}
         Settings of the fit.
+    quiet : bool
+        No progress display on stderr.
 
     Returns
     -------
@@ -123,6 +121,7 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
         0 when every driver was fitted and the report written, else 1.
     """
     from identification.demo import fit_demo
+    from steerfeel.cli.progress import FitProgress
     from steerfeel.parameters import IDENTIFIED, parameter_info
 
     directory = Path(directory)
@@ -132,7 +131,11 @@ def demo_fit(directory, truth, seed, *, resume=False, profile_name="quick") -> i
         f"({profile_name} profile, 2 workers; "
         f"{'a few minutes' if profile_name == 'quick' else 'a minute or two'}) ..."
     )
-    fit = fit_demo(directory, seed=seed, resume=resume, profile_name=profile_name, progress=_fit_progress)
+    progress = FitProgress(quiet=quiet, show_stages=False, indent="  ")
+    try:
+        fit = fit_demo(directory, seed=seed, resume=resume, profile_name=profile_name, progress=progress)
+    finally:
+        progress.close()
     for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):
         res = fit.results[driver]
         out("")

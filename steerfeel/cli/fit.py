@@ -9,6 +9,7 @@ from steerfeel.cli.common import (
     add_command,
     engine_settings,
     out,
+    quiet_option,
     sampling_option,
     seed_type,
     workers_options,
@@ -65,27 +66,9 @@ def add_parser(subparsers):
     workers_options(p)
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in RESULTS")
     p.add_argument("--seed", type=seed_type, default=0, metavar="S", help="random seed of the fit (default 0)")
+    quiet_option(p)
     p.set_defaults(func=run)
     return p
-
-
-def _cost_text(value) -> str:
-    try:
-        return f"{float(value):.6g}"
-    except (TypeError, ValueError):
-        return "n/a"
-
-
-def _progress(ev):
-    """The fit's progress events as lines on stderr."""
-    if ev.get("event") == "start":
-        print(f"{ev['driver']}: {ev['stage']} ...", file=sys.stderr, flush=True)
-    elif ev.get("event") == "done" and ev.get("stage") != "driver":
-        print(f"{ev['driver']}: {ev['stage']} done (cost {_cost_text(ev.get('fun'))})", file=sys.stderr, flush=True)
-    elif ev.get("event") == "failed":
-        print(f"{ev['driver']}: FAILED: {ev['message']}", file=sys.stderr, flush=True)
-    elif ev.get("event") == "done":
-        print(f"{ev['driver']}: finished", file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
@@ -94,6 +77,7 @@ def run(args) -> int:
 
     from identification.fit.config import load_config, profile
     from identification.fit.runner import fit_cohort
+    from steerfeel.cli.progress import FitProgress
 
     config = profile(args.profile)
     if args.config:
@@ -116,6 +100,7 @@ def run(args) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
+    progress = FitProgress(quiet=args.quiet)
     try:
         fit = fit_cohort(
             args.data,
@@ -126,14 +111,17 @@ def run(args) -> int:
             resume=args.resume,
             only=only,
             sampling=args.sampling,
-            progress=_progress,
+            progress=progress,
             **engine,
         )
     except KeyboardInterrupt:
+        progress.close()
         print(
             f"steerfeel: interrupted; finished stages are kept in {args.out}: continue with --resume", file=sys.stderr
         )
         return 130
+    finally:
+        progress.close()
     exp = fit.experiment
     out(f"experiment {exp.name} ({exp.short_hash}): trials {', '.join(map(str, fit.config.trials))}")
     for driver in sorted(fit.results, key=lambda d: (d == "averaged", d)):

@@ -11,6 +11,7 @@ from steerfeel.cli.common import (
     add_command,
     add_subcommands,
     print_command_help,
+    quiet_option,
     sampling_option,
     security,
     seed_type,
@@ -105,6 +106,7 @@ def add_parser(subparsers):
     workers_options(q)
     q.add_argument("--resume", action="store_true", help="continue an interrupted study in DIR")
     q.add_argument("--seed", type=seed_type, default=0, metavar="S", help="the one seed (default 0)")
+    quiet_option(q)
     q.set_defaults(func=run_study)
     return p
 
@@ -130,13 +132,20 @@ def run_study(args) -> int:
         paper=args.paper, family=args.family, n_drivers=n, scenarios=scenarios, seed=args.seed, duration=args.duration
     )
 
+    from steerfeel.cli.progress import CountProgress
+
+    bar = CountProgress(quiet=args.quiet, finished=True)
+
     def progress(done, total, name, seconds):
-        print(f"[{done}/{total}] {name}: {seconds:.1f} s", file=sys.stderr, flush=True)
+        bar(done, total, f"{name} ({seconds:.1f} s)")
 
     with make_engine(
         workers=args.workers, scheduler=args.scheduler, blas_threads=args.blas_threads, security=security(args)
     ) as engine:
-        summary = run_lanechange_study(spec, args.out, engine=engine, resume=args.resume, progress=progress)
+        try:
+            summary = run_lanechange_study(spec, args.out, engine=engine, resume=args.resume, progress=progress)
+        finally:
+            bar.done()
     write_report(args.out)
     print(summary_markdown(summary), end="")
     print(f"tables and figures: {args.out}/summary.md, summary.tex, figures/", file=sys.stderr)

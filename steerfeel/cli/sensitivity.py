@@ -8,7 +8,6 @@ import math
 from steerfeel.cli.common import (
     EXIT_OK,
     MAX_SENSITIVITY_N,
-    Progress,
     add_command,
     engine_settings,
     experiment_from_args,
@@ -19,6 +18,7 @@ from steerfeel.cli.common import (
     out,
     param_options,
     params_from_args,
+    quiet_option,
     seed_type,
     workers_options,
 )
@@ -108,6 +108,7 @@ def add_parser(subparsers):
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue an interrupted analysis in DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier analysis in DIR")
+    quiet_option(p)
     p.set_defaults(func=run)
     return p
 
@@ -176,7 +177,9 @@ def run(args) -> int:
         raise ParameterError("--method identifiability needs a data set (--data FILE ...)")
     outputs = tuple(args.outputs) if args.outputs else DEFAULT_OUTPUTS + (("cost",) if targets else ())
     engine = engine_settings(args)
-    bar = Progress()
+    from steerfeel.cli.progress import CountProgress
+
+    bar = CountProgress(quiet=args.quiet, finished=True)
     try:
         done = run_sensitivity(
             args.method,

@@ -17,6 +17,7 @@ from steerfeel.cli.common import (
     out,
     param_options,
     params_from_args,
+    quiet_option,
     seed_type,
     seeds_type,
     workers_options,
@@ -69,6 +70,7 @@ def add_parser(subparsers):
     workers_options(p, scheduler=False)
     p.add_argument("--out", default=None, metavar="DIR", help="output directory (default ./sweep_PARAM)")
     p.add_argument("--overwrite", action="store_true", help="replace sweep.csv and sweep.png of an earlier sweep")
+    quiet_option(p)
     p.set_defaults(func=run)
     return p
 
@@ -123,19 +125,24 @@ def run(args) -> int:
     directory = Path(args.out if args.out is not None else f"sweep_{args.param}")
     check_sweep_output(directory, overwrite=args.overwrite)
     from identification.engine.parallel import make_engine
+    from steerfeel.cli.progress import CountProgress, counted_map
 
     # serial or local workers, both with single-threaded BLAS: the same numbers to the last bit
+    bar = CountProgress(quiet=args.quiet, finished=True)
     with make_engine(workers=args.workers, blas_threads=args.blas_threads) as engine:
-        result = sweep(
-            args.param,
-            values,
-            map=engine.map,
-            params=params,
-            trials=trials,
-            method=args.method,
-            seed=args.seed,
-            n_seeds=args.seeds,
-        )
+        try:
+            result = sweep(
+                args.param,
+                values,
+                map=counted_map(engine.map, bar, chunk=4 * engine.n_workers, what="model evaluations"),
+                params=params,
+                trials=trials,
+                method=args.method,
+                seed=args.seed,
+                n_seeds=args.seeds,
+            )
+        finally:
+            bar.done()
     csv_path, figure_path = write_sweep_output(result, directory)
     out(result.table())
     out(

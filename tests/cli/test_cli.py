@@ -397,20 +397,22 @@ def test_cohort_command(tmp_path, capsys):
 
 
 def test_progress_line_on_a_terminal():
+    from steerfeel.cli.progress import CountProgress
+
     class Tty(io.StringIO):
         def isatty(self):
             return True
 
     stream = Tty()
-    progress = cli.common.Progress(stream)
+    progress = CountProgress(stream)
     progress(1, 9, "driver_01 trial 1")
-    progress(2, 9, "driver_01 trial 2")
+    progress(9, 9, "driver_03 trial 3")
     progress.done()
     text = stream.getvalue()
-    assert "\r[1/9] driver_01 trial 1" in text and "\r[2/9] driver_01 trial 2" in text
+    assert "\r[1/9] driver_01 trial 1, 0 s elapsed" in text and "\r[9/9] driver_03 trial 3" in text
     assert text.endswith("\r")
     silent = io.StringIO()
-    cli.common.Progress(silent)(1, 2, "x")
+    CountProgress(silent, tty=False, quiet=True)(1, 2, "x")
     assert silent.getvalue() == ""
 
 

@@ -32,6 +32,18 @@ def _fail_on_three(x):
     return x
 
 
+class _Reporter:
+    """A task that sends two events through ``send`` and returns its item."""
+
+    def __init__(self, send):
+        self.send = send
+
+    def __call__(self, x):
+        self.send({"item": x, "event": "start"})
+        self.send({"item": x, "event": "done", "value": float(x) / 2})
+        return x
+
+
 def _add(a, b, *, c=0):
     return a + b + c
 
@@ -183,3 +195,21 @@ def test_context_manager_closes_cluster_and_restores_environment(monkeypatch):
     with pytest.raises(ParameterError, match="closed"):
         engine.map(_square, [1])
     engine.close()  # idempotent
+
+
+def test_events_reach_the_client_from_serial_and_dask_tasks(dask_engine):
+    # a task on a worker reports through engine.events; the callback runs in this process
+    for engine in (SerialEngine(), dask_engine):
+        seen = []
+        with engine.events(seen.append) as send:
+            results = dict(engine.map_unordered(_Reporter(send), list(range(4))))
+            deadline = time.monotonic() + 10.0
+            while len(seen) < 8 and time.monotonic() < deadline:  # Dask: events travel through the scheduler
+                time.sleep(0.05)
+        assert results == {i: i for i in range(4)}
+        assert sorted((ev["item"], ev["event"]) for ev in seen) == sorted(
+            (i, e) for i in range(4) for e in ("start", "done")
+        ), engine
+        assert {ev["item"]: ev["value"] for ev in seen if ev["event"] == "done"} == {i: i / 2 for i in range(4)}
+        send({"item": "client", "event": "direct"})  # outside a task: a direct call
+        assert seen[-1] == {"item": "client", "event": "direct"}

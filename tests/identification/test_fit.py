@@ -62,10 +62,41 @@ def cohort(tmp_path_factory):
     return d, truth
 
 
+SERIAL_EVENTS = []
+"""The progress events of the serial fit (``serial_fit``), in order."""
+
+
 @pytest.fixture(scope="module")
 def serial_fit(cohort, tmp_path_factory):
     out = tmp_path_factory.mktemp("fit") / "serial"
-    return fit_cohort(cohort[0], out, config=CI, seed=4, workers=1)
+    SERIAL_EVENTS.clear()
+    return fit_cohort(cohort[0], out, config=CI, seed=4, workers=1, progress=SERIAL_EVENTS.append)
+
+
+def _stage_starts(events, driver):
+    return [ev["stage"] for ev in events if ev.get("driver") == driver and ev["event"] == "start"]
+
+
+def test_progress_events_follow_the_announced_plan(serial_fit):
+    # every driver announces its stages (identification.fit.plan) first, then starts them in that order;
+    # with this config (no per-trial sets, no SNR): Box-Jenkins x3, steps 1-4, uncertainty
+    assert SERIAL_EVENTS[0]["stage"] == "cohort" and SERIAL_EVENTS[0]["todo"] == ["driver_01", "driver_02", "averaged"]
+    for d in ("driver_01", "driver_02", "averaged"):
+        starts = _stage_starts(SERIAL_EVENTS, d)
+        assert starts[0] == "driver"
+        plan = next(ev["plan"] for ev in SERIAL_EVENTS if ev.get("driver") == d and ev["stage"] == "driver")
+        names = [name for name, weight in plan]
+        assert all(weight > 0 for name, weight in plan)
+        assert (
+            starts[1:]
+            == names
+            == [f"box-jenkins trial {n}" for n in (1, 2, 3)] + ["step1", "step2", "step3", "step4", "uncertainty"]
+        )
+        progress = [ev for ev in SERIAL_EVENTS if ev.get("driver") == d and ev["event"] == "progress"]
+        fractions = [ev["fraction"] for ev in progress if ev["stage"] == "step1"]
+        assert fractions == sorted(fractions) and 0 < fractions[0] and fractions[-1] == 1.0
+        last = [ev for ev in SERIAL_EVENTS if ev.get("driver") == d][-1]
+        assert last == {"driver": d, "stage": "driver", "event": "done"}
 
 
 def test_averaged_driver_is_the_mean_of_identical_histories(cohort):
@@ -113,10 +144,14 @@ def test_fit_writes_results_that_feed_back_into_the_model(serial_fit):
 
 def test_same_seed_same_result_on_one_and_two_workers(serial_fit, cohort, tmp_path):
     # determinism: identical results serially and with two Dask workers (one task per driver)
-    two = fit_cohort(cohort[0], tmp_path / "two", config=CI, seed=4, workers=2)
+    events = []
+    two = fit_cohort(cohort[0], tmp_path / "two", config=CI, seed=4, workers=2, progress=events.append)
     for d in ("driver_01", "driver_02", "averaged"):
         assert two.results[d].params == serial_fit.results[d].params, d
         assert two.results[d].se == serial_fit.results[d].se
+        # the drivers ran on the workers; their stage reports came back through the engine's events
+        assert _stage_starts(events, d)[:2] == ["driver", "box-jenkins trial 1"], d
+        assert any(ev.get("driver") == d and ev["stage"] == "step1" and ev["event"] == "done" for ev in events), d
 
 
 def test_resume_after_sigterm_gives_identical_results(serial_fit, cohort, tmp_path):
