@@ -83,13 +83,17 @@ LYAPUNOV_METHODS = ("bilinear", "doubling")
 """tuple of str: the methods of :func:`discrete_lyapunov`."""
 
 
-def _bilinear_many(A, Qs) -> list:
+def _bilinear_many(A, Qs, *, refine: int = 0) -> list:
     """scipy's bilinear route for several right-hand sides with one Schur factorisation.
 
     The same operations, in the same order, as
     ``scipy.linalg.solve_discrete_lyapunov(A, Q, method="bilinear")`` for
     each ``Q`` (so the same numbers), with the transformed matrix and its
-    real Schur form computed once.
+    real Schur form computed once.  ``refine`` steps of iterative
+    refinement then solve for the residual ``A S A' + Q - S`` with the same
+    factorisation and add the correction (each step about doubles the cost
+    per right-hand side; one step takes the error of the bilinear route near
+    a pole at ``|z| = 0.9999``, up to ~1e-8 relative, to ~1e-11).
     """
     eye = np.eye(A.shape[0])
     aH = A.conj().transpose()
@@ -98,19 +102,26 @@ def _bilinear_many(A, Qs) -> list:
     a_inv = scipy.linalg.inv(A + eye)
     r, u = scipy.linalg.schur(b.conj().transpose(), output="real")
     (trsyl,) = scipy.linalg.get_lapack_funcs(("trsyl",), (r, r))
-    out = []
-    for Q in Qs:
+
+    def solve(Q):
         c = 2 * np.dot(np.dot(a_inv, Q), aHI_inv)
         f = u.conj().T.dot((-c).dot(u))
         y, scale, info = trsyl(r, r, f, tranb="T")
         if info < 0:
             raise ArithmeticError(f"stationary covariance: Lyapunov solve failed (trsyl info {info})")
         y *= scale
-        out.append(u.dot(y).dot(u.conj().T))
+        return u.dot(y).dot(u.conj().T)
+
+    out = []
+    for Q in Qs:
+        S = solve(Q)
+        for _ in range(refine):
+            S = S + solve(A @ S @ A.T + Q - S)
+        out.append(S)
     return out
 
 
-def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> np.ndarray:
+def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64, refine: int = 0) -> np.ndarray:
     """Solve the discrete Lyapunov equation ``S = A S A' + Q`` for a stable ``A``.
 
     The toolkit's one Lyapunov solver for stationary covariances.
@@ -139,6 +150,9 @@ def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> 
         The solver (:data:`LYAPUNOV_METHODS`).
     max_iter : int, optional
         Largest number of doubling steps (``2^max_iter`` terms; doubling only).
+    refine : int, optional
+        Steps of iterative refinement after the bilinear solve of a list of
+        right-hand sides (default 0: scipy's numbers).
 
     Returns
     -------
@@ -155,7 +169,9 @@ def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64) -> 
     """
     if method == "bilinear":
         if isinstance(Q, (list, tuple)):
-            return _bilinear_many(np.asarray(A, float), Q)
+            return _bilinear_many(np.asarray(A, float), Q, refine=refine)
+        if refine:
+            return _bilinear_many(np.asarray(A, float), [Q], refine=refine)[0]
         return scipy.linalg.solve_discrete_lyapunov(A, Q)
     if isinstance(Q, (list, tuple)):
         return [discrete_lyapunov(A, q, method=method, max_iter=max_iter) for q in Q]
@@ -710,11 +726,19 @@ class DriverModel:
     def unit_noise_covariances(self, *, outputs=None) -> dict:
         """Stationary output covariance per unit variance of each driver noise, all four at once.
 
-        The same numbers as ``stationary_covariance(outputs=outputs,
-        component=name, per_unit_variance=True)`` for each of ``"w"``,
-        ``"v_e"``, ``"v_psi"``, ``"v_theta_a"``, with one Schur factorisation
-        of the closed loop shared by the four (the SNR fixed point needs all
-        four at every evaluation).
+        What ``stationary_covariance(outputs=outputs, component=name,
+        per_unit_variance=True)`` computes for each of ``"w"``, ``"v_e"``,
+        ``"v_psi"``, ``"v_theta_a"``, faster and more accurately (the SNR
+        fixed point needs all four at every evaluation): one Schur
+        factorisation shared by the four, one step of iterative refinement
+        (:func:`discrete_lyapunov`, ``refine=1``), and, when every output is
+        a plant output, the Lyapunov equation of the loop in the states
+        ``[x_p, eps, q]`` only (81 states instead of 132 at the defaults; the
+        tap lines do not drive the plant once the estimation error is a
+        state).  Against Smith doubling (``method="doubling"``, residual
+        below 1e-14) it agrees to about 1e-11 relative, where the plain
+        bilinear route of :meth:`stationary_covariance` is off by up to
+        ~1e-8 near the loop's slow pole (|z| = 0.99988).
 
         Parameters
         ----------
@@ -735,15 +759,58 @@ class DriverModel:
         """
         self._require_stable()
         names, rows = self._output_rows(outputs)
-        A, B, C, D = self._A, self._B, self._C, self._D
         cols = [CLOSED_LOOP_INPUTS.index(nm) for nm in _NOISE_INPUTS]
-        Ss = discrete_lyapunov(A, [np.outer(B[:, j], B[:, j]) for j in cols], method="bilinear")
+        if all(r < len(OUTPUTS) for r in rows):
+            # plant outputs only: the loop of the plant, the estimation error and the reflex line
+            A, B, C = self._plant_error_loop()
+            D = np.zeros((len(CLOSED_LOOP_OUTPUTS), B.shape[1]))
+        else:
+            A, B, C, D = self._A, self._B, self._C, self._D
+        Ss = discrete_lyapunov(A, [np.outer(B[:, j], B[:, j]) for j in cols], method="bilinear", refine=1)
         out = {}
         for nm, j, S in zip(_NOISE_INPUTS, cols, Ss):
             Dn = D[np.ix_(rows, [j])]
             cov = C[rows] @ S @ C[rows].T + Dn @ Dn.T
             out[nm] = OutputCovariance(names=names, matrix=0.5 * (cov + cov.T), component=nm, per_unit_variance=True)
         return out
+
+    def _plant_error_loop(self):
+        """``(A, B, C)`` of the closed loop in the states ``[x_p, eps, q]``, for the plant outputs.
+
+        With ``eps = xi - x-`` (docs/model.md, "Poles and stability": the
+        a-priori estimation error, the truth's disturbance-filter states 0),
+        the similarity transform ``T`` (``[x_p, s, x-, q] -> [x_p, s, eps,
+        q]``, its own inverse) makes the loop block triangular: the error and
+        the reflex line evolve on their own, the plant is driven by them,
+        and the physical tap lines ``s`` are driven by the plant but drive
+        nothing the plant outputs depend on (the LQR gain is zero on taps).
+        The plant outputs (``C`` on ``x_p`` only, no noise feed-through)
+        therefore depend only on ``[x_p, eps, q]``: 81 states instead of
+        132 at the defaults, the same stationary variances (to rounding).
+        ``B`` has every closed-loop input column; ``C`` every closed-loop
+        output row, valid for the plant outputs only.
+        """
+        sl = self._slices
+        ip, is_, im_, iq = sl["plant"], sl["taps"], sl["estimate"], sl["reflex"]
+        npl, ni = ip.stop - ip.start, self.n_internal
+        A, B, C = self._A, self._B, self._C
+
+        def error_rows(M):  # the rows of T M for eps: E_p M[x_p] + E_s M[s] - M[x-]
+            E = -M[im_]
+            E[:npl] += M[ip]
+            E[ni:] += M[is_]
+            return E
+
+        TA = A.copy()
+        TA[im_] = error_rows(A)
+        keep = np.r_[np.arange(ip.start, ip.stop), np.arange(im_.start, im_.stop), np.arange(iq.start, iq.stop)]
+        # columns of (T A) T for x_p, eps and q
+        cols = np.hstack([TA[:, ip] + TA[:, im_][:, :npl], -TA[:, im_], TA[:, iq]])
+        TB = B.copy()
+        TB[im_] = error_rows(B)
+        Cr = np.zeros((C.shape[0], keep.size))
+        Cr[: len(OUTPUTS), :npl] = C[: len(OUTPUTS), ip]
+        return cols[keep], TB[keep], Cr
 
     def __repr__(self):
         return (

@@ -465,14 +465,20 @@ def test_noise_covariance_matches_monte_carlo(model, n):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
-def test_unit_noise_covariances_equal_one_source_at_a_time(n):
-    # one Schur factorisation shared by the four sources gives each source's stationary_covariance
-    # (per unit variance) to the bilinear route's accuracy (measured at most 7e-10 relative on the diagonal)
-    model = sf.DriverModel(sf.DriverParams(), sf.trial(n))
-    outputs = ("T_a", "e", "psi", "theta_a")
+@pytest.mark.parametrize("delays", [{}, {"tau_vi": 0.45, "tau_theta_a": 0.14}])
+@pytest.mark.parametrize("outputs", [("T_a", "e", "psi", "theta_a"), ("T_a", "e", "u", "gamma")])
+def test_unit_noise_covariances_equal_one_source_at_a_time(n, delays, outputs):
+    # the four sources at once (plant outputs: on the 81-state plant/error loop; with driver outputs: on the
+    # whole loop) against each source's stationary_covariance by Smith doubling (residual below 1e-14):
+    # measured at most 1.1e-10 relative on the diagonal; the plain bilinear route of stationary_covariance is
+    # off by up to 1e-8 near the slow pole, so it is compared at that tolerance
+    model = sf.DriverModel(sf.DriverParams(**delays), sf.trial(n))
     many = model.unit_noise_covariances(outputs=outputs)
     assert sorted(many) == sorted(("w", "v_e", "v_psi", "v_theta_a"))
     for name, cov in many.items():
+        ref = model.stationary_covariance(outputs=outputs, component=name, per_unit_variance=True, method="doubling")
         one = model.stationary_covariance(outputs=outputs, component=name, per_unit_variance=True)
         assert cov.names == one.names and cov.per_unit_variance and cov.component == name
-        np.testing.assert_allclose(np.diag(cov.matrix), np.diag(one.matrix), rtol=1e-8, atol=0)
+        np.testing.assert_allclose(np.diag(cov.matrix), np.diag(ref.matrix), rtol=5e-10, atol=0)
+        np.testing.assert_allclose(np.diag(one.matrix), np.diag(ref.matrix), rtol=2e-8, atol=0)
+        np.testing.assert_allclose(cov.matrix, ref.matrix, rtol=1e-8, atol=1e-12 * np.max(np.abs(ref.matrix)))
