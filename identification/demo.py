@@ -97,6 +97,7 @@ def build_demo(
     n_drivers: int = DEMO_DRIVERS,
     seed: int = DEMO_SEED,
     progress: Callable | None = None,
+    on_summary: Callable | None = None,
 ) -> Demo:
     """Build the demo directory: cohort, one figure per trial, summary and marker.
 
@@ -111,6 +112,10 @@ def build_demo(
         Seed of the drivers, disturbances and noises.
     progress : callable, optional
         ``progress(step, total, text)`` after each record and figure.
+    on_summary : callable, optional
+        Called with the summary lines (:attr:`Demo.lines`) as soon as the
+        records are simulated, before the figures are drawn (the CLI prints
+        them then).
 
     Returns
     -------
@@ -121,10 +126,9 @@ def build_demo(
     SteerfeelError
         The directory cannot be built (it is then left as it was).
     """
-    from steerfeel.cohort import make_cohort, rms_summary_lines, trial_file_name
+    from steerfeel.cohort import make_cohort, rms_summary_lines
     from steerfeel.design import DEFAULT_EXPERIMENT, EXPERIMENTS
     from steerfeel.files import atomic_directory, atomic_write_text
-    from steerfeel.io import read_trial_data
     from steerfeel.plots.time_history import plot_time_histories, save_figure
 
     experiment = EXPERIMENTS[DEFAULT_EXPERIMENT]
@@ -136,18 +140,17 @@ def build_demo(
             progress(step, n_steps, text)
 
     figures = []
+    simulated = {}  # (driver, trial) -> the record as written (the CSV round-trips float64 exactly)
     with atomic_directory(directory, overwrite=True, marker=DEMO_MARKER, also=("fit", "report")) as tmp:
-        cohort = make_cohort(tmp / "cohort", n_drivers=n_drivers, seed=seed, trials=DEMO_TRIALS, progress=report)
+        cohort = make_cohort(
+            tmp / "cohort",
+            n_drivers=n_drivers,
+            seed=seed,
+            trials=DEMO_TRIALS,
+            progress=report,
+            on_record=lambda d, n, rec: simulated.__setitem__((d, n), rec),
+        )
         drivers = list(cohort.params)
-        for i, n in enumerate(DEMO_TRIALS):
-            report(len(cohort.files) + i + 1, n_steps, f"figure of trial {n}")
-            records = [read_trial_data(cohort.out_dir / trial_file_name(d, n)) for d in drivers]
-            fig = plot_time_histories(
-                records, window="validation", title=f"trial {n}: {n_drivers} synthetic drivers, validation window"
-            )
-            name = f"figure_trial_{n}.png"
-            save_figure(fig, tmp / name)
-            figures.append(name)
         summary = cohort.summary()
         lines = [
             f"steerfeel {__version__} demo: {n_drivers} synthetic drivers drawn around the default "
@@ -157,6 +160,18 @@ def build_demo(
         ]
         lines += rms_summary_lines(summary, n_drivers=n_drivers, experiment=experiment)
         atomic_write_text(tmp / "summary.txt", "\n".join(lines) + "\n")
+        if on_summary is not None:
+            on_summary(tuple(lines))
+        for i, n in enumerate(DEMO_TRIALS):
+            report(len(cohort.files) + i + 1, n_steps, f"figure of trial {n}")
+            fig = plot_time_histories(
+                [simulated[(d, n)] for d in drivers],
+                window="validation",
+                title=f"trial {n}: {n_drivers} synthetic drivers, validation window",
+            )
+            name = f"figure_trial_{n}.png"
+            save_figure(fig, tmp / name)
+            figures.append(name)
         marker = {
             "steerfeel_version": __version__,
             "seed": seed,

@@ -455,6 +455,7 @@ def make_cohort(
     overwrite: bool = False,
     progress=None,
     experiment=None,
+    on_record=None,
 ) -> Cohort:
     """Simulate a synthetic cohort and write it to a directory.
 
@@ -499,6 +500,10 @@ def make_cohort(
     experiment : Experiment, str or os.PathLike, optional
         The experiment (default ``niu_cole_2024``): apparatus, trials, and
         the bounds the drawn values are clipped into.
+    on_record : callable, optional
+        Called as ``on_record(driver, trial_number, record)`` with each
+        simulated :class:`~steerfeel.io.TrialData` once it is written (e.g.
+        to plot it without reading the file back).
 
     Returns
     -------
@@ -531,6 +536,8 @@ def make_cohort(
                 data = simulate(params, t, seed=pop.seed, noise=noise, driver=did, experiment=exp)
                 name = trial_file_name(did, t.number)
                 data.to_csv(tmp / name)
+                if on_record is not None:
+                    on_record(did, t.number, data)
                 mask = _analysed(data)
                 rms[(did, t.number)] = {s: float(np.sqrt(np.mean(data[s][mask] ** 2))) for s in SUMMARY_SIGNALS}
                 entries.append({"file": name, "driver": did, "trial": t.number})

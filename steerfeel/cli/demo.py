@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 from identification.demo import DEMO_DIR, DEMO_DRIVERS, DEMO_SEED, DEMO_TRIALS
@@ -69,12 +70,17 @@ def run(args) -> int:
     directory = Path(args.out)
     n_drivers = args.drivers
     progress = CountProgress(quiet=args.quiet, finished=True)
+
+    def show_summary(lines):  # on screen as soon as the records exist, before the figures are drawn
+        progress.done()
+        for line in lines:
+            out(line)
+        sys.stdout.flush()
+
     try:
-        demo = build_demo(directory, n_drivers=n_drivers, seed=args.seed, progress=progress)
+        demo = build_demo(directory, n_drivers=n_drivers, seed=args.seed, progress=progress, on_summary=show_summary)
     finally:
         progress.done()
-    for line in demo.lines:
-        out(line)
     example = directory / "cohort" / trial_file_name(demo.drivers[0], 3)
     out("")
     out(f"Files in {directory}{os.sep}:")

@@ -198,7 +198,21 @@ def test_cohort_rms_summary(cohort):
 
 def test_same_seed_gives_byte_identical_cohort(tmp_path, cohort):
     first, _ = cohort
-    again = make_cohort(tmp_path / "again", n_drivers=2, seed=11, trials=(1, 3))
+    seen = {}
+    again = make_cohort(
+        tmp_path / "again",
+        n_drivers=2,
+        seed=11,
+        trials=(1, 3),
+        on_record=lambda driver, n, rec: seen.__setitem__((driver, n), rec),
+    )
+    # on_record hands over each record as written: the file read back holds the same numbers, bit for bit
+    assert sorted(seen) == [("driver_01", 1), ("driver_01", 3), ("driver_02", 1), ("driver_02", 3)]
+    for (driver, n), rec in seen.items():
+        back = read_trial_data(again.out_dir / f"{driver}_trial_{n}.csv")
+        assert rec.metadata["driver"] == driver and rec.metadata["trial"] == n
+        for name in back.signals:
+            np.testing.assert_array_equal(rec[name], back[name])
     names = sorted(p.name for p in first.out_dir.iterdir())
     assert names == sorted(p.name for p in again.out_dir.iterdir())
     for name in names:
