@@ -463,7 +463,7 @@ class _CachedObjective:
         self.h = fd_step * (zu - zl)
         self.cache = {}
 
-    def _evaluate(self, points):
+    def _evaluate(self, points, *, objective=None):
         todo = {}
         for z in points:
             key = z.tobytes()
@@ -471,7 +471,7 @@ class _CachedObjective:
                 todo[key] = z
         if todo:
             values, penalised = self.problem.evaluate_many(
-                np.array(list(todo.values())), map_fn=self.engine.map, return_penalised=True
+                np.array(list(todo.values())), map_fn=self.engine.map, return_penalised=True, objective=objective
             )
             for key, v, p in zip(todo, values, penalised):
                 self.cache[key] = (float(v), bool(p))
@@ -484,7 +484,13 @@ class _CachedObjective:
         return self._evaluate([self._clip(z)])[0][0]
 
     def jac(self, z):
-        """Central differences in z, clipped at the box, one batch of (at most) 2 n + 1 points."""
+        """Central differences in z, clipped at the box, one batch of (at most) 2 n + 1 points.
+
+        The stencil around ``z`` is evaluated with the problem's
+        :meth:`~identification.engine.problem.Problem.near_objective` at
+        ``z`` where the objective offers one (inner solves started from the
+        centre's solution).
+        """
         z = self._clip(z)
         n = z.size
         plus, minus = [], []
@@ -495,8 +501,9 @@ class _CachedObjective:
             zm[i] = max(z[i] - self.h[i], self.zl[i])
             plus.append(zp)
             minus.append(zm)
-        results = self._evaluate([z] + plus + minus)
-        f0, p0 = results[0]
+        f0, p0 = self._evaluate([z])[0]
+        near = None if p0 else self.problem.near_objective(z)
+        results = [(f0, p0)] + self._evaluate(plus + minus, objective=near)
         grad = np.zeros(n)
         for i in range(n):
             fp, pp = results[1 + i]

@@ -27,6 +27,7 @@ Infeasible points are not errors: an objective that raises
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Mapping, Sequence
 
@@ -435,7 +436,7 @@ class Problem:
         self._count([reason])
         return value
 
-    def evaluate_many(self, Z, *, map_fn=None, return_penalised: bool = False):
+    def evaluate_many(self, Z, *, map_fn=None, return_penalised: bool = False, objective=None):
         """Objective at each row of ``Z``, through a parallel map.
 
         Parameters
@@ -448,6 +449,10 @@ class Problem:
             Default: the built-in ``map`` (serial, in this process).
         return_penalised : bool, optional
             Also return a boolean array marking the penalised rows.
+        objective : callable, optional
+            Evaluate this batch with another objective than
+            :attr:`objective` (the same function, prepared for these points:
+            see :meth:`near_objective`); counted here all the same.
 
         Returns
         -------
@@ -461,13 +466,36 @@ class Problem:
             raise ParameterError(f"search points must be an array of shape (m, {self.n_var}), got {Z.shape}")
         rows = [self._check_z(z) for z in Z]
         mapper = map if map_fn is None else map_fn
-        results = list(mapper(self._evaluate_point, rows)) if rows else []
+        evaluator = self
+        if objective is not None:
+            evaluator = copy.copy(self)
+            evaluator.objective = objective
+        results = list(mapper(evaluator._evaluate_point, rows)) if rows else []
         values = np.array([r[0] for r in results], dtype=float)
         reasons = [r[1] for r in results]
         self._count(reasons)
         if return_penalised:
             return values, np.array([r is not None for r in reasons], dtype=bool)
         return values
+
+    def near_objective(self, z):
+        """The objective prepared for points close to ``z`` (a finite-difference stencil), or None.
+
+        An objective that solves an inner problem at each evaluation (the
+        SNR fixed points of :class:`identification.fit.snr.SNRPredictionError`)
+        may define ``near(values)``, returning an objective that gives the
+        same values to its inner tolerance and starts its inner solves from
+        the solution at ``values``.  The result depends only on ``z``, so a
+        batch evaluated with it gives the same numbers on any number of
+        workers.  None: no such method, or ``z`` is infeasible.
+        """
+        near = getattr(self.objective, "near", None)
+        if near is None:
+            return None
+        try:
+            return near(self.from_search(z))
+        except self.penalise:
+            return None
 
     def __repr__(self):
         parts = ", ".join(

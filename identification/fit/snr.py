@@ -861,6 +861,28 @@ class SNRPredictionError:
         params = self.trial_params(values)
         return float(sum(PredictionError([tg], base=p)({}) for tg, p in zip(self.targets, params)))
 
+    def near(self, values):
+        """This objective with each trial's fixed point started from its solution at ``values``.
+
+        For the points of a finite-difference stencil around ``values``
+        (:meth:`identification.engine.problem.Problem.near_objective`): the
+        same values to the fixed point's tolerance, in about half the model
+        builds (2-3 instead of 5-7 per trial), and the same numbers on any
+        number of workers, since the starts depend only on ``values``.
+        None if a trial has no fixed point at ``values``.
+        """
+        solutions = self.solutions(values)
+        if not all(sol.converged for sol in solutions):
+            return None
+        return SNRPredictionError(
+            self.targets,
+            base=self.base,
+            snr=self.snr,
+            starts=[sol.stds for sol in solutions],
+            tol=self.tol,
+            max_iter=self.max_iter,
+        )
+
 
 def snr_problem(free, *, targets, base, bounds=None, snr=None, starts=None, tol: float = 1e-9) -> Problem:
     """A :class:`~identification.engine.problem.Problem` over SNRs and other parameters.

@@ -97,6 +97,32 @@ def sphere_xy(values):
     return values["x"] ** 2 + values["y"] ** 2
 
 
+NEAR_CALLS = []
+"""(kind, values, start) of each WarmStartSphere evaluation in this process."""
+
+
+class WarmStartSphere:
+    """A sphere whose value carries a trace (1e-13 relative) of the start of its "inner solve".
+
+    ``near(values)`` returns the same objective started at ``values``, as an
+    objective with an inner iteration (the SNR fixed points) offers for a
+    finite-difference stencil.
+    """
+
+    def __init__(self, start=None):
+        self.start = start
+
+    def near(self, values):
+        return WarmStartSphere(start=dict(values))
+
+    def __call__(self, values):
+        NEAR_CALLS.append(("near" if self.start else "plain", dict(values), self.start))
+        f = (values["x"] - 1.0) ** 2 + (values["y"] - 0.5) ** 2 + 1.0
+        if self.start is not None:
+            f *= 1.0 + 1e-13 * math.tanh(abs(values["x"] - self.start["x"]) + abs(values["y"] - self.start["y"]))
+        return f
+
+
 def rosen_problem():
     return Problem(ROSEN_NAMES, ROSEN_OPTIMUM - 2.0, ROSEN_OPTIMUM + 1.5, objective=rosenbrock_shifted)
 
@@ -518,3 +544,28 @@ def test_least_squares_refinement_respects_the_box_and_rejects_non_finite_steps(
     (res,) = refine_least_squares(p, [p.to_search({"x1": 1.4, "x2": 2.0})], residuals=f.residuals)
     v = p.from_search(res.x)
     assert v["x1"] == pytest.approx(1.0, abs=1e-8) and v["x2"] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_the_stencil_is_evaluated_by_the_objective_prepared_at_its_centre(dask_engine):
+    # refine_sqp's central differences around z use problem.near_objective(z): every stencil point is
+    # evaluated by the objective started at the centre, the centre and line-search points by the plain one
+    problem = Problem(("x", "y"), [-3.0, -3.0], [3.0, 3.0], objective=WarmStartSphere())
+    NEAR_CALLS.clear()
+    serial = refine_sqp(problem, [problem.to_search({"x": -2.0, "y": 2.0})], max_iter=20)[0]
+    near = [c for c in NEAR_CALLS if c[0] == "near"]
+    plain = [c for c in NEAR_CALLS if c[0] == "plain"]
+    assert len(near) >= 4 and plain  # up to 2 n = 4 new stencil points per gradient (fewer at a bound)
+    centres = {tuple(sorted(c[2].items())) for c in near}
+    assert centres <= {tuple(sorted(c[1].items())) for c in plain}  # every start is an evaluated centre
+    for _kind, values, start in near:
+        assert sum(values[k] != start[k] for k in ("x", "y")) == 1  # one coordinate moved
+    assert serial.x == pytest.approx(problem.to_search({"x": 1.0, "y": 0.5}), abs=1e-6)
+    # the starts depend only on the centre: the same numbers on two Dask workers
+    parallel = refine_sqp(problem, [problem.to_search({"x": -2.0, "y": 2.0})], max_iter=20, engine=dask_engine)[0]
+    np.testing.assert_array_equal(parallel.x, serial.x)
+    assert parallel.fun == serial.fun and parallel.nit == serial.nit
+    # an objective without near(): the stencil as before, and evaluate_many(objective=...) counts here
+    assert Problem(("x", "y"), [-3.0, -3.0], [3.0, 3.0], objective=sphere_xy).near_objective(np.zeros(2)) is None
+    before = problem.n_evaluations
+    values = problem.evaluate_many(np.zeros((3, 2)), objective=WarmStartSphere(start={"x": 0.0, "y": 0.0}))
+    assert problem.n_evaluations == before + 3 and values.shape == (3,)

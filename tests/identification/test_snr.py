@@ -161,6 +161,26 @@ def test_objective_equals_the_prediction_error_at_the_implied_stds(truth, short_
     assert problem.evaluate(problem.to_search({"SNR_W": 0.55, "SNR_e": 9.0})) < 1e3
 
 
+def test_near_objective_gives_the_same_values_from_the_centre_in_fewer_builds(truth, short_targets):
+    # the objective prepared at a stencil's centre starts each trial's fixed point there: the same value to
+    # the fixed point's tolerance (1e-9 on log std; measured up to 1.2e-10 relative in the objective), fewer builds
+    obj = SNRPredictionError(short_targets, base=truth, snr={"SNR_W": 0.55})
+    centre = {"SNR_e": 9.0, "SNR_psi": 4.0, "c_a": 2.5}
+    near = obj.near(centre)
+    assert near.snr == obj.snr and [s["W"] for s in near.starts] == [sol.stds["W"] for sol in obj.solutions(centre)]
+    for name, h in (("c_a", 1e-6), ("SNR_e", -1e-6), ("SNR_psi", 1e-4)):
+        point = dict(centre, **{name: centre[name] * (1.0 + h)})
+        cold, warm = obj.solutions(point), near.solutions(point)
+        assert all(s.converged for s in cold + warm)
+        assert sum(s.n_models for s in warm) < sum(s.n_models for s in cold), name
+        for a, b in zip(cold, warm):
+            for k in STD_NAMES:
+                assert b.stds[k] == pytest.approx(a.stds[k], rel=5e-9), (name, k)
+        assert near(point) == pytest.approx(obj(point), rel=1e-9), name
+    # no fixed point at the centre: no prepared objective
+    assert obj.near({"SNR_W": 0.2, "SNR_e": 9.0}) is None
+
+
 def test_bounds_start_above_the_limits(truth, short_targets):
     limits = [snr_limits(truth, tg, names=("SNR_W",))["SNR_W"] for tg in short_targets]
     b = snr_bounds(truth, short_targets)
