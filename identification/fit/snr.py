@@ -70,6 +70,13 @@ One fixed point takes 5-7 model builds from the defaults' stds (up to about
 deterministic response 4 ms, the four Lyapunov solves 14 ms), so one
 evaluation of :class:`SNRPredictionError` over trials 2 and 3 (300 s records)
 costs about 12 builds, 0.3 s, against 0.03 s for the plain prediction error.
+The four unit variances of each build are solved on the 81-state
+plant/estimation-error loop (:meth:`steerfeel.DriverModel.unit_noise_covariances`),
+about 5x faster than one Lyapunov equation of the whole loop per source.
+The points of an SQP finite-difference stencil are evaluated by
+:meth:`SNRPredictionError.near` of the stencil's centre: their fixed points
+start from the centre's solution and take 3 builds instead of 5-7
+(docs/performance.md).
 
 Identifiability
 ---------------
