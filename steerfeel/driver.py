@@ -738,7 +738,7 @@ class DriverModel:
         state).  Against Smith doubling (``method="doubling"``, residual
         below 1e-14) it agrees to about 1e-11 relative, where the plain
         bilinear route of :meth:`stationary_covariance` is off by up to
-        ~1e-8 near the loop's slow pole (|z| = 0.99988).
+        ~1e-8 near the loop's slow pole (``|z| = 0.99988``).
 
         Parameters
         ----------
