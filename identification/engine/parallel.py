@@ -227,7 +227,21 @@ class _TopicSender:
             if self._callback is not None:
                 self._callback(event)
             return
-        worker.log_event(self.topic, event)
+        try:
+            worker.log_event(self.topic, _plain(event))
+        except Exception:  # a progress report must never stop the work it reports on
+            pass
+
+
+def _plain(value):
+    """``value`` with numpy scalars as Python numbers and tuples as lists (what the event stream carries)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def _apply(fn, item):

@@ -219,6 +219,7 @@ class _Driver:
         self.started = None
         self.fraction = 0.0
         self.finished = False
+        self.credited = set()
 
     def weight(self, stage):
         return float(self.plan.get(stage, 0.0))
@@ -280,8 +281,9 @@ class FitProgress:
     def _close_stage(self, d, now):
         if d.stage is None:
             return
-        w = d.weight(d.stage)
+        w = d.weight(d.stage) if d.stage not in d.credited else 0.0
         d.done += w
+        d.credited.add(d.stage)
         if d.started is not None and w > 0:
             self._measured_weight += w
             self._measured_time += max(now - d.started, 0.0)
@@ -332,6 +334,9 @@ class FitProgress:
             took = now - d.started if d.started is not None and stage == d.stage else None
             if stage == d.stage:
                 self._close_stage(d, now)
+            elif stage not in d.credited:  # a stage loaded from its checkpoint: done, not timed
+                d.done += d.weight(stage)
+                d.credited.add(stage)
             if self.show_stages:
                 cost = ev.get("fun")
                 cost_text = f", cost {float(cost):.6g}" if _is_number(cost) else ""

@@ -160,6 +160,21 @@ def test_fit_progress_estimates_what_is_left_from_the_measured_speed():
     assert text.splitlines()[-1] == "fit 100%: 2/2 drivers done | 18 s elapsed"
 
 
+def test_a_stage_reloaded_from_its_checkpoint_counts_as_done_without_timing():
+    # a resumed fit reports "done" for stages it loads from their checkpoints, with no "start"
+    clock, stream = Clock(), io.StringIO()
+    fit = FitProgress(stream, clock=clock, interval=0.0)
+    fit({"driver": "", "stage": "cohort", "event": "start", "todo": ["d1"], "resumed": []})
+    fit({"driver": "d1", "stage": "driver", "event": "start", "plan": [["a", 100.0], ["b", 100.0]]})
+    fit({"driver": "d1", "stage": "a", "event": "done", "fun": 1.0})
+    fit({"driver": "d1", "stage": "a", "event": "done", "fun": 1.0})  # counted once
+    assert fit.estimate() == (0.5, None)  # half done, but no speed measured from it
+    fit({"driver": "d1", "stage": "b", "event": "start"})
+    clock.t += 4.0
+    fit({"driver": "d1", "stage": "b", "event": "done", "fun": 1.0})
+    assert fit.estimate() == (1.0, 0.0)
+
+
 def test_fit_progress_without_stage_lines_shows_only_the_drivers():
     clock, stream = Clock(), io.StringIO()
     fit = FitProgress(stream, clock=clock, show_stages=False, indent="  ", interval=1e9)

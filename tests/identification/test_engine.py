@@ -40,7 +40,7 @@ class _Reporter:
 
     def __call__(self, x):
         self.send({"item": x, "event": "start"})
-        self.send({"item": x, "event": "done", "value": float(x) / 2})
+        self.send({"item": x, "event": "done", "value": np.float64(x) / 2, "parts": ("a", np.int64(x))})
         return x
 
 
@@ -211,5 +211,6 @@ def test_events_reach_the_client_from_serial_and_dask_tasks(dask_engine):
             (i, e) for i in range(4) for e in ("start", "done")
         ), engine
         assert {ev["item"]: ev["value"] for ev in seen if ev["event"] == "done"} == {i: i / 2 for i in range(4)}
+        assert {tuple(ev["parts"]) for ev in seen if ev["event"] == "done"} == {("a", i) for i in range(4)}  # numpy too
         send({"item": "client", "event": "direct"})  # outside a task: a direct call
         assert seen[-1] == {"item": "client", "event": "direct"}
