@@ -699,14 +699,16 @@ def _fmt(v, digits=3):
     return f"{v:.{digits}g}" if math.isfinite(v) else "–"
 
 
-def _sensitivity_table(d) -> str:
-    """An HTML table of one sensitivity result dict (Sobol', Morris, local or identifiability)."""
-    if d.get("method") in ("sobol", "morris"):
-        sobol = d["method"] == "sobol"
+def _sensitivity_table(result) -> str:
+    """An HTML table of one typed sensitivity result (Sobol', Morris, local or identifiability)."""
+    from identification.studies.sensitivity import GlobalSensitivity, Identifiability, LocalSensitivity
+
+    if isinstance(result, GlobalSensitivity):
+        sobol = result.method == "sobol"
         rows = []
-        for o in d.get("outputs") or ():
-            ind = (d.get("indices") or {}).get(o) or {}
-            for j, name in enumerate(d.get("names") or ()):
+        for o in result.outputs:
+            ind = result.indices.get(o) or {}
+            for j, name in enumerate(result.names):
                 if sobol:
                     cells = [
                         f"{_fmt(ind['S1'][j])} ± {_fmt(ind['S1_conf'][j], 2)}",
@@ -731,26 +733,28 @@ def _sensitivity_table(d) -> str:
             + ["blocks used" if sobol else "trajectories used"]
         )
         return _plain_table(head, rows)
-    if "eigenvectors" in d:
+    if isinstance(result, Identifiability):
         rows = [
             [
-                str(r.get("rank")),
-                _fmt(r.get("eigenvalue")),
-                _fmt(r.get("std")),
-                _e(" ".join(f"{w:+.2f} {n}" for n, w in (r.get("combination") or ()))),
+                str(r["rank"]),
+                _fmt(r["eigenvalue"]),
+                _fmt(r["std"]),
+                _e(" ".join(f"{w:+.2f} {n}" for n, w in r["combination"])),
             ]
-            for r in d.get("ranking") or ()
+            for r in result.ranking()
         ]
         return _plain_table(["rank", "eigenvalue", "std along it", "dominant parameters (weights)"], rows)
-    if "sensitivity" in d:
-        outs = list(d.get("outputs") or ())
+    if isinstance(result, LocalSensitivity):
         rows = []
-        for i, name in enumerate(d.get("names") or ()):
+        for i, name in enumerate(result.names):
             rows.append(
-                [f"<code>{_e(name)}</code>", _e(str((d.get("normalisation") or {}).get(name, "")))]
-                + [f"{_fmt(d['sensitivity'][i][k], 4)} ({_fmt(d['agreement'][i][k], 1)})" for k in range(len(outs))]
+                [f"<code>{_e(name)}</code>", _e(str(result.normalisation.get(name, "")))]
+                + [
+                    f"{_fmt(result.sensitivity[i, k], 4)} ({_fmt(result.agreement[i, k], 1)})"
+                    for k in range(len(result.outputs))
+                ]
             )
-        return _plain_table(["parameter", "normalisation"] + [f"{o} (step agreement)" for o in outs], rows)
+        return _plain_table(["parameter", "normalisation"] + [f"{o} (step agreement)" for o in result.outputs], rows)
     raise sf.DataError("not a sensitivity result (no Sobol', Morris, local or identifiability fields)")
 
 
@@ -758,6 +762,7 @@ def _sensitivity_section(sensitivity_dir, figures):
     """HTML of the sensitivity results (identification.studies.sensitivity, identification.report.sensitivity_plots)."""
     try:
         from identification.report import sensitivity_plots as splots
+        from identification.studies.sensitivity import sensitivity_from_dict
     except Exception as exc:  # the module is optional for the report
         text = (
             f"sensitivity results left out: identification.report.sensitivity_plots does not import ({_one_line(exc)})"
@@ -773,9 +778,9 @@ def _sensitivity_section(sensitivity_dir, figures):
         rel = path.parent.relative_to(directory).as_posix()
         label = rel if rel != "." else directory.name
         try:
-            d = json.loads(path.read_text())
-            kind = d.get("method") or (
-                "identifiability" if "eigenvectors" in d else "local" if "sensitivity" in d else None
+            result = sensitivity_from_dict(json.loads(path.read_text()))
+            kind = getattr(result, "method", None) or (
+                "identifiability" if hasattr(result, "eigenvectors") else "local"
             )
             plot = {
                 "sobol": splots.plot_sobol,
@@ -785,13 +790,13 @@ def _sensitivity_section(sensitivity_dir, figures):
             }.get(kind)
             if plot is None:
                 raise sf.DataError("not a sensitivity result")
-            table = _sensitivity_table(d)
+            table = _sensitivity_table(result)
         except (OSError, ValueError, KeyError, TypeError, IndexError, sf.SteerfeelError) as exc:
             parts.append(f"<h3>{_e(label)}</h3><div class='fail'>{_e(path)}: unreadable ({_e(_one_line(exc))})</div>")
             notes.append(f"{path}: unreadable sensitivity result ({_one_line(exc)})")
             continue
         stem = f"sensitivity_{safe_name(label)}_{kind}"
-        png = figures.attempt(stem, lambda d=d, plot=plot: plot(d))
+        png = figures.attempt(stem, lambda result=result, plot=plot: plot(result))
         what = {
             "sobol": "Sobol' first-order (S1) and total (ST) indices with their intervals",
             "morris": "Morris screening, mu* against sigma (dashed: sigma = mu*)",
@@ -800,18 +805,18 @@ def _sensitivity_section(sensitivity_dir, figures):
         }[kind]
         parts.append(f"<h3>{_e(label)}: {_e(kind)}</h3>")
         parts.append(figures.html(stem, png, f"sensitivity {label}", _e(what[0].upper() + what[1:]) + "."))
-        unstable = d.get("unstable") or {}
+        unstable = getattr(result, "unstable", None) or {}
         if unstable:
             parts.append(
                 f"<p class='note'>Unstable samples: {_e(unstable.get('n_rows_nonfinite', 0))} of "
-                f"{_e(d.get('n_evaluations', '?'))} rows; rule: {_e(unstable.get('rule', '?'))}</p>"
+                f"{_e(getattr(result, 'n_evaluations', '?'))} rows; rule: {_e(unstable.get('rule', '?'))}</p>"
             )
-        for w in d.get("warnings") or ():
+        for w in getattr(result, "warnings", ()) or ():
             parts.append(f"<div class='warn'>{_e(w)}</div>")
-        if kind == "local" and d.get("max_disagreement") is not None:
+        if kind == "local" and math.isfinite(result.max_disagreement):
             parts.append(
                 f"<p class='note'>Largest step-size disagreement of the significant sensitivities: "
-                f"{_e(_fmt(d['max_disagreement'], 2))}</p>"
+                f"{_e(_fmt(result.max_disagreement, 2))}</p>"
             )
         parts.append(table)
     return "".join(parts), notes

@@ -8,9 +8,12 @@
 * :func:`plot_identifiability`: eigenvectors of the normalised Fisher
   information, poorest-identified combination first, with the eigenvalues.
 
-The functions take the plain dicts written by
-``identification.studies.sensitivity`` (``to_dict()``; objects with a ``to_dict``
-method are converted), so this module does not depend on that package.
+The functions take the typed results of ``identification.studies.sensitivity``
+(:class:`~identification.studies.sensitivity.GlobalSensitivity`,
+:class:`~identification.studies.sensitivity.LocalSensitivity`,
+:class:`~identification.studies.sensitivity.Identifiability`); a
+``sensitivity.json`` read back becomes one by
+:func:`~identification.studies.sensitivity.sensitivity_from_dict`.
 Figures are :class:`matplotlib.figure.Figure` objects on the Agg canvas
 (no display, no pyplot state); save them with
 :func:`steerfeel.plots.time_history.save_figure`.
@@ -39,16 +42,22 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from identification.studies.sensitivity import GlobalSensitivity, Identifiability, LocalSensitivity
 from steerfeel.errors import DataError, ParameterError
 
 __all__ = ["plot_sobol", "plot_morris", "plot_local", "plot_identifiability"]
 
 
-def _as_dict(result, what):
-    d = result.to_dict() if hasattr(result, "to_dict") else result
-    if not isinstance(d, dict):
-        raise ParameterError(f"{what}: expected a result dict (to_dict()), got {type(result).__name__}")
-    return d
+def _typed(result, cls, caller, needs):
+    """``result`` if it is a ``cls``; a dict or anything else is refused in one line."""
+    if isinstance(result, dict):
+        raise ParameterError(
+            f"{caller}: expected a {cls.__name__}, got a dict (read a sensitivity.json with "
+            f"identification.studies.sensitivity.sensitivity_from_dict)"
+        )
+    if not isinstance(result, cls):
+        raise DataError(f"{caller} needs {needs}, got {type(result).__name__}")
+    return result
 
 
 def _num(v):
@@ -59,8 +68,8 @@ def _arr(values):
     return np.array([_num(v) for v in values], float)
 
 
-def _outputs(d, outputs):
-    known = list(d.get("outputs") or [])
+def _outputs(result, outputs):
+    known = list(result.outputs)
     if outputs is None:
         return known
     if isinstance(outputs, str):
@@ -72,15 +81,15 @@ def _outputs(d, outputs):
 
 
 def _global_parts(result, outputs, method, caller):
-    """``(result dict, outputs to draw, parameter names)`` of a global result of ``method`` for ``caller``."""
-    d = _as_dict(result, "result")
-    if d.get("method") != method:
-        label = {"sobol": "a Sobol' result", "morris": "a Morris result"}[method]
-        raise DataError(f"{caller} needs {label}, got method {d.get('method')!r}")
-    outs = _outputs(d, outputs)
+    """``(result, outputs to draw, parameter names)`` of a global result of ``method`` for ``caller``."""
+    label = {"sobol": "a Sobol' result", "morris": "a Morris result"}[method]
+    result = _typed(result, GlobalSensitivity, caller, label)
+    if result.method != method:
+        raise DataError(f"{caller} needs {label}, got method {result.method!r}")
+    outs = _outputs(result, outputs)
     if not outs:
         raise DataError("result: no outputs to plot")
-    return d, outs, list(d["names"])
+    return result, outs, list(result.names)
 
 
 def _grid(n, fig, width=4.2, height=3.2):
@@ -95,9 +104,14 @@ def _grid(n, fig, width=4.2, height=3.2):
     return fig, axes[:n]
 
 
-def _unit_label(d, o):
-    u = (d.get("units") or {}).get(o)
-    return f"{o} [{u}]" if u and u != "-" else o
+def _unit(result, o):
+    u = (result.units or {}).get(o)
+    return u if u and u != "-" else ""
+
+
+def _unit_label(result, o):
+    u = _unit(result, o)
+    return f"{o} [{u}]" if u else o
 
 
 def plot_sobol(result, *, outputs=None, fig=None) -> Figure:
@@ -105,7 +119,7 @@ def plot_sobol(result, *, outputs=None, fig=None) -> Figure:
 
     Parameters
     ----------
-    result : dict or GlobalSensitivity
+    result : GlobalSensitivity
         A Sobol' result (``method == "sobol"``).
     outputs : sequence of str, optional
         Outputs to draw (default all), one panel each.
@@ -118,12 +132,13 @@ def plot_sobol(result, *, outputs=None, fig=None) -> Figure:
         Each panel's title gives the output, the blocks used and, where some
         were left out or clipped, the unstable rule.
     """
-    d, outs, names = _global_parts(result, outputs, "sobol", "plot_sobol")
+    res, outs, names = _global_parts(result, outputs, "sobol", "plot_sobol")
     fig, axes = _grid(len(outs), fig, width=max(4.2, 0.55 * len(names) + 1.5))
     x = np.arange(len(names), dtype=float)
-    conf = d.get("settings", {}).get("conf_level", 0.95)
+    conf = res.settings.get("conf_level", 0.95)
+    unstable = res.unstable or {}
     for a, o in zip(axes, outs):
-        ind = d["indices"][o]
+        ind = res.indices[o]
         for key, dx, colour in (("S1", -0.2, "tab:blue"), ("ST", 0.2, "tab:orange")):
             v, c = _arr(ind[key]), _arr(ind[f"{key}_conf"])
             a.bar(
@@ -140,12 +155,12 @@ def plot_sobol(result, *, outputs=None, fig=None) -> Figure:
         a.set_xticks(x)
         a.set_xticklabels(names, rotation=45, ha="right")
         a.set_ylabel("Sobol' index [-]")
-        n_used, n = ind.get("n_used"), d.get("n")
-        pu = (d.get("unstable") or {}).get("per_output", {}).get(o, {})
+        n_used, n = ind.get("n_used"), res.n
+        pu = unstable.get("per_output", {}).get(o, {})
         extra = ""
         if pu.get("n_rows_nonfinite"):
-            extra = f"; {pu['n_rows_nonfinite']} unstable rows, {(d.get('unstable') or {}).get('rule_name', '')}"
-        a.set_title(f"{_unit_label(d, o)}\nN = {n_used} of {n}{extra}", fontsize=9)
+            extra = f"; {pu['n_rows_nonfinite']} unstable rows, {unstable.get('rule_name', '')}"
+        a.set_title(f"{_unit_label(res, o)}\nN = {n_used} of {n}{extra}", fontsize=9)
         a.grid(True, axis="y", linewidth=0.4, alpha=0.6)
     axes[0].legend(title=f"{100 * conf:.0f} % intervals", fontsize=8, title_fontsize=8)
     return fig
@@ -156,7 +171,7 @@ def plot_morris(result, *, outputs=None, fig=None) -> Figure:
 
     Parameters
     ----------
-    result : dict or GlobalSensitivity
+    result : GlobalSensitivity
         A Morris result (``method == "morris"``).
     outputs : sequence of str, optional
     fig : matplotlib.figure.Figure, optional
@@ -167,10 +182,10 @@ def plot_morris(result, *, outputs=None, fig=None) -> Figure:
         The dashed line ``sigma = mu*`` separates mostly linear/additive
         effects (below) from non-linear or interacting ones (above) [4]_.
     """
-    d, outs, names = _global_parts(result, outputs, "morris", "plot_morris")
+    res, outs, names = _global_parts(result, outputs, "morris", "plot_morris")
     fig, axes = _grid(len(outs), fig)
     for a, o in zip(axes, outs):
-        ind = d["indices"][o]
+        ind = res.indices[o]
         mu, conf, sig = _arr(ind["mu_star"]), _arr(ind["mu_star_conf"]), _arr(ind["sigma"])
         keep = np.isfinite(mu) & np.isfinite(sig)
         a.errorbar(
@@ -191,11 +206,10 @@ def plot_morris(result, *, outputs=None, fig=None) -> Figure:
         a.plot([0, top * 1.05], [0, top * 1.05], "--", color="0.5", linewidth=0.8)
         a.set_xlim(0, top * 1.1)
         a.set_ylim(0, top * 1.1)
-        u = (d.get("units") or {}).get(o)
-        unit = f" [{u}]" if u and u != "-" else ""
+        unit = f" [{_unit(res, o)}]" if _unit(res, o) else ""
         a.set_xlabel(f"mu*{unit}")
         a.set_ylabel(f"sigma{unit}")
-        a.set_title(f"{o}: r = {ind.get('n_used')} of {d.get('n')} trajectories", fontsize=9)
+        a.set_title(f"{o}: r = {ind.get('n_used')} of {res.n} trajectories", fontsize=9)
         a.grid(True, linewidth=0.4, alpha=0.6)
     return fig
 
@@ -205,7 +219,7 @@ def plot_local(result, *, outputs=None, fig=None) -> Figure:
 
     Parameters
     ----------
-    result : dict or LocalSensitivity
+    result : LocalSensitivity
     outputs : sequence of str, optional
     fig : matplotlib.figure.Figure, optional
 
@@ -214,14 +228,12 @@ def plot_local(result, *, outputs=None, fig=None) -> Figure:
     matplotlib.figure.Figure
         Parameters normalised by their bound width are marked ``(w)``.
     """
-    d = _as_dict(result, "result")
-    if "sensitivity" not in d:
-        raise DataError("plot_local needs a local-sensitivity result")
-    outs = _outputs(d, outputs)
-    names = list(d["names"])
-    all_outs = list(d["outputs"])
-    S = np.array([[_num(v) for v in row] for row in d["sensitivity"]], float)
-    labels = [n + (" (w)" if str(d["normalisation"][n]).startswith("width") else "") for n in names]
+    res = _typed(result, LocalSensitivity, "plot_local", "a local-sensitivity result")
+    outs = _outputs(res, outputs)
+    names = list(res.names)
+    all_outs = list(res.outputs)
+    S = np.asarray(res.sensitivity, float)
+    labels = [n + (" (w)" if str(res.normalisation[n]).startswith("width") else "") for n in names]
     fig, axes = _grid(len(outs), fig, height=max(3.0, 0.28 * len(names) + 1.2))
     y = np.arange(len(names), dtype=float)
     for a, o in zip(axes, outs):
@@ -231,8 +243,8 @@ def plot_local(result, *, outputs=None, fig=None) -> Figure:
         a.set_yticklabels(labels, fontsize=8)
         a.invert_yaxis()
         a.axvline(0.0, color="k", linewidth=0.6)
-        u = (d.get("units") or {}).get(o)
-        a.set_xlabel(f"normalised derivative{f' [{u}]' if u and u != '-' else ''}")
+        u = _unit(res, o)
+        a.set_xlabel(f"normalised derivative{f' [{u}]' if u else ''}")
         a.set_title(o, fontsize=9)
         a.grid(True, axis="x", linewidth=0.4, alpha=0.6)
     return fig
@@ -248,7 +260,7 @@ def plot_identifiability(result, *, fig=None, max_vectors=None) -> Figure:
 
     Parameters
     ----------
-    result : dict or Identifiability
+    result : Identifiability
     fig : matplotlib.figure.Figure, optional
     max_vectors : int, optional
         Draw only the first (poorest) ones.
@@ -257,12 +269,10 @@ def plot_identifiability(result, *, fig=None, max_vectors=None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    d = _as_dict(result, "result")
-    if "eigenvectors" not in d:
-        raise DataError("plot_identifiability needs an identifiability result")
-    names = list(d["names"])
-    lam = _arr(d["eigenvalues"])
-    V = np.array([[_num(v) for v in row] for row in d["eigenvectors"]], float)
+    res = _typed(result, Identifiability, "plot_identifiability", "an identifiability result")
+    names = list(res.names)
+    lam = np.asarray(res.eigenvalues, float)
+    V = np.asarray(res.eigenvectors, float)
     k = len(lam) if max_vectors is None else max(1, min(int(max_vectors), len(lam)))
     lam, V = lam[:k], V[:, :k]
     if fig is None:
@@ -293,9 +303,7 @@ def plot_identifiability(result, *, fig=None, max_vectors=None) -> Figure:
     bottom.set_xticks(x)
     bottom.set_xticklabels([str(i + 1) for i in x])
     bottom.set_yticks(np.arange(len(names)))
-    bottom.set_yticklabels(
-        [f"{n} ({'log' if str(d['normalisation'][n]) == 'log' else 'w'})" for n in names], fontsize=8
-    )
+    bottom.set_yticklabels([f"{n} ({'log' if str(res.normalisation[n]) == 'log' else 'w'})" for n in names], fontsize=8)
     bottom.set_xlabel("eigenvector (rank)")
     fig.colorbar(im, ax=bottom, shrink=0.8, label="weight")
     return fig

@@ -146,6 +146,7 @@ __all__ = [
     "local_sensitivities",
     "Identifiability",
     "identifiability",
+    "sensitivity_from_dict",
 ]
 
 OUTPUT_QUANTITIES = {
@@ -865,6 +866,53 @@ def _space_for(evaluator, names, ranges, scales):
 # ----------------------------------------------------------------------------
 
 
+def _nan_for_none(value):
+    """``value`` (a number or nested lists of them, as JSON holds them) with ``None`` as NaN."""
+    if value is None:
+        return math.nan
+    if isinstance(value, (list, tuple)):
+        return [_nan_for_none(v) for v in value]
+    return value
+
+
+def _result_fields(data, required, kind):
+    if not isinstance(data, dict):
+        raise sf.DataError(f"{kind} sensitivity result: expected a dict, got {type(data).__name__}")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise sf.DataError(f"{kind} sensitivity result: field '{missing[0]}' missing")
+    return data
+
+
+def sensitivity_from_dict(data):
+    """The typed result of a ``sensitivity.json``: Sobol'/Morris, local or identifiability.
+
+    Parameters
+    ----------
+    data : dict
+        What :meth:`GlobalSensitivity.to_dict`, :meth:`LocalSensitivity.to_dict`
+        or :meth:`Identifiability.to_dict` wrote.
+
+    Returns
+    -------
+    GlobalSensitivity or LocalSensitivity or Identifiability
+
+    Raises
+    ------
+    steerfeel.DataError
+        If it is none of them.
+    """
+    if not isinstance(data, dict):
+        raise sf.DataError(f"sensitivity result: expected a dict, got {type(data).__name__}")
+    if "method" in data:
+        return GlobalSensitivity.from_dict(data)
+    if "eigenvectors" in data:
+        return Identifiability.from_dict(data)
+    if "sensitivity" in data:
+        return LocalSensitivity.from_dict(data)
+    raise sf.DataError("not a sensitivity result (no Sobol', Morris, local or identifiability fields)")
+
+
 @dataclass(frozen=True)
 class GlobalSensitivity:
     """Result of :func:`sobol_analysis` or :func:`morris_analysis`.
@@ -936,6 +984,34 @@ class GlobalSensitivity:
                 "settings": self.settings,
             },
             nonfinite="null",
+        )
+
+    @classmethod
+    def from_dict(cls, data) -> GlobalSensitivity:
+        """The result of a :meth:`to_dict` (a ``sensitivity.json``); ``None`` numbers become NaN.
+
+        Raises
+        ------
+        steerfeel.DataError
+            If a field is missing or the method is not ``sobol``/``morris``.
+        """
+        d = _result_fields(data, ("method", "names", "ranges", "scales", "outputs", "n", "indices"), "global")
+        if d["method"] not in ("sobol", "morris"):
+            raise sf.DataError(f"global sensitivity result: unknown method {d['method']!r}")
+        return cls(
+            method=str(d["method"]),
+            names=tuple(d["names"]),
+            ranges={k: list(v) for k, v in d["ranges"].items()},
+            scales=dict(d["scales"]),
+            outputs=tuple(d["outputs"]),
+            units=dict(d.get("units") or {}),
+            n=int(d["n"]),
+            n_evaluations=int(d.get("n_evaluations") or 0),
+            seed=d.get("seed"),
+            indices={o: {k: _nan_for_none(v) for k, v in ind.items()} for o, ind in d["indices"].items()},
+            unstable=dict(d.get("unstable") or {}),
+            warnings=tuple(d.get("warnings") or ()),
+            settings=dict(d.get("settings") or {}),
         )
 
     def write_json(self, path) -> None:
@@ -1400,6 +1476,37 @@ class LocalSensitivity:
             nonfinite="null",
         )
 
+    @classmethod
+    def from_dict(cls, data) -> LocalSensitivity:
+        """The result of a :meth:`to_dict` (a ``sensitivity.json``); ``None`` numbers become NaN.
+
+        Raises
+        ------
+        steerfeel.DataError
+            If a field is missing.
+        """
+        d = _result_fields(data, ("names", "outputs", "normalisation", "sensitivity"), "local")
+        shape = (len(d["names"]), len(d["outputs"]))
+
+        def matrix(key):
+            return np.array(_nan_for_none(d.get(key) or np.full(shape, math.nan).tolist()), float).reshape(shape)
+
+        return cls(
+            names=tuple(d["names"]),
+            outputs=tuple(d["outputs"]),
+            values=dict(d.get("values") or {}),
+            output_values={k: _nan_for_none(v) for k, v in (d.get("output_values") or {}).items()},
+            normalisation=dict(d["normalisation"]),
+            sensitivity=matrix("sensitivity"),
+            coarse=matrix("coarse"),
+            fine=matrix("fine"),
+            agreement=matrix("agreement"),
+            steps={k: tuple(v) for k, v in (d.get("steps") or {}).items()},
+            stencil=dict(d.get("stencil") or {}),
+            significant=np.array(d.get("significant") or np.zeros(shape, bool).tolist(), bool).reshape(shape),
+            units=dict(d.get("units") or {}),
+        )
+
     def write_json(self, path) -> None:
         atomic_write_json(path, to_jsonable(self.to_dict(), nonfinite="null"), allow_nan=False)
 
@@ -1734,6 +1841,26 @@ class Identifiability:
                 "ranking": self.ranking(),
             },
             nonfinite="null",
+        )
+
+    @classmethod
+    def from_dict(cls, data) -> Identifiability:
+        """The result of a :meth:`to_dict` (a ``sensitivity.json``); ``None`` numbers become NaN.
+
+        Raises
+        ------
+        steerfeel.DataError
+            If a field is missing.
+        """
+        d = _result_fields(data, ("names", "normalisation", "fisher", "eigenvalues", "eigenvectors"), "identifiability")
+        return cls(
+            names=tuple(d["names"]),
+            values=dict(d.get("values") or {}),
+            normalisation=dict(d["normalisation"]),
+            fisher=np.array(_nan_for_none(d["fisher"]), float),
+            eigenvalues=np.array(_nan_for_none(d["eigenvalues"]), float),
+            eigenvectors=np.array(_nan_for_none(d["eigenvectors"]), float),
+            crb={k: _nan_for_none(v) for k, v in (d.get("crb") or {}).items()},
         )
 
     def write_json(self, path) -> None:

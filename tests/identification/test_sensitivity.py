@@ -419,7 +419,7 @@ def test_identifiability_finds_the_degenerate_inertia_pair(small_data):
 def test_plots_draw_every_result(driver_sobol, small_data):
     from identification.report import sensitivity_plots as sp
 
-    fig = sp.plot_sobol(driver_sobol.to_dict())
+    fig = sp.plot_sobol(driver_sobol)
     assert len([a for a in fig.axes if a.get_visible()]) == len(driver_sobol.outputs)
     morris = sens.morris_analysis(sens.FunctionOutputs(ishigami), names=ISH_NAMES, ranges=ISH_RANGES, n=10, seed=0)
     assert len(sp.plot_morris(morris).axes) >= 1
@@ -427,6 +427,46 @@ def test_plots_draw_every_result(driver_sobol, small_data):
         sp.plot_morris(driver_sobol)
     ident = sens.identifiability([small_data], sf.DriverParams(), names=("c_a", "q_e"))
     assert len(sp.plot_identifiability(ident).axes) == 3  # eigenvalues, eigenvectors, colour bar
+    # the figures take typed results: a result.json dict is refused in one line, and read back with
+    # sensitivity_from_dict it draws the same figure
+    with pytest.raises(sf.ParameterError, match="sensitivity_from_dict"):
+        sp.plot_sobol(driver_sobol.to_dict())
+    for result, plot in ((driver_sobol, sp.plot_sobol), (morris, sp.plot_morris), (ident, sp.plot_identifiability)):
+        back = sens.sensitivity_from_dict(json.loads(json.dumps(result.to_dict())))
+        assert type(back) is type(result) and back.to_dict() == result.to_dict()
+        assert _png(plot(back)) == _png(plot(result))
+
+
+def _png(fig):
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def test_sensitivity_from_dict_round_trips_local_results_and_refuses_others():
+    local = sens.local_sensitivities(sf.DriverParams(k_r=0.0, tau_vi=0.2), 1, names=("k_r", "tau_vi", "q_e"))
+    back = sens.sensitivity_from_dict(json.loads(json.dumps(local.to_dict())))
+    assert isinstance(back, sens.LocalSensitivity) and back.to_dict() == local.to_dict()
+    from identification.report import sensitivity_plots as sp
+
+    assert _png(sp.plot_local(back)) == _png(sp.plot_local(local))
+    with pytest.raises(sf.DataError, match="not a sensitivity result"):
+        sens.sensitivity_from_dict({"names": ["c_a"]})
+    with pytest.raises(sf.DataError, match="field 'indices' missing"):
+        sens.sensitivity_from_dict({k: v for k, v in morris_like().items() if k != "indices"})
+
+
+def morris_like():
+    return {
+        "method": "morris",
+        "names": ["a"],
+        "ranges": {"a": [0, 1]},
+        "scales": {"a": "linear"},
+        "outputs": ["y"],
+        "n": 4,
+    }
 
 
 def run(capsys, *argv):
