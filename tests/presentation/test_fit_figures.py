@@ -12,6 +12,7 @@ import re
 
 import numpy as np
 import pytest
+from made_up import made_up_result
 from matplotlib.figure import Figure
 
 import steerfeel as sf
@@ -33,45 +34,17 @@ WINDOWS = {"discard": [0.0, 10.0], "identification": [10.0, 50.0], "validation":
 
 
 def fake_result(driver, shift=0.0, *, unseen=(), at_bound=(), per_trial=True, nan_se=("W",)):
-    """An IdentificationResult with made-up numbers (no fit)."""
-    p = sf.DriverParams().replace(c_a=2.0 + shift, k_r=5.0 + shift, q_e=100.0 + 10 * shift)
-    se = {n: 0.05 * abs(getattr(p, n)) + 1e-4 for n in sf.IDENTIFIED}
-    for n in nan_se:
-        se[n] = float("nan")
-    vaf = {
-        n: {
-            "vaf_identification": 80.0 - 5 * shift - n,
-            "me_identification": 0.8,
-            "vaf_validation": 78.0 - n,
-            "me_validation": 0.78,
-            "bj_vaf_identification": 90.0 - n,
-            "bj_vaf_validation": 88.0 - n,
-        }
-        for n in TRIALS
-    }
-    pt = {}
-    if per_trial:
-        pt = {
-            n: {
-                "params": p,
-                "se": dict(se),
-                "crb": {},
-                "flags": {"unseen": ["k_r"], "fixed": [], "at_bound": []},
-                "vaf": {"vaf_identification": 85.0 - n, "vaf_validation": 82.0 - n},
-            }
-            for n in TRIALS
-        }
-    return IdentificationResult(
-        driver=driver,
-        params=p,
-        se=se,
-        crb=dict(se),
-        flags={"unseen": list(unseen), "at_bound": list(at_bound), "W_scaling": "scaled"},
-        correlation={"names": [], "matrix": []},
-        vaf=vaf,
-        box_jenkins={},
-        steps=[],
-        per_trial=pt,
+    """An IdentificationResult with made-up numbers (no fit; made_up.py gives the rules)."""
+    return made_up_result(
+        driver,
+        params=sf.DriverParams().replace(c_a=2.0 + shift, k_r=5.0 + shift, q_e=100.0 + 10 * shift),
+        se_floor=1e-4,
+        nan_se=nan_se,
+        vaf_identification_drop=5 * shift,
+        per_trial=per_trial,
+        per_trial_unseen=("k_r",),
+        unseen=unseen,
+        at_bound=at_bound,
     )
 
 

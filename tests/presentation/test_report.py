@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from made_up import made_up_result
 
 import steerfeel as sf
 from identification.fit.procedure import IdentificationResult
@@ -90,31 +91,8 @@ def _snr_block(params, shift, *, unstable_trial=None):
 
 
 def fake_result(driver, shift=0.0, *, unseen=(), at_bound=(), snr=True, unstable_snr_trial=None):
-    """An IdentificationResult with made-up numbers (no fit), as test_fit_figures.py's fake_result."""
+    """An IdentificationResult with made-up numbers (no fit; made_up.py gives the rules), with SNR and BJ blocks."""
     p = sf.DriverParams().replace(c_a=2.0 + shift, k_r=5.0 + shift, q_e=100.0 + 10 * shift, W=0.5 + 0.2 * shift)
-    se = {n: 0.05 * abs(getattr(p, n)) + 1e-4 for n in sf.IDENTIFIED}
-    se["W"] = float("nan")
-    vaf = {
-        n: {
-            "vaf_identification": 80.0 - 5 * shift - n,
-            "me_identification": 0.8,
-            "vaf_validation": 78.0 - n,
-            "me_validation": 0.78,
-            "bj_vaf_identification": 90.0 - n,
-            "bj_vaf_validation": 88.0 - n,
-        }
-        for n in TRIALS
-    }
-    per_trial = {
-        n: {
-            "params": p.replace(V_e=p.V_e * (1.0 + 0.2 * (n - 3))),
-            "se": dict(se),
-            "crb": {},
-            "flags": {"unseen": ["k_r"], "fixed": [], "at_bound": []},
-            "vaf": {"vaf_identification": 85.0 - n, "vaf_validation": 82.0 - n},
-        }
-        for n in TRIALS
-    }
     # a first-order Box-Jenkins input model per trial (B/F with a 5-sample delay; C = D = 1)
     bj = {
         n: {
@@ -129,19 +107,19 @@ def fake_result(driver, shift=0.0, *, unseen=(), at_bound=(), snr=True, unstable
         }
         for n in TRIALS
     }
-    return IdentificationResult(
-        driver=driver,
+    return made_up_result(
+        driver,
         params=p,
-        se=se,
-        crb=dict(se),
-        flags={"unseen": list(unseen), "at_bound": list(at_bound), "W_scaling": "scaled"},
-        correlation={"names": [], "matrix": []},
-        vaf=vaf,
+        se_floor=1e-4,
+        vaf_identification_drop=5 * shift,
+        per_trial_params=lambda n: p.replace(V_e=p.V_e * (1.0 + 0.2 * (n - 3))),
+        per_trial_unseen=("k_r",),
+        unseen=unseen,
+        at_bound=at_bound,
         box_jenkins=bj,
-        steps=[],
-        per_trial=per_trial,
         seed=3,
         snr=_snr_block(p, shift, unstable_trial=unstable_snr_trial) if snr else {},
+        trials=TRIALS,
     )
 
 

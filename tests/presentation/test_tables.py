@@ -23,6 +23,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from made_up import made_up_result
 
 import steerfeel as sf
 from identification.fit.procedure import IdentificationResult
@@ -43,48 +44,17 @@ PAPER_KEYS = {"Hoult2009", "NashCole2019", "NashCole2020", "NashColeBigler2016"}
 
 
 def make_result(driver, *, c_a, q_e=100.0, k_r=5.0, unseen=(), at_bound=(), per_trial=True, snr=None, vaf_shift=0.0):
-    """An IdentificationResult with made-up numbers (no fit); se 5 % of each value, W's nan."""
-    p = sf.DriverParams().replace(c_a=c_a, q_e=q_e, k_r=k_r)
-    se = {n: 0.05 * abs(getattr(p, n)) for n in sf.IDENTIFIED}
-    se["W"] = float("nan")
-    vaf = {
-        n: {
-            "vaf_identification": 80.0 - n - vaf_shift,
-            "me_identification": 0.8,
-            "vaf_validation": 78.0 - n - vaf_shift,
-            "me_validation": 0.78,
-            "bj_vaf_identification": 90.0 - n,
-            "bj_vaf_validation": 88.0 - n,
-        }
-        for n in TRIALS
-    }
-    pt = {}
-    if per_trial:
-        pt = {
-            n: {
-                "params": p,
-                "se": dict(se),
-                "crb": {},
-                "flags": {"unseen": [], "fixed": [], "at_bound": []},
-                "vaf": {"vaf_identification": 85.0 - n, "vaf_validation": 82.0 - n},
-            }
-            for n in TRIALS
-        }
-    res = IdentificationResult(
-        driver=driver,
-        params=p,
-        se=se,
-        crb=dict(se),
-        flags={"unseen": list(unseen), "at_bound": list(at_bound), "W_scaling": "scaled"},
-        correlation={"names": [], "matrix": []},
-        vaf=vaf,
-        box_jenkins={},
-        steps=[],
-        per_trial=pt,
+    """An IdentificationResult with made-up numbers (no fit); se 5 % of each value, W's nan (made_up.py)."""
+    return made_up_result(
+        driver,
+        params=sf.DriverParams().replace(c_a=c_a, q_e=q_e, k_r=k_r),
+        vaf_identification_drop=vaf_shift,
+        vaf_validation_drop=vaf_shift,
+        per_trial=per_trial,
+        unseen=unseen,
+        at_bound=at_bound,
+        snr=snr,
     )
-    if snr is not None:
-        res.snr = snr
-    return res
 
 
 def make_snr(params, snr_W, *, unstable_trial3=False):
