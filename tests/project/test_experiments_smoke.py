@@ -355,13 +355,13 @@ def test_recovery_run(recovery_runs):
     assert "--config tiny_fit.toml" in stdout and "overall coverage" in stdout
 
 
-@pytest.mark.slow
-def test_recovery_w_uncertainty(recovery_runs, tmp_path):
+def _run_on_a_copy_of_the_runs(recovery_runs, tmp_path, script, *extra):
+    """``script`` (experiments/recovery/) on a copy of the recovery runs, driver 1, seed 3, ci profile."""
     runs, cfg, _ = recovery_runs
     copy = tmp_path / "runs"
     shutil.copytree(runs, copy)
     proc = run_script(
-        "recovery/w_uncertainty.py",
+        f"recovery/{script}",
         "--runs",
         copy,
         "--drivers",
@@ -372,8 +372,15 @@ def test_recovery_w_uncertainty(recovery_runs, tmp_path):
         "ci",
         "--config",
         cfg,
+        *extra,
         cwd=tmp_path,
     )
+    return copy, proc
+
+
+@pytest.mark.slow
+def test_recovery_w_uncertainty(recovery_runs, tmp_path):
+    copy, proc = _run_on_a_copy_of_the_runs(recovery_runs, tmp_path, "w_uncertainty.py")
     res = json.loads((copy / "w_uncertainty.json").read_text(encoding="utf-8"))["driver_01"]
     assert all(math.isfinite(res[k]) for k in ("W", "W_true", "se", "z", "cost_estimate", "cost_truth"))
     assert "W coverage of +-1.96 se" in proc.stdout
@@ -381,26 +388,8 @@ def test_recovery_w_uncertainty(recovery_runs, tmp_path):
 
 @pytest.mark.slow
 def test_recovery_profile_intervals(recovery_runs, tmp_path):
-    runs, cfg, _ = recovery_runs
-    copy = tmp_path / "runs"
-    shutil.copytree(runs, copy)
-    proc = run_script(
-        "recovery/profile_intervals.py",
-        "--runs",
-        copy,
-        "--drivers",
-        1,
-        "--seed",
-        3,
-        "--profile",
-        "ci",
-        "--config",
-        cfg,
-        "--max-points",
-        1,
-        "--max-nfev",
-        4,
-        cwd=tmp_path,
+    copy, proc = _run_on_a_copy_of_the_runs(
+        recovery_runs, tmp_path, "profile_intervals.py", "--max-points", 1, "--max-nfev", 4
     )
     res = json.loads((copy / "profile_intervals.json").read_text(encoding="utf-8"))["driver_01"]
     for name in ("tau_theta_a", "V_theta_a"):
