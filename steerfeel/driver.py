@@ -151,8 +151,8 @@ def discrete_lyapunov(A, Q, *, method: str = "bilinear", max_iter: int = 64, ref
     max_iter : int, optional
         Largest number of doubling steps (``2^max_iter`` terms; doubling only).
     refine : int, optional
-        Steps of iterative refinement after the bilinear solve of a list of
-        right-hand sides (default 0: scipy's numbers).
+        Steps of iterative refinement after the bilinear solve (bilinear
+        only; default 0: scipy's numbers).
 
     Returns
     -------
