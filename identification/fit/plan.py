@@ -30,12 +30,7 @@ SNR_EVALUATION_COST = 15.0
 SQP_ITERATIONS = 10
 """int: expected SLSQP iterations of one start (fewer than ``sqp_max_iter`` when it converges)."""
 
-_STEP_FREE = {
-    1: len(sf.IDENTIFIED),
-    2: len(sf.IDENTIFIED) - 1,
-    3: 3,
-    4: 6,
-}
+# estimates of the free parameters of the per-trial fits (most are seen in one trial) and the SNR fit
 _PER_TRIAL_FREE = len(sf.IDENTIFIED) - 3
 _SNR_FREE = len(sf.IDENTIFIED) - 3
 
@@ -61,7 +56,7 @@ def _uncertainty(n_free: int) -> float:
     return float(4 * (2 * n_free + 1))
 
 
-def stage_plan(config: FitConfig, *, trials, snr_trials=()) -> tuple:
+def stage_plan(config: FitConfig, *, trials, step_free, snr_trials=()) -> tuple:
     """The stages one driver's fit reports, in order, with their expected costs.
 
     Parameters
@@ -71,6 +66,9 @@ def stage_plan(config: FitConfig, *, trials, snr_trials=()) -> tuple:
         profile intervals, optimiser).
     trials : sequence of int
         The trials fitted.
+    step_free : dict of int to sequence of str
+        The parameters each step identifies
+        (:data:`identification.fit.procedure.STEP_FREE`).
     snr_trials : sequence of int, optional
         The trials of the SNR re-identification (empty: no SNR stage).
 
@@ -87,7 +85,7 @@ def stage_plan(config: FitConfig, *, trials, snr_trials=()) -> tuple:
     stages = [PlannedStage(f"box-jenkins trial {n}", BOX_JENKINS_COST) for n in trials]
     for k in config.steps:
         n_gen = config.optimizer.n_gen if k == 1 else config.later_n_gen
-        stages.append(PlannedStage(f"step{k}", nt * _search(config, n_gen=n_gen, n_free=_STEP_FREE[k])))
+        stages.append(PlannedStage(f"step{k}", nt * _search(config, n_gen=n_gen, n_free=len(step_free[k]))))
     n_unc = len(sf.IDENTIFIED) - 1
     stages.append(PlannedStage("uncertainty", nt * _uncertainty(n_unc)))
     for name in config.profile_intervals:

@@ -771,7 +771,7 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
     ctx = FitContext(config=config, seed=seed, engine=engine, progress=progress, checkpoint=ckpt, driver=driver)
     if progress:
         snr_planned = tuple(n for n in exp.snr_trials if n in records)
-        plan = stage_plan(config, trials=config.trials, snr_trials=snr_planned)
+        plan = stage_plan(config, trials=config.trials, step_free=STEP_FREE, snr_trials=snr_planned)
         ctx.report("driver", "start", plan=[[st.name, st.weight] for st in plan])
     record_stds = {n: exp.record_stds(rec) for n, rec in records.items()}
     exp_info = {**exp.header(), "record_stds": {str(n): v for n, v in record_stds.items() if v}}

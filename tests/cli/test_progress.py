@@ -9,6 +9,7 @@ import pytest
 
 from identification.fit.config import PROFILES
 from identification.fit.plan import stage_plan
+from identification.fit.procedure import STEP_FREE
 from steerfeel.cli.progress import CountProgress, FitProgress, StatusLine, counted_map, format_duration
 
 
@@ -186,7 +187,7 @@ def test_fit_progress_without_stage_lines_shows_only_the_drivers():
 
 def test_the_plan_names_every_stage_of_the_paper_profile():
     cfg = PROFILES["paper"].replace(profile_intervals=("c_a",))
-    names = [st.name for st in stage_plan(cfg, trials=(1, 2, 3), snr_trials=(2, 3))]
+    names = [st.name for st in stage_plan(cfg, trials=(1, 2, 3), step_free=STEP_FREE, snr_trials=(2, 3))]
     assert names == [
         "box-jenkins trial 1",
         "box-jenkins trial 2",
@@ -205,8 +206,10 @@ def test_the_plan_names_every_stage_of_the_paper_profile():
         "trial3_uncertainty",
         "snr",
     ]
-    no_snr = [st.name for st in stage_plan(cfg.replace(snr=False), trials=(1, 2, 3), snr_trials=(2, 3))]
+    no_snr = [
+        st.name for st in stage_plan(cfg.replace(snr=False), trials=(1, 2, 3), step_free=STEP_FREE, snr_trials=(2, 3))
+    ]
     assert "snr" not in no_snr
-    weights = {st.name: st.weight for st in stage_plan(cfg, trials=(1, 2, 3), snr_trials=(2, 3))}
+    weights = {st.name: st.weight for st in stage_plan(cfg, trials=(1, 2, 3), step_free=STEP_FREE, snr_trials=(2, 3))}
     # step 1 (100 x 21 GA evaluations of 11 parameters) costs more than step 3 (8 generations, 3 parameters)
     assert weights["step1"] > weights["step2"] > weights["step3"] > 0
