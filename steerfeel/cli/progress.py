@@ -212,7 +212,6 @@ class _Driver:
 
     def __init__(self, plan):
         self.plan = dict(plan) if plan else {}
-        self.total = float(sum(self.plan.values()))
         self.done = 0.0
         self.stage = None
         self.part = ""
@@ -221,8 +220,21 @@ class _Driver:
         self.finished = False
         self.credited = set()
 
+    @property
+    def total(self):
+        return float(sum(self.plan.values()))
+
     def weight(self, stage):
         return float(self.plan.get(stage, 0.0))
+
+    def credit(self, stage):
+        """Count ``stage`` as done (once); its weight, 0 if it was counted before."""
+        if stage in self.credited:
+            return 0.0
+        self.credited.add(stage)
+        w = self.weight(stage)
+        self.done += w
+        return w
 
 
 class FitProgress:
@@ -281,9 +293,7 @@ class FitProgress:
     def _close_stage(self, d, now):
         if d.stage is None:
             return
-        w = d.weight(d.stage) if d.stage not in d.credited else 0.0
-        d.done += w
-        d.credited.add(d.stage)
+        w = d.credit(d.stage)
         if d.started is not None and w > 0:
             self._measured_weight += w
             self._measured_time += max(now - d.started, 0.0)
@@ -306,16 +316,15 @@ class FitProgress:
             if event == "start":
                 plan = [(str(s), float(w)) for s, w in ev.get("plan") or ()]
                 if plan:
-                    d.plan, d.total = dict(plan), float(sum(w for _, w in plan))
+                    d.plan = dict(plan)
                     if self._default_plan is None:
                         self._default_plan = plan
                         for other in self._drivers.values():
                             if not other.plan:
-                                other.plan, other.total = dict(plan), d.total
+                                other.plan = dict(plan)
             elif event in ("done", "failed"):
                 self._close_stage(d, now)
                 d.finished = True
-                d.done = d.total
                 if event == "failed":
                     self.out.line(f"{self.indent}{name}: FAILED: {ev.get('message', '')}")
                 else:
@@ -334,9 +343,8 @@ class FitProgress:
             took = now - d.started if d.started is not None and stage == d.stage else None
             if stage == d.stage:
                 self._close_stage(d, now)
-            elif stage not in d.credited:  # a stage loaded from its checkpoint: done, not timed
-                d.done += d.weight(stage)
-                d.credited.add(stage)
+            else:  # a stage loaded from its checkpoint: done, not timed
+                d.credit(stage)
             if self.show_stages:
                 cost = ev.get("fun")
                 cost_text = f", cost {float(cost):.6g}" if _is_number(cost) else ""
@@ -360,8 +368,11 @@ class FitProgress:
                     continue
                 t = d.total if d.plan else default_total
                 total += t
+                if d.finished:  # done or failed: nothing of it is left, whatever it announced
+                    done += t
+                    continue
                 credit = d.done
-                if d.stage is not None and not d.finished:
+                if d.stage is not None:
                     running += 1
                     w = d.weight(d.stage)
                     clock_credit = min(rate * (now - d.started), _RUNNING_CAP * w) if rate else 0.0

@@ -176,6 +176,21 @@ def test_a_stage_reloaded_from_its_checkpoint_counts_as_done_without_timing():
     assert fit.estimate() == (1.0, 0.0)
 
 
+def test_a_driver_that_fails_before_announcing_its_stages_leaves_nothing_to_do():
+    # the first driver fails on its data before any plan is known; the second announces the plan
+    clock, stream = Clock(), io.StringIO()
+    fit = FitProgress(stream, clock=clock, interval=0.0)
+    fit({"driver": "", "stage": "cohort", "event": "start", "todo": ["d1", "d2"], "resumed": []})
+    fit({"driver": "d1", "stage": "driver", "event": "failed", "message": "DataError: no trial 2"})
+    fit({"driver": "d2", "stage": "driver", "event": "start", "plan": [["a", 100.0]]})
+    assert fit.estimate()[0] == 0.5
+    fit({"driver": "d2", "stage": "a", "event": "start"})
+    clock.t += 5.0
+    fit({"driver": "d2", "stage": "a", "event": "done"})
+    fit({"driver": "d2", "stage": "driver", "event": "done"})
+    assert fit.estimate() == (1.0, 0.0)
+
+
 def test_fit_progress_without_stage_lines_shows_only_the_drivers():
     clock, stream = Clock(), io.StringIO()
     fit = FitProgress(stream, clock=clock, show_stages=False, indent="  ", interval=1e9)
