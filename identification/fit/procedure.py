@@ -769,9 +769,10 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
         identification_window(rec)
     ckpt = Checkpoint(checkpoint, fingerprint(records, config, seed))
     ctx = FitContext(config=config, seed=seed, engine=engine, progress=progress, checkpoint=ckpt, driver=driver)
+    # the trials of the SNR re-identification (paper section 5: trials 2 and 3), step 8
+    snr_trials = tuple(n for n in exp.snr_trials if n in records)
     if progress:
-        snr_planned = tuple(n for n in exp.snr_trials if n in records)
-        plan = stage_plan(config, trials=config.trials, step_free=STEP_FREE, snr_trials=snr_planned)
+        plan = stage_plan(config, trials=config.trials, step_free=STEP_FREE, snr_trials=snr_trials)
         ctx.report("driver", "start", plan=[[st.name, st.weight] for st in plan])
     record_stds = {n: exp.record_stds(rec) for n, rec in records.items()}
     exp_info = {**exp.header(), "record_stds": {str(n): v for n, v in record_stds.items() if v}}
@@ -881,7 +882,6 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
             )
 
     # 8. SNR re-identification from the experiment's SNR trials (paper section 5: trials 2 and 3)
-    snr_trials = tuple(n for n in exp.snr_trials if n in records)
     if config.snr and not snr_trials:
         result.flags["snr"] = (
             f"SNR re-identification skipped: experiment {exp.name!r} declares no SNR trials among "
