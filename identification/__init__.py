@@ -19,7 +19,7 @@ from identification.fit.config import PROFILES, FitConfig, load_config, profile
 from identification.fit.procedure import IdentificationResult, identify
 from identification.fit.runner import fit_cohort
 from identification.fit.snr import SNRPredictionError, SNRResult, identify_snr, snr_bounds, snr_fixed_point, snr_limits
-from identification.fit.uncertainty import ProfileInterval, profile_interval
+from identification.fit.uncertainty import Polish, ProfileInterval, criterion_thresholds, polish, profile_interval
 from identification.metrics import model_efficiency, vaf
 from identification.studies.frequency import (
     ParameterCovariance,
@@ -57,6 +57,9 @@ __all__ = [
     "identify_snr",
     "load_config",
     "profile",
+    "Polish",
+    "polish",
+    "criterion_thresholds",
     "ProfileInterval",
     "profile_interval",
     "snr_bounds",

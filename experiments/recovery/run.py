@@ -71,7 +71,45 @@ def fit_driver(driver, truth, *, cfg, seed, engine):
         se, crb = res.se.get(name, math.nan), res.crb.get(name, math.nan)
         z = (e - t) / se if se and np.isfinite(se) else math.nan
         rows.append([driver, name, t, e, se, crb, z, name in res.flags.get("unseen", ()), dt])
-    return {"rows": rows, "vaf_rows": vaf_rows, "seconds": dt}
+    profiles = {name: {k: v for k, v in iv.items() if k != "points"} for name, iv in res.profile_intervals.items()}
+    return {
+        "rows": rows,
+        "vaf_rows": vaf_rows,
+        "seconds": dt,
+        "profile_intervals": profiles,
+        "polish": res.polish,
+        "flags": {k: res.flags[k] for k in ("unseen", "at_bound", "polish") if k in res.flags},
+        "commit": _commit(),
+    }
+
+
+def _commit():
+    """The git commit of this checkout, ``+dirty`` where its code has uncommitted changes ("" outside git)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True)
+        dirty = subprocess.run(  # the code of the fit and of this script, not the run's own output files
+            [
+                "git",
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                "steerfeel",
+                "identification",
+                "experiments",
+            ],
+            cwd=here.parents[1],
+            capture_output=True,
+            text=True,
+        )
+    except OSError:
+        return ""
+    if head.returncode != 0:
+        return ""
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def _recovered(row):

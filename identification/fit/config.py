@@ -91,6 +91,13 @@ class FitConfig:
         "V_theta_a")`` is the pair docs/validation.md finds undercovered.
         About a minute per parameter and driver on 300 s trials; off by
         default.
+    polish_max_nfev : int
+        Budget of the final polish (:func:`identification.fit.uncertainty.polish`):
+        after the steps, every parameter but W is re-minimised by
+        trust-region least squares, at most this many residual evaluations
+        (plus one Jacobian per iteration), so the reported set is the
+        criterion's minimum; 0 turns the polish off (the paper's procedure
+        ends at step 4).
     """
 
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
@@ -108,6 +115,7 @@ class FitConfig:
     sensitivity_step: float = 1e-4
     snr: bool = True
     profile_intervals: tuple = ()
+    polish_max_nfev: int = 50
 
     def __post_init__(self):
         # a typed schema: bools are bools, whole numbers are whole numbers, every range is checked
@@ -117,6 +125,7 @@ class FitConfig:
             if not isinstance(getattr(self, name), bool):
                 raise sf.ParameterError(f"{name}: expected true or false, got {getattr(self, name)!r}")
         object.__setattr__(self, "later_n_gen", _whole(self.later_n_gen, "later_n_gen", low=0))
+        object.__setattr__(self, "polish_max_nfev", _whole(self.polish_max_nfev, "polish_max_nfev", low=0))
         if isinstance(self.profile_intervals, str) or not _is_list(self.profile_intervals):
             raise sf.ParameterError(
                 f"profile_intervals: expected a list of parameter names, got {self.profile_intervals!r}"
@@ -267,6 +276,7 @@ PROFILES = {
         later_n_gen=1,
         bj_delay_range=(0, 30),
         snr=False,
+        polish_max_nfev=10,
     ),
 }
 """dict of str to FitConfig: named profiles.
@@ -277,7 +287,7 @@ PROFILES = {
 ``quick``
     For the demo: 30 individuals, 5 generations (2 later), SQP (30 iterations) from the best one.
 ``ci``
-    For tests: 16 individuals, 2 generations, one short SQP.
+    For tests: 16 individuals, 2 generations, one short SQP, a short polish.
 """
 
 

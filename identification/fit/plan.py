@@ -21,7 +21,14 @@ from dataclasses import dataclass
 import steerfeel as sf
 from identification.fit.config import FitConfig
 
-__all__ = ["PlannedStage", "stage_plan", "SNR_EVALUATION_COST", "BOX_JENKINS_COST", "SQP_ITERATIONS"]
+__all__ = [
+    "PlannedStage",
+    "stage_plan",
+    "SNR_EVALUATION_COST",
+    "BOX_JENKINS_COST",
+    "SQP_ITERATIONS",
+    "POLISH_ITERATIONS",
+]
 
 BOX_JENKINS_COST = 250.0
 """float: one trial's Box-Jenkins fit, in trial evaluations (about 3 s at about 10 ms each, docs/performance.md)."""
@@ -29,6 +36,8 @@ SNR_EVALUATION_COST = 15.0
 """float: one SNR objective evaluation per trial, in plain trial evaluations (its fixed point builds 5-7 models)."""
 SQP_ITERATIONS = 10
 """int: expected SLSQP iterations of one start (fewer than ``sqp_max_iter`` when it converges)."""
+POLISH_ITERATIONS = 10
+"""int: expected least-squares iterations of a polish (fewer than ``polish_max_nfev`` when it converges)."""
 
 # estimates of the free parameters of the per-trial fits (most are seen in one trial) and the SNR fit
 _PER_TRIAL_FREE = len(sf.IDENTIFIED) - 3
@@ -49,6 +58,11 @@ def _search(config: FitConfig, *, n_gen: int, n_free: int) -> float:
     ga = opt.pop_size * (n_gen + 1)
     sqp = opt.n_refine * min(opt.sqp_max_iter, SQP_ITERATIONS) * (2 * n_free + 1)
     return float(ga + sqp)
+
+
+def _polish(config: FitConfig, *, n_free: int) -> float:
+    """Objective evaluations of one polish: per iteration a residual vector and a forward-difference Jacobian."""
+    return float(min(config.polish_max_nfev, POLISH_ITERATIONS) * (n_free + 1))
 
 
 def _uncertainty(n_free: int) -> float:
@@ -76,9 +90,11 @@ def stage_plan(config: FitConfig, *, trials, step_free, snr_trials=()) -> tuple:
     -------
     tuple of PlannedStage
         Names as in the fit's progress events (``"box-jenkins trial 1"``,
-        ``"step1"`` ... ``"step4"``, ``"uncertainty"``, ``"profile_c_a"``,
-        ``"trial1_fit"``, ``"trial1_uncertainty"``, ``"snr"``), weights in
-        trial evaluations.
+        ``"step1"`` ... ``"step4"``, ``"polish"``, ``"uncertainty"``,
+        ``"profile_c_a"``, ``"trial1_fit"``, ``"trial1_polish"``,
+        ``"trial1_uncertainty"``, ``"snr"``), weights in trial evaluations.
+        A second polish, where a profile interval meets a lower point, is
+        not planned.
     """
     trials = tuple(int(n) for n in trials)
     nt = len(trials)
@@ -87,6 +103,8 @@ def stage_plan(config: FitConfig, *, trials, step_free, snr_trials=()) -> tuple:
         n_gen = config.optimizer.n_gen if k == 1 else config.later_n_gen
         stages.append(PlannedStage(f"step{k}", nt * _search(config, n_gen=n_gen, n_free=len(step_free[k]))))
     n_unc = len(sf.IDENTIFIED) - 1
+    if config.polish_max_nfev > 0:
+        stages.append(PlannedStage("polish", nt * _polish(config, n_free=n_unc)))
     stages.append(PlannedStage("uncertainty", nt * _uncertainty(n_unc)))
     for name in config.profile_intervals:
         # about 10 profile points, each a short SQP search of the other parameters
@@ -96,6 +114,8 @@ def stage_plan(config: FitConfig, *, trials, step_free, snr_trials=()) -> tuple:
             stages.append(
                 PlannedStage(f"trial{n}_fit", _search(config, n_gen=config.later_n_gen, n_free=_PER_TRIAL_FREE))
             )
+            if config.polish_max_nfev > 0:
+                stages.append(PlannedStage(f"trial{n}_polish", _polish(config, n_free=_PER_TRIAL_FREE)))
             stages.append(PlannedStage(f"trial{n}_uncertainty", _uncertainty(_PER_TRIAL_FREE)))
     snr_trials = tuple(int(n) for n in snr_trials)
     if config.snr and snr_trials:

@@ -12,13 +12,18 @@
    fixed at step 2;
 4. step 4: ``W``, ``t_s`` from step 2, ``c_a``, ``I_arm``, ``k_r`` from
    step 3, the remaining six identified;
-5. the uncertainty of the single set (sandwich standard errors, Cramér-Rao
-   bounds, correlations, flags for unseen parameters and parameters at a
-   bound; W's standard error from its noise equation);
+5. a polish: every parameter but W re-minimised by least squares from the
+   step-4 optimum (:func:`~identification.fit.uncertainty.polish`), so
+   the reported set is the criterion's minimum; then the uncertainty of the
+   single set (sandwich standard errors, Cramér-Rao bounds, correlations,
+   flags for unseen parameters and parameters at a bound; W's standard
+   error from its noise equation) and the configured profile intervals; a
+   profile meeting a lower point moves the estimate there and this stage
+   runs again (at most twice);
 6. per-trial sets: from the single set, W from that trial's noise equation,
-   ``I_arm`` and ``t_s`` fixed, the rest identified except parameters the
-   trial cannot see (Cramér-Rao bound above magnitude), which keep their
-   single-set values and are flagged;
+   ``I_arm`` and ``t_s`` fixed, the rest identified (GA, SQP, polish)
+   except parameters the trial cannot see (Cramér-Rao bound above
+   magnitude), which keep their single-set values and are flagged;
 7. validation: VAF (eq. 4) and model efficiency on the identification and
    validation windows for every set and trial, beside the Box-Jenkins VAF.
 
@@ -53,7 +58,7 @@ from identification.fit.config import FitConfig
 from identification.fit.noise import propagate_W_uncertainty, scale_process_noise
 from identification.fit.objective import PredictionError, TrialTarget, identification_window, trial_for_record
 from identification.fit.plan import stage_plan
-from identification.fit.uncertainty import assess_uncertainty, profile_interval
+from identification.fit.uncertainty import PROFILE_RTOL, assess_uncertainty, polish, profile_interval
 from identification.fit.validation import validation_table
 from steerfeel.files import atomic_write_json, atomic_write_text, json_default
 from steerfeel.threads import DEFAULT_BLAS_THREADS, blas_limits
@@ -81,6 +86,8 @@ STEP_FREE = {
 """dict of int to tuple: the parameters identified in each step (paper Table 2)."""
 
 PER_TRIAL_FIXED = ("I_arm", "t_s", "W")
+MAX_REPOLISH = 2
+"""int: polishes of the single set after the first, where a profile interval meets a lower point."""
 
 
 def excited_inputs(record) -> tuple:
@@ -183,7 +190,8 @@ class IdentificationResult:
     ----------
     driver : str
     params : steerfeel.DriverParams
-        The single parameter set (step 4), feeds straight into ``simulate``.
+        The single parameter set (step 4, polished), feeds straight into
+        ``simulate``.
     se : dict
         Standard error per identified parameter [its unit] (nan where not
         estimated).
@@ -204,6 +212,11 @@ class IdentificationResult:
     steps : list of dict
         Per step: free parameters, optimum, cost, evaluations, GA logbook,
         SQP summaries.
+    polish : list of dict
+        :meth:`identification.fit.uncertainty.Polish.to_dict` of each polish
+        of the single set (one, or more where a profile interval met a lower
+        point; ``{"error": ...}`` where not computable); empty when
+        ``config.polish_max_nfev`` is 0.
     per_trial : dict
         ``trial -> {params, se, vaf, flags}``.
     config : dict
@@ -240,6 +253,7 @@ class IdentificationResult:
     snr: dict = field(default_factory=dict)
     profile_intervals: dict = field(default_factory=dict)
     experiment: dict = field(default_factory=dict)
+    polish: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict (``params`` as a dict of every field)."""
@@ -260,6 +274,7 @@ class IdentificationResult:
                 "snr",
                 "profile_intervals",
                 "experiment",
+                "polish",
             )
         }
         out["params"] = self.params.as_dict()
@@ -289,6 +304,7 @@ class IdentificationResult:
             snr=d.get("snr", {}),
             profile_intervals=d.get("profile_intervals", {}),
             experiment=d.get("experiment", {}),
+            polish=d.get("polish", []),
         )
 
     def rebuild_experiment(self):
@@ -493,6 +509,59 @@ def _run_step(ctx: FitContext, stage, *, free, base, targets, seed_key, initial,
         "ga_best": fit.ga_best,
     }
     return base.replace(**fit.x), summary
+
+
+def _polish(ctx: FitContext, stage, *, targets, params, free):
+    """``params`` polished over ``free`` (checkpointed): ``(params, summary)``.
+
+    The summary is :meth:`Polish.to_dict`, or ``{"error": ...}`` where the
+    criterion is not finite at ``params`` (then ``params`` is returned as
+    it is).
+    """
+    ckpt, config = ctx.checkpoint, ctx.config
+    saved = ckpt.load(stage)
+    if saved is None:
+        ctx.report(stage, "start", free=list(free))
+        objective, problem = local_problem(targets, params, free, config)
+        try:
+            saved = polish(
+                objective, problem, {n: getattr(params, n) for n in free}, max_nfev=config.polish_max_nfev
+            ).to_dict()
+        except ArithmeticError as exc:
+            saved = {"error": f"polish not done: {exc}"}
+        ckpt.save(stage, saved)
+        ctx.report(stage, "done", fun=saved.get("fun", float("nan")))
+    if "error" in saved or not saved["fun"] < saved["fun_start"]:
+        return params, saved
+    return params.replace(**saved["values"]), saved
+
+
+def _polish_message(rounds, *, last_step) -> str:
+    """One line on what the polish of the single set changed (``last_step``: the step it started from)."""
+    done = [r for r in rounds if "error" not in r]
+    if not done:
+        return rounds[-1]["error"] if rounds else ""
+    first, last = done[0], done[-1]
+    start, end = first["start"], last["values"]
+    rel = {n: abs(end[n] - start[n]) / max(abs(start[n]), 1e-300) for n in start}
+    big = sorted(rel, key=rel.get, reverse=True)[:3]
+    moves = ", ".join(f"{n} {start[n]:.4g} -> {end[n]:.4g}" for n in big if rel[n] > 1e-3)
+    again = f" in {len(done)} polishes (a profile interval met a lower point)" if len(done) > 1 else ""
+    return (
+        f"the step-{last_step} optimum was polished{again}: criterion {first['fun_start']:.6g} -> {last['fun']:.6g}"
+        + (f"; largest moves: {moves}" if moves else "; no parameter moved by more than 0.1 %")
+    )
+
+
+def _lower_profile_point(profiles):
+    """The optimum of the profile interval whose minimum lies clearly below the estimate, or None."""
+    best = None
+    for iv in profiles.values():
+        if "error" in iv or not iv.get("optimum"):
+            continue
+        if iv["drop"] > PROFILE_RTOL * iv["threshold"] and (best is None or iv["drop"] > best["drop"]):
+            best = iv
+    return None if best is None else best["optimum"]
 
 
 def _scale_W(ctx: FitContext, stage, *, targets, params):
@@ -836,14 +905,28 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
             )
             steps.append(summ)
 
-    # uncertainty of the single set: every parameter but W jointly; W from its noise equation
+    # the polish, then the uncertainty of the single set: every parameter but W jointly; W from its noise
+    # equation; a profile interval that meets a lower point moves the estimate there (polished again)
     free = tuple(n for n in sf.IDENTIFIED if n != "W")
-    unc = _uncertainty(ctx, "uncertainty", targets=all_targets, params=final, free=free)
-    w_unc = _W_uncertainty(ctx, "uncertainty_W", targets=all_targets, params=final, scaling=scaling, unc=unc)
-    profiles = {
-        name: _profile_interval(ctx, f"profile_{name}", targets=all_targets, params=final, free=free, name=name)
-        for name in config.profile_intervals
-    }
+    polishes = []
+    for round_ in range(1 + MAX_REPOLISH):
+        tag = "" if round_ == 0 else f"_{round_ + 1}"
+        if config.polish_max_nfev > 0:
+            final, pol = _polish(ctx, f"polish{tag}", targets=all_targets, params=final, free=free)
+            polishes.append(pol)
+        unc = _uncertainty(ctx, f"uncertainty{tag}", targets=all_targets, params=final, free=free)
+        w_unc = _W_uncertainty(ctx, f"uncertainty_W{tag}", targets=all_targets, params=final, scaling=scaling, unc=unc)
+        profiles = {
+            name: _profile_interval(
+                ctx, f"profile_{name}{tag}", targets=all_targets, params=final, free=free, name=name
+            )
+            for name in config.profile_intervals
+        }
+        lower = _lower_profile_point(profiles) if config.polish_max_nfev > 0 else None
+        if lower is None:
+            break
+        if round_ < MAX_REPOLISH:
+            final = final.replace(**lower)
     se = dict(unc["se"])
     se["W"] = w_unc["se"]
     crb = dict(unc["crb"])
@@ -856,6 +939,13 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
         "uncertainty": unc["message"],
         "correlated": _correlated_pairs(unc["correlation"], profiled=config.profile_intervals),
     }
+    if polishes:
+        flags["polish"] = _polish_message(polishes, last_step=config.steps[-1])
+    if lower is not None:
+        flags["polish"] += (
+            f"; a profile interval still meets a lower point after {1 + MAX_REPOLISH} polishes: "
+            f"the estimate is not the criterion's minimum"
+        )
 
     result = IdentificationResult(
         driver=driver,
@@ -872,6 +962,7 @@ def _identify(records, *, experiment, config, seed, engine, progress, checkpoint
         versions=software_versions(),
         profile_intervals=profiles,
         experiment=exp_info,
+        polish=polishes,
     )
 
     # 6. per-trial sets
@@ -948,6 +1039,10 @@ def _per_trial(ctx: FitContext, n, *, target, record, single, bj_summ):
         initial=start.identified(),
         n_gen=config.later_n_gen,
     )
+    fun, pol = summ["fun"], None
+    if config.polish_max_nfev > 0 and free:
+        params, pol = _polish(ctx, f"{stage}_polish", targets=[target], params=params, free=free)
+        fun = pol.get("fun", fun)
     unc = _uncertainty(ctx, f"{stage}_uncertainty", targets=[target], params=params, free=free)
     se = {x: float("nan") for x in sf.IDENTIFIED}
     se.update(unc["se"])
@@ -966,6 +1061,7 @@ def _per_trial(ctx: FitContext, n, *, target, record, single, bj_summ):
         "crb": {**saved["crb"], **unc["crb"]},
         "flags": flags,
         "vaf": validation_table(params, {n: record}, bj_summ)[n],
-        "fun": summ["fun"],
+        "fun": fun,
         "n_evaluations": summ["n_evaluations"],
+        **({"polish": pol} if pol is not None else {}),
     }

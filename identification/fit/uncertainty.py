@@ -39,6 +39,10 @@ __all__ = [
     "prediction_sensitivities",
     "sandwich_covariance",
     "fisher_information",
+    "Polish",
+    "polish",
+    "PROFILE_RTOL",
+    "criterion_thresholds",
     "ProfileInterval",
     "profile_interval",
     "Uncertainty",
@@ -320,6 +324,14 @@ class ProfileInterval:
         lower minimum met.
     n_evaluations : int
         Criterion evaluations spent (residual vectors).
+    optimum : dict
+        Physical values of every free parameter at the criterion's minimum
+        the interval refers to (``estimate`` is this point's value of
+        ``name``).
+    drop : float
+        The criterion at the given values minus its value at ``optimum``
+        (``>= 0``; well above ``rtol * threshold``: the given values were not
+        the minimum, see :func:`polish`).
     """
 
     name: str
@@ -338,6 +350,8 @@ class ProfileInterval:
     points: tuple
     converged: bool
     n_evaluations: int
+    optimum: dict = dataclasses.field(default_factory=dict)
+    drop: float = 0.0
 
     def to_dict(self) -> dict:
         """JSON-ready form."""
@@ -410,6 +424,144 @@ def _minimise(resid, z_full, free, lo, hi, *, max_nfev):
     return float(r @ r), z_full
 
 
+@dataclass(frozen=True)
+class Polish:
+    """The end of a least-squares polish of the criterion (see :func:`polish`).
+
+    Attributes
+    ----------
+    names : tuple of str
+        The parameters polished.
+    start, values : dict
+        Physical values before and after [each parameter's unit];
+        ``values`` is ``start`` where the polish found no lower point.
+    fun_start, fun : float
+        The criterion (sum of squared weighted residuals) at ``start`` and
+        at ``values``.
+    n_evaluations : int
+        Criterion evaluations spent (residual vectors, Jacobians included).
+    """
+
+    names: tuple
+    start: dict
+    values: dict
+    fun_start: float
+    fun: float
+    n_evaluations: int
+
+    @property
+    def moved(self) -> bool:
+        """Whether the polish found a lower point than ``start``."""
+        return self.fun < self.fun_start
+
+    def to_dict(self) -> dict:
+        """JSON-ready form."""
+        return {**dataclasses.asdict(self), "names": list(self.names)}
+
+    @classmethod
+    def from_dict(cls, d) -> Polish:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            names=tuple(d["names"]),
+            start=dict(d["start"]),
+            values=dict(d["values"]),
+            fun_start=float(d["fun_start"]),
+            fun=float(d["fun"]),
+            n_evaluations=int(d["n_evaluations"]),
+        )
+
+
+def polish(objective, problem, values, *, max_nfev=50) -> Polish:
+    """Re-minimise the criterion over every free parameter by trust-region least squares.
+
+    The genetic algorithm and SQP stop at their own tolerances, and the
+    four steps of the paper's procedure hold some parameters fixed at
+    earlier steps' values, so their end point need not be the criterion's
+    minimum over the reported set: along a flat, correlated ridge (the
+    ``tau_theta_a``/``V_theta_a`` pair, docs/validation.md) it can lie
+    well above it.  The polish starts there and runs scipy's bounded
+    trust-region reflective least squares on the weighted residual vector
+    (forward-difference Jacobian, search coordinates), so the point whose
+    standard errors and profile intervals are reported is a minimum.
+
+    Parameters
+    ----------
+    objective : PredictionError
+    problem : Problem
+        Free parameters, bounds and transforms.
+    values : dict
+        Physical values of the free parameters to start from.
+    max_nfev : int
+        Residual evaluations of the least-squares solver at most (about
+        one per iteration; each Jacobian costs one more per parameter).
+
+    Returns
+    -------
+    Polish
+
+    Raises
+    ------
+    ArithmeticError
+        If the criterion is not finite at ``values`` (unstable closed loop).
+    """
+    start = {n: float(values[n]) for n in problem.names}
+    z0 = np.asarray(problem.to_search(start), float)
+    res = objective.residuals(problem.from_search(z0))
+    r0 = None if res is None else np.concatenate(res)
+    if r0 is None or not np.all(np.isfinite(r0)):
+        raise ArithmeticError("the criterion is not finite at the start of the polish (unstable closed loop)")
+    s0 = float(r0 @ r0)
+    resid = _Residuals(objective, problem, 10.0 * np.abs(r0) + 10.0 * np.sqrt(np.mean(r0**2)))
+    lo, hi = (np.asarray(b, float) for b in problem.search_bounds)
+    s, z = _minimise(resid, z0, np.ones(len(z0), bool), lo, hi, max_nfev=max_nfev)
+    if s < s0:
+        out = {n: float(v) for n, v in problem.from_search(z).items()}
+    else:
+        s, out = s0, dict(start)
+    return Polish(
+        names=tuple(problem.names),
+        start=start,
+        values=out,
+        fun_start=s0,
+        fun=float(s),
+        n_evaluations=resid.n_evaluations + 1,
+    )
+
+
+PROFILE_RTOL = 0.05
+"""float: tolerance of profile intervals, relative to their threshold: an interval end is located within
+it, and a point lower than the estimate by more than it is a lower minimum (:func:`profile_interval`)."""
+
+
+def _adjustment(cov_z, jtj_inv, j) -> float:
+    """Ratio of the sandwich variance to the white-residual variance of search coordinate ``j``."""
+    return float(cov_z[j, j] / jtj_inv[j, j]) if jtj_inv[j, j] > 0 else float("nan")
+
+
+def criterion_thresholds(objective, problem, values, *, level=0.95, step=1e-4, max_lag=200, engine=None) -> dict:
+    """The rise of the criterion that ends each free parameter's profile interval.
+
+    ``chi2_1(level)`` times the ratio of the parameter's sandwich variance
+    to its white-residual variance, as in :func:`profile_interval`; nan for
+    a parameter with zero sensitivity.  ``PROFILE_RTOL`` times it is the
+    drop of the criterion that counts as a lower minimum.
+
+    Parameters
+    ----------
+    objective, problem, values, level, step, max_lag, engine : see :func:`profile_interval`.
+
+    Returns
+    -------
+    dict of str to float
+        ``name -> threshold`` [criterion units].
+    """
+    import scipy.stats
+
+    _, cov_z, jtj_inv, _ = _search_covariances(objective, problem, values, step=step, max_lag=max_lag, engine=engine)
+    k = float(scipy.stats.chi2.ppf(level, 1))
+    return {n: k * _adjustment(cov_z, jtj_inv, j) for j, n in enumerate(problem.names)}
+
+
 def profile_interval(
     objective,
     problem,
@@ -419,7 +571,7 @@ def profile_interval(
     level=0.95,
     step=1e-4,
     max_lag=200,
-    rtol=0.05,
+    rtol=PROFILE_RTOL,
     max_points=12,
     max_nfev=100,
     max_rebase=2,
@@ -491,7 +643,7 @@ def profile_interval(
         objective, problem, values, step=step, max_lag=max_lag, engine=engine
     )
     k = float(scipy.stats.chi2.ppf(level, 1))
-    adjustment = float(cov_z[j, j] / jtj_inv[j, j]) if jtj_inv[j, j] > 0 else float("nan")
+    adjustment = _adjustment(cov_z, jtj_inv, j)
     if not (math.isfinite(adjustment) and adjustment > 0):
         raise ArithmeticError(f"cannot profile '{name}': its sensitivity is zero")
     threshold = k * adjustment
@@ -556,6 +708,7 @@ def profile_interval(
     at = lambda zj: value_of(np.concatenate([z_min[:j], [zj], z_min[j + 1 :]]))  # noqa: E731
     estimate = value_of(z_min)
     min_rise = min(s_ for _, s_, _ in points) - s_min
+    optimum = {n: float(v) for n, v in problem.from_search(z_min).items()}
     converged = located and min_rise >= -rtol * threshold
     se = sd * _dx_dz(problem.transforms[j], values[name])
     return ProfileInterval(
@@ -575,6 +728,8 @@ def profile_interval(
         points=tuple(sorted((v, s_ - s_min) for v, s_, _ in points)),
         converged=converged,
         n_evaluations=resid.n_evaluations,
+        optimum=optimum,
+        drop=float(r0 @ r0 - s_min),
     )
 
 

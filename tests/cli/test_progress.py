@@ -211,16 +211,22 @@ def test_the_plan_names_every_stage_of_the_paper_profile():
         "step2",
         "step3",
         "step4",
+        "polish",
         "uncertainty",
         "profile_c_a",
         "trial1_fit",
+        "trial1_polish",
         "trial1_uncertainty",
         "trial2_fit",
+        "trial2_polish",
         "trial2_uncertainty",
         "trial3_fit",
+        "trial3_polish",
         "trial3_uncertainty",
         "snr",
     ]
+    unpolished = stage_plan(cfg.replace(polish_max_nfev=0), trials=(1, 2, 3), step_free=STEP_FREE)
+    assert not any("polish" in st.name for st in unpolished)
     no_snr = [
         st.name for st in stage_plan(cfg.replace(snr=False), trials=(1, 2, 3), step_free=STEP_FREE, snr_trials=(2, 3))
     ]

@@ -2,7 +2,8 @@
 
 * The paper's experiment reproduces the fit made before experiments existed:
   the reference values below were computed by steerfeel at commit 95c97a1
-  (identify without an experiment; the same script, the same seed).
+  (identify without an experiment; the same script, the same seed), with
+  the final polish added since (issue 15) switched off (``polish_max_nfev=0``).
 * A driver simulated in a non-default experiment (experiments/own_study:
   another car, speed, steering ratio and disturbance design) and fitted in it
   is recovered by the same criteria as the same driver in the paper's
@@ -41,6 +42,27 @@ BEFORE = {
     "tau_theta_a": 0.055087750165825525,
 }
 BEFORE_VAF = {1: 88.21112264376762, 2: 88.5187171682824, 3: 92.18882610067234}
+# the same code (commit a636242) on an AMD EPYC with OpenBLAS's Haswell kernel (numpy 2.4.6): a ci fit is
+# far from converged, so its GA and SQP path turns on the last bits of the BLAS kernels (see
+# test_renovation_fixture.py); the result must equal one of the machines' recordings
+BEFORE_HASWELL = {
+    "c_a": 2.780372510249036,
+    "I_arm": 0.1070878380183319,
+    "k_r": 9.229990412790803,
+    "W": 6.571780477865302,
+    "V_e": 0.06569904130444087,
+    "V_psi": 0.004617602434100979,
+    "V_theta_a": 0.005065569808932945,
+    "q_e": 180.30881381332233,
+    "t_s": 0.5499833763614483,
+    "tau_vi": 0.19227901490608335,
+    "tau_theta_a": 0.05680255077683892,
+}
+BEFORE_HASWELL_VAF = {1: 88.23629849965499, 2: 88.51293882665937, 3: 92.1947399982123}
+RECORDED = {
+    "the recording machine": (BEFORE, BEFORE_VAF),
+    "AMD EPYC, Haswell kernel": (BEFORE_HASWELL, BEFORE_HASWELL_VAF),
+}
 
 
 @pytest.mark.slow
@@ -51,13 +73,18 @@ def test_the_paper_experiment_gives_the_fit_made_before_experiments():
         rec = sf.simulate(truth, sf.trial(n, duration=120.0), seed=7, driver="ref")
         rec.metadata["windows"] = WINDOWS
         recs[n] = rec
-    cfg = profile("ci").replace(per_trial=False, bj_delay_range=(0, 25))
+    cfg = profile("ci").replace(per_trial=False, bj_delay_range=(0, 25), polish_max_nfev=0)
     res = identify(recs, config=cfg, seed=4)
     assert res.experiment["name"] == "niu_cole_2024" and res.experiment["hash"] == sf.EXPERIMENTS["niu_cole_2024"].hash
-    for name, value in BEFORE.items():
-        assert getattr(res.params, name) == pytest.approx(value, rel=1e-9), name
-    for n, value in BEFORE_VAF.items():
-        assert res.vaf[n]["vaf_identification"] == pytest.approx(value, rel=1e-9)
+
+    def matches(params, vaf):
+        return all(getattr(res.params, n) == pytest.approx(v, rel=1e-9) for n, v in params.items()) and all(
+            res.vaf[n]["vaf_identification"] == pytest.approx(v, rel=1e-9) for n, v in vaf.items()
+        )
+
+    assert any(matches(*rec) for rec in RECORDED.values()), (
+        f"c_a {res.params.c_a!r}: no recording matches ({', '.join(RECORDED)})"
+    )
     assert res.config["trials"] == [1, 2, 3] and res.config["cutoff"] == {
         "1": 5.0,
         "2": 3.0,

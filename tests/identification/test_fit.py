@@ -79,7 +79,7 @@ def _stage_starts(events, driver):
 
 def test_progress_events_follow_the_announced_plan(serial_fit):
     # every driver announces its stages (identification.fit.plan) first, then starts them in that order;
-    # with this config (no per-trial sets, no SNR): Box-Jenkins x3, steps 1-4, uncertainty
+    # with this config (no per-trial sets, no SNR): Box-Jenkins x3, steps 1-4, polish, uncertainty
     assert SERIAL_EVENTS[0]["stage"] == "cohort" and SERIAL_EVENTS[0]["todo"] == ["driver_01", "driver_02", "averaged"]
     for d in ("driver_01", "driver_02", "averaged"):
         starts = _stage_starts(SERIAL_EVENTS, d)
@@ -90,7 +90,8 @@ def test_progress_events_follow_the_announced_plan(serial_fit):
         assert (
             starts[1:]
             == names
-            == [f"box-jenkins trial {n}" for n in (1, 2, 3)] + ["step1", "step2", "step3", "step4", "uncertainty"]
+            == [f"box-jenkins trial {n}" for n in (1, 2, 3)]
+            + ["step1", "step2", "step3", "step4", "polish", "uncertainty"]
         )
         progress = [ev for ev in SERIAL_EVENTS if ev.get("driver") == d and ev["event"] == "progress"]
         fractions = [ev["fraction"] for ev in progress if ev["stage"] == "step1"]

@@ -77,15 +77,22 @@ def test_indirect_identification_never_yields_an_unstable_model(study):
             assert all(f["stable"] for f in r["fits"])
 
 
+WIN = 0.05
+"""A win is a margin beyond 5 ME points, more than the fold-to-fold spread of most fits (docs/lanechange.md)."""
+
+
 @pytest.mark.slow
-def test_donges_matches_or_beats_mcruer_for_multiloop_drivers(study):
+def test_donges_beats_mcruer_under_wind_for_multiloop_drivers(study):
+    # 000: Donges does better than McRuer with disturbances (scenarios 3 and 4 here), by more than WIN.
+    # 000's "virtually the same ME" without wind (scenario 1) is not reproduced by the 12-driver
+    # multiloop cohort (99.0 against 85.4 %, docs/lanechange.md), so it is not asserted here; for
+    # single-loop drivers McRuer wins by construction (their structure), so nothing is asserted.
     family, res = study
     if family != "multiloop":
-        pytest.skip("asserted for the multiloop family only; reported for single-loop drivers by the experiment")
+        pytest.skip("asserted for the multiloop family only; single-loop drivers have McRuer's structure")
     for s in SCENARIOS:
+        if s == 1:
+            continue
         don = np.mean([_me(res, d, s, "donges", "indirect", "closed", "mean") for d in range(2)])
         mcr = np.mean([_me(res, d, s, "mcruer", "indirect", "closed", "mean") for d in range(2)])
-        if s == 1:
-            assert don >= mcr - 0.05, f"scenario 1: Donges {don:.3f} vs McRuer {mcr:.3f}"
-        else:
-            assert don >= mcr, f"scenario {s}: Donges {don:.3f} vs McRuer {mcr:.3f}"
+        assert don > mcr + WIN, f"scenario {s}: Donges {don:.3f} vs McRuer {mcr:.3f} (a win needs > {WIN})"

@@ -131,7 +131,8 @@ def test_nonlinear_interval_is_the_likelihood_ratio_interval():
     assert iv.lower == pytest.approx(lo, rel=1e-3) and iv.upper == pytest.approx(hi, rel=1e-3)
     # this case is far from quadratic: the profile interval is visibly asymmetric, the linearised one is not
     assert (iv.upper - iv.estimate) / (iv.estimate - iv.lower) > 1.15
-    assert iv.linear_upper - iv.estimate == pytest.approx(iv.estimate - iv.linear_lower, rel=1e-9)
+    # the linearised interval is symmetric about the given value (iv.estimate is the profile's own minimum)
+    assert iv.linear_upper - est["b"] == pytest.approx(est["b"] - iv.linear_lower, rel=1e-9)
 
 
 def test_side_without_a_crossing_is_open_at_the_bound():

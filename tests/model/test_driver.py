@@ -219,7 +219,7 @@ def test_lqr_gain_equals_control_dlqr(model, rel_err, n, changes):
     A, B, C, _ = (np.asarray(M) for M in control.ssdata(im))
     c_ts = C[list(im.output_labels).index("e_ts")][None, :]
     Bu = B[:, [list(im.input_labels).index("u")]]
-    K, _, _ = control.dlqr(A, Bu, p.q_e * c_ts.T @ c_ts, np.eye(1))
+    K, _, _ = control.dlqr(A, Bu, p.q_e * (c_ts.T @ c_ts), np.eye(1))
     assert m.lqr_gain.shape == K.shape
     assert rel_err(m.lqr_gain, K) < 1e-8
 
@@ -313,7 +313,7 @@ def _independent_recursion(p, tr, inputs):
     ni = Ai.shape[0]
     zrows = [OUTPUTS.index(c) for c in CHANNELS]
     c_ts = Ci[OUTPUTS.index("e_ts")][None, :]
-    K, _, _ = control.dlqr(Ai, Bi[:, [0]], p.q_e * c_ts.T @ c_ts, np.eye(1))
+    K, _, _ = control.dlqr(Ai, Bi[:, [0]], p.q_e * (c_ts.T @ c_ts), np.eye(1))
 
     def split(tau):
         n = math.floor(tau / dt + 1e-9)

@@ -77,7 +77,10 @@ def test_closed_form_equals_control_zoh(kind, Tf, Ts):
     bz, az = coefficients_zinv(Hz)
     assert b.shape == bz.shape and a.shape == az.shape
     scale = np.max(np.abs(b))
-    np.testing.assert_allclose(b, bz, rtol=0, atol=1e-9 * scale)
+    # python-control's numerator comes out of ss2tf as differences of O(1) polynomial coefficients, so
+    # it is exact only to a few eps of the denominator's scale: 64 eps (numpy 2.4.6 differs by 50 eps
+    # where the numerator is 6e-6, fourth order, T_f 2 s, Ts 0.007 s)
+    np.testing.assert_allclose(b, bz, rtol=0, atol=1e-9 * scale + 64 * np.finfo(float).eps * np.max(np.abs(az)))
     np.testing.assert_allclose(a, az, rtol=0, atol=1e-9)
     assert H.dt == Ts
 

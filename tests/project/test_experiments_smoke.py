@@ -52,6 +52,7 @@ SMOKE_TESTED = {
     "niu_cole_2024/run.py",
     "own_study/run.py",
     "recovery/run.py",
+    "recovery/coverage.py",
     "recovery/w_uncertainty.py",
     "recovery/profile_intervals.py",
     "reliability/kill.py",
@@ -238,7 +239,20 @@ def niu_cole(tmp_path_factory):
 @pytest.mark.slow
 def test_niu_cole_2024(niu_cole):
     findings = (niu_cole / "findings.md").read_text(encoding="utf-8")
-    assert "| finding | paper | this run | verdict |" in findings and "--config tiny_fit.toml" in findings
+    header = "| statement of the paper | kind | paper | this run | verdict |"
+    assert header in findings and "--config tiny_fit.toml" in findings
+    rows = [line.strip().strip("|").split(" | ") for line in findings.splitlines() if line.startswith("| ")]
+    rows = [r for r in rows[1:] if not set(r[0]) <= set("-|")]
+    assert rows
+    for statement, kind, _, _, verdict in rows:
+        # every statement says whether it could have failed; every scored comparison states its tolerance
+        assert kind in ("finding", "sanity check", "reported", "cannot be shown"), (statement, kind)
+        if (
+            kind == "sanity check"
+            and verdict.startswith(("holds", "does not hold"))
+            and "points" in statement + verdict
+        ):
+            assert "<=" in verdict, (statement, verdict)
     assert (niu_cole / "fit" / "driver_01" / "result.json").is_file()
     tables = sorted(p.name for p in (niu_cole / "tables").glob("*.csv"))
     assert "parameters.csv" in tables and "vaf.csv" in tables, tables
@@ -353,6 +367,41 @@ def test_recovery_run(recovery_runs):
     assert len(done["rows"]) == 11 and len(done["vaf_rows"]) == 3
     assert all(math.isfinite(r[3]) for r in done["rows"])  # every estimate
     assert "--config tiny_fit.toml" in stdout and "overall coverage" in stdout
+
+
+@pytest.mark.slow
+def test_recovery_coverage_scores_the_smoke_run(recovery_runs, tmp_path):
+    runs, _, _ = recovery_runs
+    out = tmp_path / "coverage.json"
+    proc = run_script("recovery/coverage.py", "--runs", runs, "--drivers", 1, "--json", out, cwd=tmp_path)
+    res = json.loads(out.read_text(encoding="utf-8"))
+    assert res["overall"]["n"] == sum(st["n"] for st in res["per_parameter"].values()) > 0
+    # one driver: fewer than 20 estimates of every parameter, so nothing is scored and the verdict is FAIL
+    assert res["scored"] == [] and res["pass"] is False and "**FAIL**" in proc.stdout
+
+
+def test_recovery_coverage_of_the_committed_seed3_study_is_the_documented_one(tmp_path):
+    # docs/validation.md: "0.872 over 195 as run" (linearised intervals; the JSON files predate the
+    # profile intervals in them); Clopper-Pearson 19 of 20 is 0.7513-0.9987 (standard tables)
+    out = tmp_path / "coverage.json"
+    run_script(
+        "recovery/coverage.py",
+        "--runs",
+        EXPERIMENTS / "recovery" / "runs" / "paper_seed3",
+        "--drivers",
+        20,
+        "--json",
+        out,
+        cwd=tmp_path,
+    )
+    res = json.loads(out.read_text(encoding="utf-8"))
+    assert (res["overall"]["covered"], res["overall"]["n"]) == (170, 195)
+    c_a = res["per_parameter"]["c_a"]
+    assert (c_a["covered"], c_a["n"]) == (19, 20)
+    assert c_a["binomial_95"] == pytest.approx([0.7513, 0.9987], abs=1e-4)
+    # the misses cluster by driver: the design effect of the pooled coverage is well above 1
+    assert res["overall"]["deff"] > 1.5
+    assert res["per_parameter"]["W"]["pass"] is False  # 0.60 as first run: W's se was overconfident
 
 
 def _run_on_a_copy_of_the_runs(recovery_runs, tmp_path, script, *extra):
