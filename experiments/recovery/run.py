@@ -47,7 +47,7 @@ T_S_TOL = 0.1
 """Absolute tolerance on t_s [s]."""
 
 
-def fit_driver(driver, truth, *, cfg, seed, engine):
+def fit_driver(driver, truth, *, cfg, seed, engine, commit=""):
     """Simulate one driver's three trials, identify it, return its rows (JSON-able)."""
     recs = {n: sf.simulate(truth, sf.trial(n), seed=seed, driver=driver) for n in (1, 2, 3)}
     t0 = time.perf_counter()
@@ -79,7 +79,7 @@ def fit_driver(driver, truth, *, cfg, seed, engine):
         "profile_intervals": profiles,
         "polish": res.polish,
         "flags": {k: res.flags[k] for k in ("unseen", "at_bound", "polish") if k in res.flags},
-        "commit": _commit(),
+        "commit": commit,
     }
 
 
@@ -146,6 +146,7 @@ def main(argv=None):
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
     done = {}
+    commit = _commit()  # once: the code that fits every driver of this invocation
     t_start = time.perf_counter()
     with make_engine(workers=args.workers) as engine:
         for driver, truth in zip(pop.drivers, pop.params):
@@ -153,7 +154,7 @@ def main(argv=None):
             if path is not None and path.exists():
                 done[driver] = json.loads(path.read_text())
                 continue
-            done[driver] = fit_driver(driver, truth, cfg=cfg, seed=args.seed, engine=engine)
+            done[driver] = fit_driver(driver, truth, cfg=cfg, seed=args.seed, engine=engine, commit=commit)
             print(f"{driver}: {done[driver]['seconds']:.0f} s", file=sys.stderr, flush=True)
             if path is not None:
                 atomic_write_text(path, json.dumps(done[driver], allow_nan=True))
