@@ -72,27 +72,50 @@ def _vaf(res, n, key):
     return v if v is not None and math.isfinite(v) else math.nan
 
 
+def _snr_vaf(res, trials, key):
+    """Mean VAF of the SNR set over ``trials`` (``key``: "vaf_identification" or "vaf_validation")."""
+    vaf = (res.snr or {}).get("vaf", {}) if "error" not in (res.snr or {}) else {}
+    return _mean([(vaf.get(str(n)) or vaf.get(n) or {}).get(key) for n in trials])
+
+
+def _within(value, tol):
+    """The two-sided verdict of a difference that should be within ``tol`` of 0."""
+    if not math.isfinite(value):
+        return "not computed"
+    return "holds" if abs(value) <= tol else "does not hold"
+
+
 def findings(results, records) -> list:
-    """The paper's findings checked on a fitted synthetic cohort: list of (finding, paper, here, verdict)."""
+    """The paper's statements set against a fitted synthetic cohort: list of (statement, kind, paper, here, verdict).
+
+    ``kind`` is "finding" (it could have come out otherwise on these data),
+    "sanity check" (it holds by construction on records the fitted model
+    itself generated: its verdict tests the code, not the paper),
+    "reported" (a level set by the synthetic noise, set beside the paper's
+    number for the matching set, not scored) or "cannot be shown".  Every
+    scored comparison is two-sided with its tolerance in the verdict.
+    """
     drivers = [d for d in results if d != AVERAGED]
     out = []
     bj = [_vaf(results[d], n, "bj_vaf_identification") for d in drivers for n in TRIALS]
     single = [_vaf(results[d], n, "vaf_identification") for d in drivers for n in TRIALS]
     out.append(
         (
-            "Box-Jenkins VAF, mean over drivers and trials",
-            "90 % (measured data)",
+            "Box-Jenkins VAF (the upper bound), mean over drivers and trials (section 4.3)",
+            "reported",
+            "90 %",
             f"{_mean(bj):.1f} %",
-            "reported (set by the synthetic drivers' noise, not a test)",
+            "set by the synthetic drivers' noise",
         )
     )
     gap = [b - s for b, s in zip(bj, single)]
     out.append(
         (
-            "the parametric model approaches the Box-Jenkins bound (section 4.3)",
-            "single sets close to BJ",
-            f"mean shortfall {_mean(gap):.2f} points, largest {np.nanmax(gap):.2f}",
-            "holds" if _mean(gap) < 2.0 else "does not hold",
+            "the single sets approach the Box-Jenkins bound (section 4.3)",
+            "sanity check",
+            "close to the bound",
+            f"mean shortfall {_mean(gap):+.2f} points, largest {np.nanmax(gap):.2f}",
+            _within(_mean(gap), 2.0) + " (|mean shortfall| <= 2 points)",
         )
     )
     per = [
@@ -109,9 +132,10 @@ def findings(results, records) -> list:
         out.append(
             (
                 "one set fits all three trials almost as well as per-trial sets (section 4.3)",
+                "sanity check",
                 "single close to separate sets",
-                f"per-trial minus single: mean {_mean(diff):.2f} points",
-                "holds" if _mean(diff) < 2.0 else "does not hold",
+                f"per-trial minus single: mean {_mean(diff):+.2f} points",
+                _within(_mean(diff), 2.0) + " (|difference| <= 2 points; one parameter set made every trial)",
             )
         )
     val = [_vaf(results[d], n, "vaf_validation") for d in drivers for n in TRIALS]
@@ -119,9 +143,10 @@ def findings(results, records) -> list:
     out.append(
         (
             "validation VAF similar to identification VAF: not overfitted (section 5)",
+            "sanity check",
             "similar",
             f"validation minus identification: mean {_mean(d_val):+.2f} points",
-            "holds" if abs(_mean(d_val)) < 5.0 else "does not hold",
+            _within(_mean(d_val), 5.0) + " (|difference| <= 5 points; the fitted model made the records)",
         )
     )
     if AVERAGED in results:
@@ -136,6 +161,7 @@ def findings(results, records) -> list:
         out.append(
             (
                 "the averaged driver's parameters lie within the individual drivers' range (section 4.4)",
+                "finding",
                 "all",
                 f"{sum(inside)} of {len(inside)}" + (f"; outside: {', '.join(outside)}" if outside else ""),
                 "holds" if all(inside) else "partly",
@@ -145,18 +171,42 @@ def findings(results, records) -> list:
         out.append(
             (
                 "the averaged driver's W is below the mean of the individual W (section 4.4)",
+                "sanity check",
                 "smaller (noise averaged out)",
                 f"{av.params.W:.3g} N m vs mean {mean_W:.3g} N m",
-                "holds" if av.params.W < mean_W else "does not hold",
+                ("holds" if av.params.W < mean_W else "does not hold")
+                + " (the synthetic drivers' noises are independent, so averaging removes them)",
             )
         )
-        vv = [_vaf(av, n, "vaf_validation") for n in (2, 3)]
+        # the paper's VAFs of the averaged driver (driver 14), each beside the matching set here
+        av_single = _mean([_vaf(av, n, "vaf_identification") for n in TRIALS])
+        av_per = _mean([(av.per_trial.get(n) or {}).get("vaf", {}).get("vaf_identification") for n in TRIALS])
         out.append(
             (
-                "the averaged driver's validation VAF over trials 2 and 3 (section 5)",
+                "the averaged driver, single set: VAF over trials 1-3, identification data (section 4.3)",
+                "reported",
+                "75 %",
+                f"{av_single:.1f} %",
+                "set by the synthetic noise",
+            )
+        )
+        out.append(
+            (
+                "the averaged driver, per-trial sets: VAF over trials 1-3, identification data (section 4.3)",
+                "reported",
+                "84 %",
+                f"{av_per:.1f} %" if math.isfinite(av_per) else "no per-trial sets",
+                "set by the synthetic noise",
+            )
+        )
+        av_snr = _snr_vaf(av, (2, 3), "vaf_validation")
+        out.append(
+            (
+                "the averaged driver, SNR set from trials 2 and 3: validation VAF over trials 2 and 3 (section 5)",
+                "reported",
                 "86.6 %",
-                f"{_mean(vv):.1f} % (single set)",
-                "reported (depends on the synthetic noise)",
+                f"{av_snr:.1f} %" if math.isfinite(av_snr) else "no SNR set",
+                "set by the synthetic noise",
             )
         )
     try:
@@ -166,19 +216,21 @@ def findings(results, records) -> list:
         r = float(np.corrcoef(w, t)[0, 1]) if len(w) > 2 else math.nan
         out.append(
             (
-                "W linear in RMS T_a(exp): signal-dependent process noise (section 4.5, Figure 8)",
-                "clear linear relation, mean SNR 0.47",
+                "W linear in RMS T_a(exp): signal-dependent process noise (section 4.5, Figure 8b)",
+                "cannot be shown",
+                "linear trend, mean SNR 0.47",
                 f"correlation {r:.2f}, mean SNR {sdn.mean_snr:.2f}",
-                "not a test: the synthetic population draws W independently, and RMS T_a contains "
+                "the synthetic population draws W independently, and RMS T_a contains "
                 "the response to W itself, so a correlation here is mechanical",
             )
         )
     except (sf.SteerfeelError, ArithmeticError, ValueError) as exc:
-        out.append(("W against RMS T_a(exp) (section 4.5)", "linear", f"not computed: {exc}", "-"))
+        out.append(("W against RMS T_a(exp) (section 4.5)", "cannot be shown", "linear", f"not computed: {exc}", "-"))
     snr_ok = sum(1 for d in drivers if results[d].snr and "error" not in results[d].snr)
     out.append(
         (
             "SNR re-identification from trials 2 and 3 (section 5)",
+            "finding",
             "all drivers",
             f"{snr_ok} of {len(drivers)} drivers",
             "holds" if snr_ok == len(drivers) else "partly",
@@ -186,26 +238,35 @@ def findings(results, records) -> list:
     )
     out.append(
         (
-            "q_e at its upper bound, and c_a, k_r larger in trial 1 (sections 4.4)",
+            "q_e an order of magnitude larger, c_a and k_r larger in trial 1 (section 4.4)",
+            "cannot be shown",
             "measured drivers",
             "-",
-            "cannot be shown: each synthetic driver has one parameter set for all trials",
+            "each synthetic driver has one parameter set for all trials",
         )
     )
     out.append(
         (
-            "torque feedback lowers RMS e and RMS theta_sw (section 3.4)",
-            "-8 % and -10 %",
+            "torque feedback lowers RMS path error and RMS handwheel angle (section 3.4: 0.401 -> 0.370 m, "
+            "0.457 -> 0.410 rad)",
+            "finding",
+            "-7.7 % and -10.3 %",
             "see experiments/torque_feedback",
-            "not reproduced by the model with unchanged weights (docs/model.md)",
+            "path error not reproduced by the model with unchanged weights (docs/model.md)",
         )
     )
     return out
 
 
 def findings_markdown(rows, *, header) -> str:
-    lines = [header, "", "| finding | paper | this run | verdict |", "|---|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
+    lines = [header, "", "| statement of the paper | kind | paper | this run | verdict |", "|---|---|---|---|---|"]
+    lines += [f"| {a} | {k} | {b} | {c} | {d} |" for a, k, b, c, d in rows]
+    lines += [
+        "",
+        "Kinds: *finding*, could have come out otherwise on these data; *sanity check*, holds by construction "
+        "on records the fitted model itself generated (its verdict tests the code, not the paper); *reported*, "
+        "a level set by the synthetic noise beside the paper's number for the matching set, not scored.",
+    ]
     return "\n".join(lines) + "\n"
 
 
