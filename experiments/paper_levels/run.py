@@ -6,10 +6,11 @@ error and handwheel angle of trial 2 equal the means Niu & Cole (2024,
 section 3.4) measured (0.401 m, 0.457 rad), then predicts trial 3 (trail
 0.03 m) with the same driver and compares the change with the measured
 -7.7 % and -10.3 %.  Exploratory: the same with c_a, k_r, t_s, tau_vi or W
-carrying the calibration instead of q_e.  Writes ``summary.md``,
-``calibration.json`` and ``niu_cole_2024_calibrated.toml`` (the paper's
+carrying the calibration instead of q_e.  Writes ``summary.md`` and
+``calibration.json`` to ``--out``, and, where the declared calibration
+reaches the levels, ``niu_cole_2024_calibrated.toml`` (the paper's
 experiment with the calibrated W_r, a named experiment to simulate or fit
-in) to ``--out``.
+in).
 
 Run::
 
@@ -43,6 +44,9 @@ REACHED = 0.005
 """Relative tolerance on each trial-2 target for the calibration to count as reached."""
 SIZE_TOL = 3.0
 """Two-sided tolerance on the size of the predicted change [percentage points]."""
+POST_HOC_WIDEN = 1000.0
+"""Where the declared calibration is not reached in its bounds: the factor on the upper bound of the
+post-hoc repeat (labelled so; not part of the declared plan)."""
 R_STD_BOUNDS = (1.0, 100.0)
 """Search bounds of W_r [m per sample]."""
 OUTPUTS = ("e", "theta_sw", "T_a", "a_y")
@@ -67,9 +71,25 @@ def levels(params, exp, n):
     return rms_metrics(params, exp.trial(n), method="stationary", outputs=OUTPUTS)
 
 
-def calibrate(exp, name):
-    """(W_r, value of ``name``) meeting the trial-2 targets by least squares on log ratios; a dict of the outcome."""
+def vaf_ceiling(params, exp, n):
+    """Stationary share of theta_sw's variance that the noise-free response explains in trial ``n`` [%].
+
+    The VAF a perfect model could reach on such a record (the expectation of eq. 4 of Niu & Cole 2024 over
+    a long record); beside the paper's Box-Jenkins VAF of 90 %, a plausibility check of a calibration.
+    """
+    model = sf.DriverModel(params, exp.trial(n))
+    det = model.stationary_covariance(outputs=("theta_sw",), component="disturbance").var("theta_sw")
+    tot = model.stationary_covariance(outputs=("theta_sw",), component="total").var("theta_sw")
+    return 100.0 * det / tot
+
+
+def calibrate(exp, name, *, widen=1.0):
+    """(W_r, value of ``name``) meeting the trial-2 targets by least squares on log ratios; a dict of the outcome.
+
+    ``name`` is searched in its default bounds, the upper one multiplied by ``widen``.
+    """
     lo, hi = sf.default_bounds()[name]
+    hi = lo + (hi - lo) * widen
     base = sf.DriverParams()
     target = MEASURED[2]
 
@@ -103,6 +123,7 @@ def calibrate(exp, name):
     except (sf.SteerfeelError, ArithmeticError) as exc:
         return {**out, "reached": False, "error": str(exc).splitlines()[0]}
     miss = {k: t2[k] / target[k] - 1.0 for k in ("e", "theta_sw")}
+    out["vaf_ceiling"] = vaf_ceiling(params, cal, 2)
     out.update(
         trial2=t2,
         trial3=t3,
@@ -111,6 +132,29 @@ def calibrate(exp, name):
         change={k: 100.0 * (t3[k] / t2[k] - 1.0) for k in OUTPUTS},
     )
     return out
+
+
+def beyond_bound(exp, name, *, factors=(0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)):
+    """Along ``name`` up to 100x its upper bound: W_r matched to the trial-2 path error, the handwheel angle then.
+
+    Each row: the parameter value, the W_r that gives RMS e = 0.401 m in trial 2 (Brent in log W_r), and
+    the RMS theta_sw there; shows whether the search bound is what keeps the handwheel target out of reach.
+    """
+    hi = sf.default_bounds()[name][1]
+    rows = []
+    for f in factors:
+        params = sf.DriverParams().replace(**{name: f * hi})
+
+        def gap(log_r, params=params):
+            return math.log(levels(params, with_r_std(exp, math.exp(log_r)), 2)["e"] / MEASURED[2]["e"])
+
+        try:
+            log_r = scipy.optimize.brentq(gap, math.log(R_STD_BOUNDS[0]), math.log(R_STD_BOUNDS[1]), xtol=1e-10)
+            m = levels(params, with_r_std(exp, math.exp(log_r)), 2)
+            rows.append({"value": f * hi, "W_r": math.exp(log_r), "theta_sw": m["theta_sw"]})
+        except (ValueError, sf.SteerfeelError, ArithmeticError) as exc:
+            rows.append({"value": f * hi, "error": str(exc).splitlines()[0]})
+    return rows
 
 
 def verdict(change, measured):
@@ -136,20 +180,22 @@ def summary(results, *, command):
         "",
         "| driver | W_r [m] | calibrated parameter | trial 2 RMS e [m] | trial 2 RMS theta_sw [rad] "
         "| trial 3 RMS e [m] | trial 3 RMS theta_sw [rad] | change RMS e [%] | change RMS theta_sw [%] "
-        "| change RMS T_a [%] | label |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| change RMS T_a [%] | VAF ceiling, trial 2 [%] | label |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         f"| measured (group means) | - | - | {MEASURED[2]['e']:.3f} | {MEASURED[2]['theta_sw']:.3f} "
         f"| {MEASURED[3]['e']:.3f} | {MEASURED[3]['theta_sw']:.3f} | {measured_change('e'):+.1f} "
-        f"| {measured_change('theta_sw'):+.1f} | - | - |",
+        f"| {measured_change('theta_sw'):+.1f} | - | 90 (Box-Jenkins) | - |",
         f"| default, uncalibrated | 17 | - | {d2['e']:.3f} | {d2['theta_sw']:.3f} | {d3['e']:.3f} "
-        f"| {d3['theta_sw']:.3f} | {100 * (d3['e'] / d2['e'] - 1):+.1f} | {100 * (d3['theta_sw'] / d2['theta_sw'] - 1):+.1f} "
-        f"| {100 * (d3['T_a'] / d2['T_a'] - 1):+.1f} | - |",
+        f"| {d3['theta_sw']:.3f} | {100 * (d3['e'] / d2['e'] - 1):+.1f} "
+        f"| {100 * (d3['theta_sw'] / d2['theta_sw'] - 1):+.1f} "
+        f"| {100 * (d3['T_a'] / d2['T_a'] - 1):+.1f} | {vaf_ceiling(default, exp, 2):.1f} | - |",
     ]
     for r in results:
         label = "declared" if r["parameter"] == DECLARED else "exploratory"
         if "error" in r:
             lines.append(
-                f"| calibrated by W_r and {r['parameter']} | - | - | - | - | - | - | - | - | - | {label}: {r['error']} |"
+                f"| calibrated by W_r and {r['parameter']} | - | - | - | - | - | - | - | - | - | - "
+                f"| {label}: {r['error']} |"
             )
             continue
         t2, t3, c = r["trial2"], r["trial3"], r["change"]
@@ -157,15 +203,54 @@ def summary(results, *, command):
         lines.append(
             f"| calibrated by W_r and {r['parameter']}{reach} | {r['W_r']:.3g} | {r['parameter']} = {r['value']:.4g} "
             f"(default {r['default']:.4g}) | {t2['e']:.3f} | {t2['theta_sw']:.3f} | {t3['e']:.3f} "
-            f"| {t3['theta_sw']:.3f} | {c['e']:+.1f} | {c['theta_sw']:+.1f} | {c['T_a']:+.1f} | {label} |"
+            f"| {t3['theta_sw']:.3f} | {c['e']:+.1f} | {c['theta_sw']:+.1f} | {c['T_a']:+.1f} "
+            f"| {r['vaf_ceiling']:.1f} | {label} |"
         )
     declared = next(r for r in results if r["parameter"] == DECLARED)
     lines += ["", "## The finding (declared calibration, W_r and q_e)", ""]
     if "error" in declared or not declared["reached"]:
         lines.append(
-            "The trial-2 levels are not reached by W_r and q_e (closest point in the table); "
-            + declared.get("error", "")
+            "The trial-2 levels are not reached by W_r and q_e " + declared.get("error", "") + "(closest point in "
+            "the table). At that closest point, which is not a calibrated prediction:"
         )
+        if "change" in declared:
+            c = declared["change"]
+            lines += [
+                "",
+                f"* RMS path error {c['e']:+.1f} % (measured {measured_change('e'):+.1f} %: "
+                f"{verdict(c['e'], measured_change('e'))});",
+                f"* RMS handwheel angle {c['theta_sw']:+.1f} % (measured {measured_change('theta_sw'):+.1f} %: "
+                f"{verdict(c['theta_sw'], measured_change('theta_sw'))}).",
+            ]
+        rows = declared.get("beyond_bound", [])
+        if rows:
+            lines += [
+                "",
+                f"What stands in the way: {DECLARED} beyond its search bound, W_r matched to the trial-2 path error "
+                f"({MEASURED[2]['e']} m); the handwheel target is {MEASURED[2]['theta_sw']} rad:",
+                "",
+                f"| {DECLARED} | W_r [m] | trial 2 RMS theta_sw [rad] |",
+                "|---|---|---|",
+            ]
+            for row in rows:
+                if "error" in row:
+                    lines.append(f"| {row['value']:.4g} | - | {row['error']} |")
+                else:
+                    lines.append(f"| {row['value']:.4g} | {row['W_r']:.3g} | {row['theta_sw']:.3f} |")
+        ph = declared.get("post_hoc")
+        if ph and "change" in ph:
+            c = ph["change"]
+            lines += [
+                "",
+                f"**Post hoc** (not in the declared plan): the same calibration with the upper bound of {DECLARED} "
+                f"x{POST_HOC_WIDEN:.0f} gives {DECLARED} = {ph['value']:.4g}, W_r {ph['W_r']:.3g} m"
+                + ("" if ph["reached"] else " (still not reached)")
+                + f"; trial 2 RMS e {ph['trial2']['e']:.3f} m, theta_sw {ph['trial2']['theta_sw']:.3f} rad, "
+                f"VAF ceiling {ph['vaf_ceiling']:.1f} %; "
+                f"predicted trial 3: RMS e {c['e']:+.1f} % ({verdict(c['e'], measured_change('e'))}), "
+                f"RMS theta_sw {c['theta_sw']:+.1f} % ({verdict(c['theta_sw'], measured_change('theta_sw'))}), "
+                f"RMS T_a {c['T_a']:+.1f} %.",
+            ]
     else:
         c = declared["change"]
         lines += [
@@ -179,7 +264,12 @@ def summary(results, *, command):
         if r["parameter"] == DECLARED:
             continue
         if "error" in r or not r["reached"]:
-            lines.append(f"* {r['parameter']}: the trial-2 levels are not reached " + r.get("error", ""))
+            lines.append(
+                f"* {r['parameter']}: the trial-2 levels are not reached (closest: RMS e {r['trial2']['e']:.3f} m, "
+                f"theta_sw {r['trial2']['theta_sw']:.3f} rad) "
+                if "trial2" in r
+                else f"* {r['parameter']}: not computed: {r.get('error', '')}"
+            )
             continue
         c = r["change"]
         lines.append(
@@ -202,13 +292,15 @@ def main(argv=None):
     names = [n.strip() for n in args.parameters.split(",") if n.strip()]
     unknown = [n for n in names if n not in sf.IDENTIFIED]
     if unknown or DECLARED not in names:
-        print(
-            f"run.py: --parameters: {unknown[0] + ' is not an identified parameter' if unknown else 'must include ' + DECLARED}",
-            file=sys.stderr,
-        )
+        why = f"{unknown[0]} is not an identified parameter" if unknown else f"must include {DECLARED}"
+        print(f"run.py: --parameters: {why}", file=sys.stderr)
         return 2
     exp = sf.experiment("niu_cole_2024")
     results = [calibrate(exp, n) for n in names]
+    declared = next(r for r in results if r["parameter"] == DECLARED)
+    if not declared.get("reached"):
+        declared["beyond_bound"] = beyond_bound(exp, DECLARED)
+        declared["post_hoc"] = calibrate(exp, DECLARED, widen=POST_HOC_WIDEN)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     command = f"python experiments/paper_levels/run.py --out {args.out}"
@@ -217,9 +309,12 @@ def main(argv=None):
     text = summary(results, command=command)
     atomic_write_text(out / "summary.md", text)
     atomic_write_text(out / "calibration.json", json.dumps({"measured": MEASURED, "results": results}, indent=1) + "\n")
-    declared = next(r for r in results if r["parameter"] == DECLARED)
-    if "W_r" in declared:
-        atomic_write_text(out / "niu_cole_2024_calibrated.toml", with_r_std(exp, declared["W_r"]).to_toml())
+    # the named experiment is offered only for a calibration that reaches the levels as declared
+    toml = out / "niu_cole_2024_calibrated.toml"
+    if declared.get("reached"):
+        atomic_write_text(toml, with_r_std(exp, declared["W_r"]).to_toml())
+    elif toml.exists():
+        toml.unlink()  # a previous run's, which this one does not support
     print(text)
     return 0
 

@@ -51,6 +51,7 @@ SMOKE_TESTED = {
     "lanechange/run.py",
     "niu_cole_2024/run.py",
     "own_study/run.py",
+    "paper_levels/run.py",
     "recovery/run.py",
     "recovery/coverage.py",
     "recovery/w_uncertainty.py",
@@ -152,6 +153,28 @@ def test_trial_calibration(tmp_path):
     assert all(math.isfinite(v) for r in rows for v in r[0])
     assert 50.0 < rows[0][0][0] <= 100.0  # VAF ceiling of trial 1 [%]
     assert "trial 3 vs 2 (same driver)" in proc.stdout
+
+
+def test_paper_levels(tmp_path):
+    # the declared calibration only (W_r and q_e); an offered experiment file loads as an experiment
+    import steerfeel as sf
+
+    out = tmp_path / "out"
+    proc = run_script("paper_levels/run.py", "--out", out, "--parameters", "q_e", cwd=tmp_path)
+    res = json.loads((out / "calibration.json").read_text(encoding="utf-8"))
+    [q] = res["results"]
+    assert q["parameter"] == "q_e" and all(math.isfinite(v) for v in q["change"].values())
+    assert (
+        "## The finding" in proc.stdout
+        and (out / "summary.md").read_text(encoding="utf-8").strip() == proc.stdout.strip()
+    )
+    toml = out / "niu_cole_2024_calibrated.toml"
+    assert toml.exists() == q["reached"]  # the named experiment is offered only for a reached calibration
+    if q["reached"]:
+        exp = sf.Experiment.from_toml(toml)
+        assert [d.std for d in exp.trial(2).disturbances if d.input == "r"] == [pytest.approx(q["W_r"])]
+    else:  # q_e at its bound: the search beyond it and the post-hoc repeat are reported
+        assert len(q["beyond_bound"]) == 7 and "post_hoc" in q and "**Post hoc**" in proc.stdout
 
 
 def test_torque_feedback_default_driver(tmp_path):
@@ -306,6 +329,7 @@ def test_own_study(tmp_path):
     out = tmp_path / "own"
     run_script(
         "own_study/run.py",
+        "paper_levels/run.py",
         "--drivers",
         1,
         "--seed",
