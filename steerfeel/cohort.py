@@ -98,6 +98,7 @@ PAPER_RMS = {"e": (0.401, 0.370), "theta_sw": (0.457, 0.410)}
 _SEED_STREAM = 2  # SeedSequence([seed, 2]): 0 = disturbances, 1 = driver noise (simulation)
 _MANIFEST = "manifest.json"
 _TRUTH = "truth.csv"
+_TRUTH_PER_TRIAL = "truth_per_trial.csv"
 
 
 def driver_id(i: int) -> str:
@@ -136,6 +137,10 @@ class Population:
         Trials in which every driver was checked to be stable.
     spread : dict
         The spread used (see :data:`DEFAULT_SPREAD`).
+    trial_changes : dict
+        ``trial -> {name: factor}``: the trials in which every driver's
+        strategy differs from its drawn set, each parameter multiplied by its
+        factor (:meth:`params_in`); empty: one set for every trial.
     """
 
     drivers: tuple
@@ -145,13 +150,69 @@ class Population:
     seed: int
     trials: tuple
     spread: dict = field(default_factory=dict)
+    trial_changes: dict = field(default_factory=dict)
 
     def __len__(self):
         return len(self.drivers)
 
     def as_dict(self) -> dict:
-        """Driver id -> DriverParams."""
+        """Driver id -> DriverParams (the drawn set, which the trials without changes use)."""
         return dict(zip(self.drivers, self.params))
+
+    def params_in(self, driver: str, trial: int) -> DriverParams:
+        """The parameters ``driver`` steers trial ``trial`` with: its drawn set, times the trial's factors."""
+        base = self.params[self.drivers.index(driver)]
+        return apply_trial_changes(base, self.trial_changes.get(int(trial), {}))
+
+
+def apply_trial_changes(params: DriverParams, factors) -> DriverParams:
+    """``params`` with each parameter of ``factors`` (``name -> factor`` [-]) multiplied by its factor.
+
+    The result is not clipped into any search bound: a strategy change may
+    take a parameter beyond the bounds a fit searches (as the paper's
+    single-set ``q_e`` ran to its bound).
+    """
+    if not factors:
+        return params
+    return params.replace(**{name: getattr(params, name) * float(f) for name, f in factors.items()})
+
+
+def check_trial_changes(trial_changes, trials) -> dict:
+    """``trial -> {name: factor}`` validated (identified names, positive finite factors, trials among ``trials``).
+
+    Raises
+    ------
+    ParameterError
+        One line naming the trial, parameter or factor.
+    """
+    if trial_changes is None:
+        return {}
+    if not isinstance(trial_changes, dict):
+        raise ParameterError(f"trial changes: expected trial -> {{parameter: factor}}, got {trial_changes!r}")
+    out = {}
+    for key, factors in trial_changes.items():
+        try:
+            n = int(key)
+        except (TypeError, ValueError):
+            raise ParameterError(f"trial changes: {key!r} is not a trial number") from None
+        if isinstance(key, bool) or n not in trials:
+            raise ParameterError(
+                f"trial changes: trial {key!r} is not one of the cohort's trials ({', '.join(map(str, trials))})"
+            )
+        if not isinstance(factors, dict) or not factors:
+            raise ParameterError(f"trial changes, trial {n}: expected {{parameter: factor}}, got {factors!r}")
+        checked = {}
+        for name, f in factors.items():
+            if name not in IDENTIFIED:
+                raise ParameterError(
+                    f"trial changes, trial {n}: {name!r} is not an identified parameter "
+                    f"(known: {', '.join(IDENTIFIED)})"
+                )
+            if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or f <= 0:
+                raise ParameterError(f"trial changes, trial {n}, {name}: expected a positive factor, got {f!r}")
+            checked[name] = float(f)
+        out[n] = checked
+    return out
 
 
 def _check_count(n_drivers):
@@ -217,11 +278,14 @@ def _draw_one(rng, base, spread, bounds):
     return base.replace(**values)
 
 
-def _instability(params, trials):
-    """'' if the closed loop is stable in every trial (Trial objects), else a one-line reason."""
+def _instability(params, trials, changes=None):
+    """'' if the closed loop is stable in every trial (Trial objects), else a one-line reason.
+
+    ``changes``: ``trial -> {name: factor}`` applied in those trials (:func:`apply_trial_changes`).
+    """
     for t in trials:
         try:
-            model = DriverModel(params, t)
+            model = DriverModel(apply_trial_changes(params, (changes or {}).get(t.number, {})), t)
         except SteerfeelError as exc:
             return f"trial {t.number}: {exc}"
         if not model.is_stable:
@@ -247,6 +311,7 @@ def draw_population(
     bounds: dict | None = None,
     max_redraws: int = 200,
     experiment=None,
+    trial_changes=None,
 ) -> Population:
     """Draw a population of drivers, each with a stable closed loop in every trial.
 
@@ -277,6 +342,12 @@ def draw_population(
         Largest number of rejected draws in total before giving up.
     experiment : Experiment, str or os.PathLike, optional
         The experiment (default ``niu_cole_2024``).
+    trial_changes : dict, optional
+        ``trial -> {name: factor}``: drivers whose strategy differs between
+        trials (e.g. ``{1: {"q_e": 10.0, "c_a": 1.5, "k_r": 1.5}}``, the
+        paper's trial-1 finding, section 4.4).  In each listed trial every
+        driver steers with its drawn set times the factors (not clipped),
+        and must be stable with it.  The draws themselves do not change.
 
     Returns
     -------
@@ -296,6 +367,7 @@ def draw_population(
     exp, base = _experiment_and_base(experiment, base)
     trials = _check_trials(exp.fit_trials if trials is None else trials, exp)
     trial_objs = [exp.trial(n) for n in trials]
+    changes = check_trial_changes(trial_changes, trials)
     spread = _resolve_spread(spread)
     bounds = exp.search_bounds(**(bounds or {}))
     rng = np.random.default_rng(np.random.SeedSequence([seed, _SEED_STREAM]))
@@ -306,7 +378,7 @@ def draw_population(
         while True:
             attempt += 1
             candidate = _draw_one(rng, base, spread, bounds)
-            why = _instability(candidate, trial_objs)
+            why = _instability(candidate, trial_objs, changes)
             if not why:
                 break
             reasons.append(f"{did} draw {attempt}: {why}")
@@ -324,6 +396,7 @@ def draw_population(
         seed=seed,
         trials=trials,
         spread=spread,
+        trial_changes=changes,
     )
 
 
@@ -456,6 +529,7 @@ def make_cohort(
     progress=None,
     experiment=None,
     on_record=None,
+    trial_changes=None,
 ) -> Cohort:
     """Simulate a synthetic cohort and write it to a directory.
 
@@ -471,7 +545,11 @@ def make_cohort(
     * ``manifest.json``: seed, drivers, trials, population spread, redraw
       count and reasons, steerfeel version, the experiment (name, hash and
       TOML text: a fit of the cohort uses it) and one ``{file, driver,
-      trial}`` entry per record.
+      trial}`` entry per record;
+    * with ``trial_changes``: ``driver_XX_trial_N.toml`` for each changed
+      trial and ``truth_per_trial.csv`` (one row per driver and trial: the
+      parameters that trial was simulated with); the manifest lists the
+      changes.
 
     Everything is built in a temporary sibling directory that is renamed
     into place at the end, so ``out_dir`` never holds a partial cohort.
@@ -504,6 +582,9 @@ def make_cohort(
         Called as ``on_record(driver, trial_number, record)`` with each
         simulated :class:`~steerfeel.io.TrialData` once it is written (e.g.
         to plot it without reading the file back).
+    trial_changes : dict, optional
+        ``trial -> {name: factor}``: strategies that differ between trials
+        (see :func:`draw_population`).
 
     Returns
     -------
@@ -521,7 +602,9 @@ def make_cohort(
     out_dir = Path(out_dir)
     check_output_directory(out_dir, overwrite=overwrite, marker=_MANIFEST)  # fail before any work
     exp, base = _experiment_and_base(experiment, base)
-    pop = draw_population(n_drivers, seed=seed, base=base, spread=spread, trials=trials, experiment=exp)
+    pop = draw_population(
+        n_drivers, seed=seed, base=base, spread=spread, trials=trials, experiment=exp, trial_changes=trial_changes
+    )
     trial_objs = [exp.trial(n) for n in pop.trials]
     total = len(pop.drivers) * len(trial_objs)
     entries, rms = [], {}
@@ -533,7 +616,14 @@ def make_cohort(
                 step += 1
                 if progress is not None:
                     progress(step, total, f"{did} trial {t.number}")
-                data = simulate(params, t, seed=pop.seed, noise=noise, driver=did, experiment=exp)
+                p_t = pop.params_in(did, t.number)
+                if t.number in pop.trial_changes:
+                    save_params(
+                        p_t,
+                        tmp / f"{did}_trial_{t.number}.toml",
+                        name=f"{did} in trial {t.number} (synthetic cohort, seed {pop.seed}, strategy changed)",
+                    )
+                data = simulate(p_t, t, seed=pop.seed, noise=noise, driver=did, experiment=exp)
                 name = trial_file_name(did, t.number)
                 data.to_csv(tmp / name)
                 if on_record is not None:
@@ -546,6 +636,14 @@ def make_cohort(
         for did, params in zip(pop.drivers, pop.params):
             lines.append(",".join([did, *(format_csv_value(float(getattr(params, n))) for n in IDENTIFIED)]))
         (tmp / _TRUTH).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        if pop.trial_changes:
+            lines = [",".join(["driver", "trial", *IDENTIFIED])]
+            for did in pop.drivers:
+                for t in trial_objs:
+                    p_t = pop.params_in(did, t.number)
+                    values = (format_csv_value(float(getattr(p_t, n))) for n in IDENTIFIED)
+                    lines.append(",".join([did, str(t.number), *values]))
+            (tmp / _TRUTH_PER_TRIAL).write_text("\n".join(lines) + "\n", encoding="utf-8")
         manifest = {
             "steerfeel_version": __version__,
             "kind": "steerfeel synthetic cohort",
@@ -568,6 +666,9 @@ def make_cohort(
             "redraw_reasons": list(pop.redraw_reasons),
             "files": entries,
         }
+        if pop.trial_changes:
+            manifest["trial_changes"] = {str(n): dict(f) for n, f in pop.trial_changes.items()}
+            manifest["truth_per_trial"] = _TRUTH_PER_TRIAL
         (tmp / _MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     return Cohort(
         out_dir=out_dir,

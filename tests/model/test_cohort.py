@@ -259,3 +259,84 @@ def test_atomic_directory_refuses_a_file(tmp_path):
         with atomic_directory(target):
             pass
     assert target.read_text() == "x"
+
+
+def test_trial_changes_give_drivers_whose_strategy_differs_between_trials(tmp_path):
+    # the paper's trial-1 finding (section 4.4) as a design: q_e x10, c_a and k_r x1.5 in trial 1 only
+    changes = {1: {"q_e": 10.0, "c_a": 1.5, "k_r": 1.5}}
+    plain = draw_population(2, seed=3, trials=(1, 2))
+    pop = draw_population(2, seed=3, trials=(1, 2), trial_changes=changes)
+    assert pop.params == plain.params  # the draws themselves are unchanged (no redraw was needed)
+    p1, p2 = pop.params_in("driver_01", 1), pop.params_in("driver_01", 2)
+    assert p2 == pop.params[0]
+    assert p1.q_e == pytest.approx(10.0 * p2.q_e) and p1.c_a == pytest.approx(1.5 * p2.c_a)
+    assert p1.k_r == pytest.approx(1.5 * p2.k_r) and p1.I_arm == p2.I_arm
+    out = tmp_path / "adapting"
+    result = make_cohort(out, n_drivers=2, seed=3, trials=(1, 2), trial_changes=changes)
+    # each record is the simulation of the parameters of its own trial
+    for trial, params in ((1, p1), (2, p2)):
+        expected = sf.simulation.simulate(params, sf.trial(trial), seed=3, driver="driver_01")
+        data = read_trial_data(out / f"driver_01_trial_{trial}.csv")
+        np.testing.assert_array_equal(data["theta_sw"], expected["theta_sw"])
+    assert sf.load_params(out / "driver_01_trial_1.toml") == p1
+    assert not (out / "driver_01_trial_2.toml").exists()
+    with open(out / "truth_per_trial.csv", newline="") as fh:
+        rows = {(r["driver"], int(r["trial"])): r for r in csv.DictReader(fh)}
+    assert sorted(rows) == [("driver_01", 1), ("driver_01", 2), ("driver_02", 1), ("driver_02", 2)]
+    assert float(rows[("driver_02", 1)]["q_e"]) == pop.params_in("driver_02", 1).q_e
+    manifest = json.loads(result.manifest.read_text())
+    assert manifest["trial_changes"] == {"1": changes[1]} and manifest["truth_per_trial"] == "truth_per_trial.csv"
+    # without changes there is no per-trial truth
+    assert "trial_changes" not in json.loads(
+        (make_cohort(tmp_path / "plain", n_drivers=1, seed=3, trials=(2,))).manifest.read_text()
+    )
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        ({4: {"q_e": 2.0}}, "trial 4 is not one of the cohort's trials"),
+        ({1: {"qq": 2.0}}, "'qq' is not an identified parameter"),
+        ({1: {"q_e": 0.0}}, "q_e: expected a positive factor"),
+        ({1: {"q_e": float("nan")}}, "q_e: expected a positive factor"),
+        ({1: {}}, r"trial 1: expected \{parameter: factor\}"),
+        ({"x": {"q_e": 2.0}}, "'x' is not a trial number"),
+    ],
+)
+def test_bad_trial_changes_fail_with_one_line(changes, match):
+    with pytest.raises(sf.ParameterError, match=match):
+        draw_population(1, seed=3, trials=(1, 2, 3), trial_changes=changes)
+
+
+def test_cli_trial_change_option(tmp_path, capsys):
+    from steerfeel.cli import main
+
+    out = tmp_path / "c"
+    assert (
+        main(
+            [
+                "cohort",
+                "--drivers",
+                "1",
+                "--seed",
+                "3",
+                "--trials",
+                "2",
+                "3",
+                "--quiet",
+                "--out",
+                str(out),
+                "--trial-change",
+                "3:q_e=2",
+                "--trial-change",
+                "3:c_a=1.2",
+            ]
+        )
+        == 0
+    )
+    assert json.loads((out / "manifest.json").read_text())["trial_changes"] == {"3": {"q_e": 2.0, "c_a": 1.2}}
+    assert "trial 3: strategy changed (q_e x2, c_a x1.2)" in capsys.readouterr().out
+    assert (
+        main(["cohort", "--drivers", "1", "--seed", "3", "--out", str(tmp_path / "d"), "--trial-change", "1q_e=2"]) == 2
+    )
+    assert "expected N:NAME=FACTOR" in capsys.readouterr().err and not (tmp_path / "d").exists()
