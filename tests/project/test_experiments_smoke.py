@@ -49,6 +49,7 @@ TINY_FIT_PER_TRIAL = TINY_FIT.replace("per_trial = false", "per_trial = true\ntr
 
 SMOKE_TESTED = {
     "lanechange/run.py",
+    "model_mismatch/run.py",
     "niu_cole_2024/run.py",
     "own_study/run.py",
     "paper_levels/run.py",
@@ -155,6 +156,43 @@ def test_trial_calibration(tmp_path):
     assert "trial 3 vs 2 (same driver)" in proc.stdout
 
 
+@pytest.mark.slow
+def test_model_mismatch(tmp_path):
+    # one driver, the ordinary records (k = 1) and records made at dt/2, a tiny fit of each
+    cfg = write_config(tmp_path, TINY_FIT)
+    out = tmp_path / "runs"
+    args = ["--drivers", 1, "--seed", 21, "--factors", 1, 2, "--profile", "ci", "--config", cfg, "--out", out]
+    proc = run_script("model_mismatch/run.py", *args, cwd=tmp_path)
+    for k in (1, 2):
+        done = json.loads((out / f"driver_01_k{k}.json").read_text(encoding="utf-8"))
+        assert done["k"] == k and len(done["rows"]) == 11
+        assert all(math.isfinite(r["estimate"]) for r in done["rows"])
+    assert "| c_a |" in proc.stdout and "k = 2: mean z" in proc.stdout
+
+
+def test_model_mismatch_record_at_dt_over_k_is_an_ordinary_record():
+    # the sampled fine record has the trial's dt, length and header, and the same disturbance statistics
+    import importlib.util
+
+    import numpy as np
+
+    spec = importlib.util.spec_from_file_location("model_mismatch_run", EXPERIMENTS / "model_mismatch" / "run.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    fine_record = module.fine_record
+
+    import steerfeel as sf
+
+    p, t = sf.DriverParams(), sf.trial(2, duration=60.0)
+    coarse = fine_record(p, t, 1, seed=3, driver="x")
+    fine = fine_record(p, t, 5, seed=3, driver="x")
+    assert fine.n_samples == coarse.n_samples and fine.metadata["dt"] == coarse.metadata["dt"] == t.dt
+    assert fine.metadata["trial"] == 2 and "dt/5" in fine.metadata["source"]
+    np.testing.assert_allclose(np.diff(fine.time), t.dt, rtol=1e-9)
+    # the same filter driven by noise of the same density: RMS of r within 25 % on a 60 s record
+    assert np.std(fine["r"]) == pytest.approx(np.std(coarse["r"]), rel=0.25)
+
+
 def test_paper_levels(tmp_path):
     # the declared calibration only (W_r and q_e); an offered experiment file loads as an experiment
     import steerfeel as sf
@@ -254,7 +292,19 @@ def niu_cole(tmp_path_factory):
     cfg = write_config(tmp, TINY_FIT_PER_TRIAL)
     out = tmp / "out"
     run_script(
-        "niu_cole_2024/run.py", "--out", out, "--drivers", 1, "--seed", 1, "--profile", "ci", "--config", cfg, cwd=tmp
+        "model_mismatch/run.py",
+        "niu_cole_2024/run.py",
+        "--out",
+        out,
+        "--drivers",
+        1,
+        "--seed",
+        1,
+        "--profile",
+        "ci",
+        "--config",
+        cfg,
+        cwd=tmp,
     )
     return out
 

@@ -1,0 +1,147 @@
+"""Records the fitting model did not make: a nearly continuous driver simulated at dt/k, fitted at dt.
+
+Every other synthetic record in steerfeel is made by the same discrete
+``DriverModel`` that fits it, at the same dt, so a shared approximation (the
+zero-order hold of the plant and of the disturbances, the Catmull-Rom
+delays at dt) is invisible.  Here each driver's trials are simulated at
+``dt / k`` (k = 2, 5: the driver, its delays and the vehicle nearly
+continuous), sampled every k-th sample as a 100 Hz logger would, and fitted
+at dt with the ordinary procedure; k = 1 (the ordinary records) is the
+control.  Noise stds are per sample, so to keep the same noise (the same
+spectral density, docs/model.md section 8) every per-sample std is
+multiplied by ``sqrt(k)`` at the fine rate: the driver's W, V_e, V_psi,
+V_theta_a and the disturbances' W_T, W_r.  The truth is the driver's
+parameters at dt.
+
+Per driver and k: one JSON file in ``--out`` (resumable: finished ones are
+skipped); then a Markdown report on stdout: per parameter and k, the mean
+and median of ``(estimate - truth) / se`` over drivers (bias in standard
+errors) and the median relative error.
+
+Run::
+
+    python experiments/model_mismatch/run.py --drivers 5 --seed 21 --factors 1 2 5 --profile paper \
+        --out experiments/model_mismatch/runs/paper_seed21
+"""
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+import steerfeel as sf  # noqa: E402
+from identification import identify, load_config, profile  # noqa: E402
+from steerfeel.cohort import draw_population  # noqa: E402
+from steerfeel.files import atomic_write_text  # noqa: E402
+from steerfeel.io import TrialData  # noqa: E402
+
+TRIALS = (1, 2, 3)
+NOISE_STDS = ("W", "V_e", "V_psi", "V_theta_a")
+"""Driver parameters that are per-sample noise stds (scaled by sqrt(k) at dt / k)."""
+
+
+def fine_record(params, trial, k, *, seed, driver):
+    """``trial`` simulated at ``dt / k`` with the same noise densities, sampled every ``k``-th sample.
+
+    Returns a record at the trial's own dt whose header is that of an
+    ordinary record of ``trial`` (so the fit reads it as one).
+    """
+    ref = sf.simulate(params, trial, seed=seed, driver=driver, noise=False)
+    if k == 1:
+        return sf.simulate(params, trial, seed=seed, driver=driver)
+    scale = math.sqrt(k)
+    dist = tuple(dataclasses.replace(d, std=d.std * scale) for d in trial.disturbances)
+    t_fine = trial.replace(dt=trial.dt / k, disturbances=dist)
+    p_fine = params.replace(**{n: getattr(params, n) * scale for n in NOISE_STDS})
+    rec = sf.simulate(p_fine, t_fine, seed=seed, driver=driver)
+    signals = {n: np.ascontiguousarray(rec[n][::k]) for n in rec.signals}
+    metadata = {**ref.metadata, "noise": True, "source": f"simulated at dt/{k}, every {k}th sample"}
+    return TrialData(np.ascontiguousarray(rec.time[::k]), signals, metadata)
+
+
+def fit_one(driver, truth, k, *, cfg, seed):
+    recs = {n: fine_record(truth, sf.trial(n), k, seed=seed, driver=driver) for n in TRIALS}
+    t0 = time.perf_counter()
+    res = identify(recs, config=cfg, seed=seed, driver=driver)
+    rows = []
+    for name in sf.IDENTIFIED:
+        t, e, se = getattr(truth, name), getattr(res.params, name), res.se.get(name, math.nan)
+        z = (e - t) / se if se and math.isfinite(se) else math.nan
+        rows.append({"name": name, "truth": t, "estimate": e, "se": se, "z": z, "unseen": name in res.flags["unseen"]})
+    return {"driver": driver, "k": k, "rows": rows, "seconds": time.perf_counter() - t0}
+
+
+def report(done, factors, *, command):
+    lines = [f"Command: {command}", ""]
+    lines += [
+        "Bias of each parameter in standard errors, (estimate - truth) / se over the drivers (estimates "
+        "flagged unseen left out): mean (its standard error) and median; median relative error.",
+        "",
+        "| parameter | " + " | ".join(f"k = {k}: mean z | median z | median error [%]" for k in factors) + " |",
+        "|---|" + "---|---|---|" * len(factors),
+    ]
+    for name in sf.IDENTIFIED:
+        cells = [name]
+        for k in factors:
+            rows = [r for d in done if d["k"] == k for r in d["rows"] if r["name"] == name and not r["unseen"]]
+            z = np.array([r["z"] for r in rows if math.isfinite(r["z"])])
+            err = [100 * abs(r["estimate"] - r["truth"]) / abs(r["truth"]) for r in rows if r["truth"] != 0]
+            if len(z):
+                sem = z.std(ddof=1) / math.sqrt(len(z)) if len(z) > 1 else math.nan
+                cells += [f"{z.mean():+.2f} ({sem:.2f}, n={len(z)})", f"{np.median(z):+.2f}", f"{np.median(err):.1f}"]
+            else:
+                cells += ["-", "-", "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--drivers", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=21)
+    ap.add_argument("--factors", type=int, nargs="+", default=[1, 2, 5], help="k: simulate at dt/k (1: ordinary)")
+    ap.add_argument("--profile", default="paper")
+    ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
+    ap.add_argument("--out", required=True, help="directory for one JSON file per driver and k (resume)")
+    args = ap.parse_args(argv)
+    if args.drivers < 1 or any(k < 1 for k in args.factors):
+        print("run.py: --drivers and every --factors value must be >= 1", file=sys.stderr)
+        return 2
+    cfg = profile(args.profile).replace(per_trial=False, snr=False)
+    if args.config is not None:
+        cfg = load_config(args.config, base=cfg)
+    pop = draw_population(args.drivers, seed=args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    done = []
+    for k in args.factors:
+        for driver, truth in zip(pop.drivers, pop.params):
+            path = out / f"{driver}_k{k}.json"
+            if path.exists():
+                done.append(json.loads(path.read_text()))
+                continue
+            one = fit_one(driver, truth, k, cfg=cfg, seed=args.seed)
+            atomic_write_text(path, json.dumps(one, allow_nan=True))
+            print(f"{driver} k={k}: {one['seconds']:.0f} s", file=sys.stderr, flush=True)
+            done.append(one)
+    command = (
+        f"python experiments/model_mismatch/run.py --drivers {args.drivers} --seed {args.seed} --factors "
+        + " ".join(map(str, args.factors))
+        + f" --profile {args.profile}"
+        + (f" --config {Path(args.config).name}" if args.config else "")
+        + f" --out {args.out}"
+    )
+    print(report(done, args.factors, command=command))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
