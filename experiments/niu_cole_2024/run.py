@@ -52,7 +52,13 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification import fit_cohort, load_config, profile, signal_dependent_noise  # noqa: E402
+from identification import (  # noqa: E402
+    fit_cohort,
+    load_config,
+    measurement_noise_vs_signal,
+    profile,
+    signal_dependent_noise,
+)
 from identification.fit.data import AVERAGED, load_records  # noqa: E402
 from identification.report.html import write_report  # noqa: E402
 from identification.report.tables import load_results, write_tables  # noqa: E402
@@ -60,6 +66,12 @@ from steerfeel.cohort import make_cohort  # noqa: E402
 from steerfeel.files import atomic_write_text  # noqa: E402
 
 TRIALS = (1, 2, 3)
+FIG8C_TRIALS = (3, 4, 5)
+"""Trial 3 and its variants with a smaller and a larger target path (paper section 4.5, Figure 8c)."""
+FIG8C_LEVEL = 1.0 - 0.05 / 3
+"""Level of each channel's interval in the Figure 8c null test (Bonferroni over the three channels)."""
+FIG8C_MIN_DRIVERS = 5
+"""Drivers with at least two seen trials a channel needs to be scored by the null test."""
 
 
 def _mean(values):
@@ -258,6 +270,112 @@ def findings(results, records) -> list:
     return out
 
 
+def fig8c_null_test(results, records, *, n_boot=10000, seed=0) -> dict:
+    """Figure 8c on synthetic drivers: does an identified measurement-noise std grow with its signal's RMS?
+
+    No signal-dependent measurement noise is built into the synthetic
+    drivers (each has one V_e, V_psi, V_theta_a in every trial), so none may
+    be found.  Per channel: each driver's per-trial stds of trials 3, 4 and
+    5 (estimates flagged unseen in their trial left out) against the RMS of
+    the signal in that trial (the model's own response,
+    :func:`identification.measurement_noise_vs_signal` with
+    ``method="model"``); the within-driver slope (both demeaned per driver)
+    and its driver-cluster bootstrap interval at :data:`FIG8C_LEVEL`.  The
+    null holds for a channel whose interval contains 0; channels with fewer
+    than :data:`FIG8C_MIN_DRIVERS` drivers are reported, not scored.
+
+    Parameters
+    ----------
+    results : dict
+        ``driver -> IdentificationResult`` of a fit of trials 3, 4, 5 with
+        per-trial sets.
+    records : dict
+        ``driver -> {trial: TrialData}``.
+
+    Returns
+    -------
+    dict
+        ``channel -> {slope, interval, drivers, points, scored, null_holds,
+        elasticity}`` (``elasticity``: slope x mean RMS / mean std [-]).
+    """
+    channels = {"e": "V_e", "psi": "V_psi", "theta_a": "V_theta_a"}
+    per = {c: {} for c in channels}  # channel -> driver -> [(rms, std)]
+    for d, res in results.items():
+        if d == AVERAGED:
+            continue
+        for n in FIG8C_TRIALS:
+            pt = res.per_trial.get(n)
+            if pt is None or d not in records or n not in records[d]:
+                continue
+            mns = measurement_noise_vs_signal({n: (pt["params"], records[d][n])}, method="model")
+            tn = mns.trials[0]
+            for c, std_name in channels.items():
+                if std_name not in pt["flags"]["unseen"]:
+                    per[c].setdefault(d, []).append((tn.rms[c], tn.stds[std_name]))
+    rng = np.random.default_rng(seed)
+    out = {}
+    for c, by_driver in per.items():
+        groups = [np.array(v) for v in by_driver.values() if len(v) >= 2]
+        entry = {"drivers": len(groups), "points": int(sum(len(g) for g in groups))}
+        if not groups:
+            out[c] = {**entry, "slope": math.nan, "interval": (math.nan, math.nan), "scored": False}
+            continue
+        dx = [g[:, 0] - g[:, 0].mean() for g in groups]
+        dy = [g[:, 1] - g[:, 1].mean() for g in groups]
+        sxy = np.array([float(a @ b) for a, b in zip(dx, dy)])
+        sxx = np.array([float(a @ a) for a in dx])
+        slope = float(sxy.sum() / sxx.sum()) if sxx.sum() > 0 else math.nan
+        draws = rng.integers(0, len(groups), size=(n_boot, len(groups)))
+        boot = sxy[draws].sum(axis=1) / np.maximum(sxx[draws].sum(axis=1), 1e-300)
+        a = 1.0 - FIG8C_LEVEL
+        lo, hi = (float(np.quantile(boot, a / 2)), float(np.quantile(boot, 1 - a / 2)))
+        mean_x = float(np.mean(np.concatenate([g[:, 0] for g in groups])))
+        mean_y = float(np.mean(np.concatenate([g[:, 1] for g in groups])))
+        scored = len(groups) >= FIG8C_MIN_DRIVERS
+        out[c] = {
+            **entry,
+            "slope": slope,
+            "interval": (lo, hi),
+            "elasticity": slope * mean_x / mean_y if mean_y > 0 else math.nan,
+            "scored": scored,
+            "null_holds": bool(lo <= 0.0 <= hi) if scored else None,
+        }
+    return out
+
+
+def fig8c_rows(test) -> list:
+    """Rows of :func:`findings` for the Figure 8c null test."""
+    rows = []
+    for c, t in test.items():
+        if not t["drivers"]:
+            rows.append(
+                (f"Figure 8c, {c}: measurement noise against RMS signal", "finding", "-", "no seen estimates", "-")
+            )
+            continue
+        lo, hi = t["interval"]
+        here = (
+            f"within-driver slope {t['slope']:.3g} ({100 * FIG8C_LEVEL:.1f} % interval {lo:.3g} to {hi:.3g}; "
+            f"elasticity {t.get('elasticity', math.nan):.2f}; {t['drivers']} drivers, {t['points']} estimates)"
+        )
+        if t["scored"]:
+            verdict = (
+                "null holds (no dependence, as built)" if t["null_holds"] else "dependence found where none is built in"
+            )
+        else:
+            verdict = f"reported, not scored (fewer than {FIG8C_MIN_DRIVERS} drivers)"
+        rows.append(
+            (
+                f"Figure 8c null test, {c}: identified measurement-noise std against RMS signal over trials 3-5 "
+                "(section 4.5; the synthetic drivers have none)",
+                "finding",
+                "linear trend (measured drivers)",
+                here,
+                verdict,
+            )
+        )
+    return rows
+
+
 def findings_markdown(rows, *, header) -> str:
     lines = [header, "", "| statement of the paper | kind | paper | this run | verdict |", "|---|---|---|---|---|"]
     lines += [f"| {a} | {k} | {b} | {c} | {d} |" for a, k, b, c, d in rows]
@@ -280,6 +398,11 @@ def main(argv=None):
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
+    ap.add_argument(
+        "--fig8c",
+        action="store_true",
+        help="also simulate trials 4 and 5 and fit per-trial sets of trials 3-5 (Figure 8c null test)",
+    )
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -289,7 +412,8 @@ def main(argv=None):
     cohort_dir = out / "cohort"
     if not (cohort_dir / "manifest.json").exists():
         print(f"cohort: {args.drivers} drivers, seed {args.seed}", file=sys.stderr, flush=True)
-        make_cohort(cohort_dir, n_drivers=args.drivers, seed=args.seed, trials=TRIALS, overwrite=True)
+        trials = TRIALS + FIG8C_TRIALS[1:] if args.fig8c else TRIALS
+        make_cohort(cohort_dir, n_drivers=args.drivers, seed=args.seed, trials=trials, overwrite=True)
     fit_dir = out / "fit"
 
     def progress(ev):
@@ -299,7 +423,7 @@ def main(argv=None):
     fit = fit_cohort(
         cohort_dir,
         fit_dir,
-        config=cfg,
+        config=cfg.replace(trials=cfg.trials or TRIALS) if args.fig8c else cfg,
         seed=args.seed,
         workers=args.workers,
         scheduler=args.scheduler,
@@ -313,6 +437,23 @@ def main(argv=None):
     page = write_report(fit_dir, out / "report")
     records = load_records(cohort_dir, trials=TRIALS)
     rows = findings(results, records)
+    if args.fig8c:
+        # per-trial sets of trials 3, 4, 5 (a second fit of the same cohort; its single set is not used)
+        fig_dir = out / "fit_345"
+        cfg345 = cfg.replace(trials=FIG8C_TRIALS, per_trial=True, snr=False, averaged=False)
+        fit_cohort(
+            cohort_dir,
+            fig_dir,
+            config=cfg345,
+            seed=args.seed,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume or fig_dir.exists(),
+            progress=progress,
+        )
+        test = fig8c_null_test(load_results(fig_dir), load_records(cohort_dir, trials=FIG8C_TRIALS))
+        atomic_write_text(out / "fig8c.json", json.dumps(test, indent=1, default=float) + "\n")
+        rows += fig8c_rows(test)
     text = findings_markdown(
         rows,
         header=(
@@ -320,6 +461,7 @@ def main(argv=None):
             f"profile {args.profile}.\n\nCommand: python experiments/niu_cole_2024/run.py --out {args.out} "
             f"--drivers {args.drivers} --seed {args.seed} --profile {args.profile} --workers {args.workers}"
             + (f" --config {Path(args.config).name}" if args.config is not None else "")
+            + (" --fig8c" if args.fig8c else "")
         ),
     )
     atomic_write_text(out / "findings.md", text)

@@ -292,7 +292,6 @@ def niu_cole(tmp_path_factory):
     cfg = write_config(tmp, TINY_FIT_PER_TRIAL)
     out = tmp / "out"
     run_script(
-        "model_mismatch/run.py",
         "niu_cole_2024/run.py",
         "--out",
         out,
@@ -339,6 +338,32 @@ def test_niu_cole_2024(niu_cole):
 
 
 @pytest.mark.slow
+def test_niu_cole_2024_fig8c_null_test(tmp_path):
+    # --fig8c: trials 4 and 5 simulated, per-trial sets of trials 3-5 fitted, the null test in findings.md
+    cfg = write_config(tmp_path, TINY_FIT)
+    out = tmp_path / "out"
+    run_script(
+        "niu_cole_2024/run.py",
+        "--out",
+        out,
+        "--drivers",
+        1,
+        "--profile",
+        "ci",
+        "--config",
+        cfg,
+        "--fig8c",
+        cwd=tmp_path,
+    )
+    test = json.loads((out / "fig8c.json").read_text(encoding="utf-8"))
+    assert sorted(test) == ["e", "psi", "theta_a"]
+    assert all(t["scored"] is False for t in test.values())  # one driver: reported, not scored
+    assert (out / "fit_345" / "driver_01" / "result.json").is_file()
+    findings = (out / "findings.md").read_text(encoding="utf-8")
+    assert "--fig8c" in findings and "Figure 8c" in findings
+
+
+@pytest.mark.slow
 def test_torque_feedback_fitted_cohort(niu_cole, tmp_path):
     out = tmp_path / "tf_cohort"
     run_script(
@@ -379,7 +404,6 @@ def test_own_study(tmp_path):
     out = tmp_path / "own"
     run_script(
         "own_study/run.py",
-        "paper_levels/run.py",
         "--drivers",
         1,
         "--seed",
