@@ -150,6 +150,23 @@ def findings(results, records) -> list:
                 _within(_mean(diff), 2.0) + " (|difference| <= 2 points; one parameter set made every trial)",
             )
         )
+    if len(drivers) >= 3:
+        # the paper's low-VAF drivers (6, 10, 11, 12) had high noise; on synthetic drivers the VAF ceiling is set by
+        # the noise, so the link holds by construction: Spearman correlation of mean VAF with the identified W
+        import scipy.stats
+
+        mean_vaf = [_mean([_vaf(results[d], n, "vaf_identification") for n in TRIALS]) for d in drivers]
+        w = [results[d].params.W for d in drivers]
+        rho = float(scipy.stats.spearmanr(mean_vaf, w).statistic)
+        out.append(
+            (
+                "low VAF goes with high noise (section 4.3: the low-VAF drivers)",
+                "sanity check",
+                "low-VAF drivers have high noise",
+                f"Spearman correlation of the mean VAF with the identified W: {rho:+.2f} ({len(drivers)} drivers)",
+                ("holds" if rho < 0 else "does not hold") + " (a negative correlation; the noise sets the VAF ceiling)",
+            )
+        )
     val = [_vaf(results[d], n, "vaf_validation") for d in drivers for n in TRIALS]
     d_val = [v - s for v, s in zip(val, single)]
     out.append(
