@@ -13,7 +13,11 @@ multiplied by ``sqrt(k)`` at the fine rate: the driver's W, V_e, V_psi,
 V_theta_a and the disturbances' W_T, W_r.  The truth is the driver's
 parameters at dt.
 
-Per driver and k: one JSON file in ``--out`` (resumable: finished ones are
+With ``--rho R`` the records are instead made at dt with the driver's
+measurement noises coloured (AR(1) with coefficient R, the same variance;
+:func:`coloured_record`), beside the ordinary records as the control.
+
+Per driver and case: one JSON file in ``--out`` (resumable: finished ones are
 skipped); then a Markdown report on stdout: per parameter and k, the mean
 and median of ``(estimate - truth) / se`` over drivers (bias in standard
 errors) and the median relative error.
@@ -36,12 +40,14 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+import scipy.signal  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification import identify, load_config, profile  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 from steerfeel.files import atomic_write_text  # noqa: E402
 from steerfeel.io import TrialData  # noqa: E402
+from steerfeel.simulation import driver_noise, noise_seed_sequence  # noqa: E402
 
 TRIALS = (1, 2, 3)
 NOISE_STDS = ("W", "V_e", "V_psi", "V_theta_a")
@@ -67,8 +73,45 @@ def fine_record(params, trial, k, *, seed, driver):
     return TrialData(np.ascontiguousarray(rec.time[::k]), signals, metadata)
 
 
-def fit_one(driver, truth, k, *, cfg, seed):
-    recs = {n: fine_record(truth, sf.trial(n), k, seed=seed, driver=driver) for n in TRIALS}
+def ar1(v, rho):
+    """White ``v`` coloured to ``c(k) = rho c(k-1) + sqrt(1 - rho^2) v(k)``, ``c(0) = v(0)``: same variance."""
+    v = np.asarray(v, float)
+    gain = math.sqrt(1.0 - rho * rho)
+    return scipy.signal.lfilter([gain], [1.0, -rho], v, zi=[(1.0 - gain) * v[0]])[0]
+
+
+def coloured_record(params, trial, rho, *, seed, driver):
+    """``trial`` with the driver's measurement noises coloured: AR(1) with coefficient ``rho``, same variance.
+
+    The disturbances and the process noise are those of
+    :func:`steerfeel.simulate` with the same seed and driver; each white
+    measurement-noise sequence ``v`` (per-sample std V) becomes
+    ``c(k) = rho c(k-1) + sqrt(1 - rho^2) v(k)``, started stationary, so its
+    variance is unchanged and its correlation time is ``-dt / ln(rho)``
+    (0.095 s at rho = 0.9).  ``rho = 0`` gives the ordinary record.
+    """
+    if not 0.0 <= rho < 1.0:
+        raise sf.ParameterError(f"--rho: expected 0 <= rho < 1, got {rho!r}")
+    ref = sf.simulate(params, trial, seed=seed, driver=driver)
+    if rho == 0.0:
+        return ref
+    model = sf.DriverModel(params, trial)
+    rng = np.random.default_rng(noise_seed_sequence(seed, trial.number, driver))
+    noise = driver_noise(params, trial.n_samples, rng)
+    for name in ("v_e", "v_psi", "v_theta_a"):
+        noise[name] = ar1(noise[name], rho)
+    inputs = {name: np.asarray(ref[name]) for name in ("r", "T_d", "F_y", "M_z") if name in ref.signals}
+    out = model.response({**inputs, **noise}, outputs=tuple(n for n in ref.signals if n not in inputs))
+    signals = {**{n: np.asarray(ref[n]) for n in inputs}, **out}
+    metadata = {**ref.metadata, "source": f"measurement noise AR(1), rho {rho}"}
+    return TrialData(np.asarray(ref.time), {n: signals[n] for n in ref.signals}, metadata)
+
+
+def fit_one(driver, truth, k, *, cfg, seed, rho=0.0):
+    if rho > 0.0:
+        recs = {n: coloured_record(truth, sf.trial(n), rho, seed=seed, driver=driver) for n in TRIALS}
+    else:
+        recs = {n: fine_record(truth, sf.trial(n), k, seed=seed, driver=driver) for n in TRIALS}
     t0 = time.perf_counter()
     res = identify(recs, config=cfg, seed=seed, driver=driver)
     rows = []
@@ -76,11 +119,14 @@ def fit_one(driver, truth, k, *, cfg, seed):
         t, e, se = getattr(truth, name), getattr(res.params, name), res.se.get(name, math.nan)
         z = (e - t) / se if se and math.isfinite(se) else math.nan
         rows.append({"name": name, "truth": t, "estimate": e, "se": se, "z": z, "unseen": name in res.flags["unseen"]})
-    return {"driver": driver, "k": k, "rows": rows, "seconds": time.perf_counter() - t0}
+    return {"driver": driver, "k": k, "rho": rho, "rows": rows, "seconds": time.perf_counter() - t0}
 
 
-def report(done, factors, *, command):
+def report(done, factors, *, command, rho=0.0):
+    """The Markdown table; ``factors`` label the columns (k = 0: the coloured-noise records of ``rho``)."""
     lines = [f"Command: {command}", ""]
+    if rho:
+        lines += [f"k = 1: ordinary records; k = 0: measurement noise coloured, AR(1) rho = {rho:g}.", ""]
     lines += [
         "Bias of each parameter in standard errors, (estimate - truth) / se over the drivers (estimates "
         "flagged unseen left out): mean (its standard error) and median; median relative error.",
@@ -108,6 +154,12 @@ def main(argv=None):
     ap.add_argument("--drivers", type=int, default=5)
     ap.add_argument("--seed", type=int, default=21)
     ap.add_argument("--factors", type=int, nargs="+", default=[1, 2, 5], help="k: simulate at dt/k (1: ordinary)")
+    ap.add_argument(
+        "--rho",
+        type=float,
+        default=0.0,
+        help="instead of dt/k records: measurement noise coloured, AR(1) coefficient rho (0 < rho < 1)",
+    )
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
     ap.add_argument("--out", required=True, help="directory for one JSON file per driver and k (resume)")
@@ -121,25 +173,31 @@ def main(argv=None):
     pop = draw_population(args.drivers, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if not 0.0 <= args.rho < 1.0:
+        print(f"run.py: --rho: expected 0 <= rho < 1, got {args.rho}", file=sys.stderr)
+        return 2
+    # with --rho: the ordinary records (k = 1) as the control, then the coloured ones (labelled k = 0 in files)
+    cases = [(k, 0.0) for k in args.factors] if args.rho == 0.0 else [(1, 0.0), (0, args.rho)]
     done = []
-    for k in args.factors:
+    for k, rho in cases:
         for driver, truth in zip(pop.drivers, pop.params):
-            path = out / f"{driver}_k{k}.json"
+            path = out / (f"{driver}_k{k}.json" if rho == 0.0 else f"{driver}_rho{rho:g}.json")
             if path.exists():
                 done.append(json.loads(path.read_text()))
                 continue
-            one = fit_one(driver, truth, k, cfg=cfg, seed=args.seed)
+            one = fit_one(driver, truth, k, cfg=cfg, seed=args.seed, rho=rho)
             atomic_write_text(path, json.dumps(one, allow_nan=True))
-            print(f"{driver} k={k}: {one['seconds']:.0f} s", file=sys.stderr, flush=True)
+            print(
+                f"{driver} {'k=' + str(k) if rho == 0.0 else 'rho=' + str(rho)}: {one['seconds']:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
             done.append(one)
-    command = (
-        f"python experiments/model_mismatch/run.py --drivers {args.drivers} --seed {args.seed} --factors "
-        + " ".join(map(str, args.factors))
-        + f" --profile {args.profile}"
-        + (f" --config {Path(args.config).name}" if args.config else "")
-        + f" --out {args.out}"
-    )
-    print(report(done, args.factors, command=command))
+    command = f"python experiments/model_mismatch/run.py --drivers {args.drivers} --seed {args.seed}"
+    command += f" --rho {args.rho:g}" if args.rho else " --factors " + " ".join(map(str, args.factors))
+    command += f" --profile {args.profile}" + (f" --config {Path(args.config).name}" if args.config else "")
+    command += f" --out {args.out}"
+    print(report(done, [k for k, _ in cases], command=command, rho=args.rho))
     return 0
 
 

@@ -193,6 +193,31 @@ def test_model_mismatch_record_at_dt_over_k_is_an_ordinary_record():
     assert np.std(fine["r"]) == pytest.approx(np.std(coarse["r"]), rel=0.25)
 
 
+def test_model_mismatch_coloured_noise_records():
+    # the record route through DriverModel.response reproduces steerfeel.simulate (rho -> 0), and the AR(1)
+    # colouring keeps the variance and has lag-1 autocorrelation rho
+    import importlib.util
+
+    import numpy as np
+
+    import steerfeel as sf
+
+    spec = importlib.util.spec_from_file_location("model_mismatch_run", EXPERIMENTS / "model_mismatch" / "run.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    p, t = sf.DriverParams(), sf.trial(2, duration=60.0)
+    ref = sf.simulate(p, t, seed=3, driver="x")
+    near_white = module.coloured_record(p, t, 1e-12, seed=3, driver="x")
+    np.testing.assert_allclose(near_white["theta_sw"], ref["theta_sw"], rtol=0, atol=1e-9 * np.std(ref["theta_sw"]))
+    assert list(near_white.signals) == list(ref.signals) and near_white.metadata["dt"] == t.dt
+    v = np.random.default_rng(0).standard_normal(200_000) * 0.3
+    c = module.ar1(v, 0.9)
+    assert np.std(c) == pytest.approx(0.3, rel=0.03)
+    assert np.corrcoef(c[1:], c[:-1])[0, 1] == pytest.approx(0.9, abs=0.01)
+    with pytest.raises(sf.ParameterError, match="rho"):
+        module.coloured_record(p, t, 1.0, seed=3, driver="x")
+
+
 def test_paper_levels(tmp_path):
     # the declared calibration only (W_r and q_e); an offered experiment file loads as an experiment
     import steerfeel as sf
