@@ -168,6 +168,12 @@ def test_model_mismatch(tmp_path):
         assert done["k"] == k and len(done["rows"]) == 11
         assert all(math.isfinite(r["estimate"]) for r in done["rows"])
     assert "| c_a |" in proc.stdout and "k = 2: mean z" in proc.stdout
+    # --rho into the same directory: the ordinary control is reused (resume), only the coloured records are fitted
+    args = ["--drivers", 1, "--seed", 21, "--rho", 0.5, "--profile", "ci", "--config", cfg, "--out", out]
+    proc = run_script("model_mismatch/run.py", *args, cwd=tmp_path)
+    assert "driver_01 k=1" not in proc.stderr and "driver_01 rho=0.5" in proc.stderr
+    assert json.loads((out / "driver_01_rho0.5.json").read_text(encoding="utf-8"))["rho"] == 0.5
+    assert "k = 0: measurement noise coloured, AR(1) rho = 0.5" in proc.stdout
 
 
 def test_model_mismatch_record_at_dt_over_k_is_an_ordinary_record():
