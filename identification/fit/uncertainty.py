@@ -329,9 +329,11 @@ class ProfileInterval:
         the interval refers to (``estimate`` is this point's value of
         ``name``).
     drop : float
-        The criterion at the given values minus its value at ``optimum``
-        (``>= 0``; well above ``rtol * threshold``: the given values were not
-        the minimum, see :func:`polish`).
+        The criterion at the given values minus its value at ``optimum``:
+        about 0 where the given values are the minimum (a polished
+        estimate); above ``PROFILE_RTOL * threshold``, they were not
+        (:func:`identification.fit.procedure.identify` then moves the
+        estimate to ``optimum``).
     """
 
     name: str
