@@ -60,9 +60,9 @@ def fine_record(params, trial, k, *, seed, driver):
     Returns a record at the trial's own dt whose header is that of an
     ordinary record of ``trial`` (so the fit reads it as one).
     """
-    ref = sf.simulate(params, trial, seed=seed, driver=driver, noise=False)
     if k == 1:
         return sf.simulate(params, trial, seed=seed, driver=driver)
+    ref = sf.simulate(params, trial, seed=seed, driver=driver, noise=False)  # the header of an ordinary record
     scale = math.sqrt(k)
     dist = tuple(dataclasses.replace(d, std=d.std * scale) for d in trial.disturbances)
     t_fine = trial.replace(dt=trial.dt / k, disturbances=dist)
