@@ -176,16 +176,21 @@ def test_model_mismatch(tmp_path):
     assert "k = 0: measurement noise coloured, AR(1) rho = 0.5" in proc.stdout
 
 
-def test_model_mismatch_record_at_dt_over_k_is_an_ordinary_record():
-    # the sampled fine record has the trial's dt, length and header, and the same disturbance statistics
+def _model_mismatch_module():
+    """experiments/model_mismatch/run.py imported under a name of its own (every script is called run.py)."""
     import importlib.util
-
-    import numpy as np
 
     spec = importlib.util.spec_from_file_location("model_mismatch_run", EXPERIMENTS / "model_mismatch" / "run.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    fine_record = module.fine_record
+    return module
+
+
+def test_model_mismatch_record_at_dt_over_k_is_an_ordinary_record():
+    # the sampled fine record has the trial's dt, length and header, and the same disturbance statistics
+    import numpy as np
+
+    fine_record = _model_mismatch_module().fine_record
 
     import steerfeel as sf
 
@@ -202,15 +207,11 @@ def test_model_mismatch_record_at_dt_over_k_is_an_ordinary_record():
 def test_model_mismatch_coloured_noise_records():
     # the record route through DriverModel.response reproduces steerfeel.simulate (rho -> 0), and the AR(1)
     # colouring keeps the variance and has lag-1 autocorrelation rho
-    import importlib.util
-
     import numpy as np
 
     import steerfeel as sf
 
-    spec = importlib.util.spec_from_file_location("model_mismatch_run", EXPERIMENTS / "model_mismatch" / "run.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _model_mismatch_module()
     p, t = sf.DriverParams(), sf.trial(2, duration=60.0)
     ref = sf.simulate(p, t, seed=3, driver="x")
     near_white = module.coloured_record(p, t, 1e-12, seed=3, driver="x")
