@@ -293,8 +293,51 @@ class DriverModel:
         self.solver = solver
         self._build()
 
+    def renoised(self, **stds) -> DriverModel:
+        """This loop with other noise stds: the same model as ``DriverModel(params.replace(**stds), trial)``.
+
+        The plant, the internal model, the tap lines, the LQR gain and the
+        controlled-plant poles do not depend on the noise stds; they are
+        taken from this model, and only the Kalman filter, the closed loop
+        and the estimation-error poles are recomputed (what the SNR fixed
+        point needs at each iteration).  The numbers are those of a fresh
+        build, bit for bit (the same operations on the same inputs).
+
+        Parameters
+        ----------
+        **stds : float
+            Any of ``W`` [N m], ``V_e`` [m], ``V_psi`` [rad], ``V_theta_a``
+            [rad] (per sample at ``trial.dt``).
+
+        Returns
+        -------
+        DriverModel
+
+        Raises
+        ------
+        ParameterError
+            For a name that is not a noise std (or an invalid value, as
+            :meth:`DriverParams.replace` checks it).
+        """
+        unknown = sorted(set(stds) - set(_NOISE_STDS))
+        if unknown:
+            raise ParameterError(f"renoised: {', '.join(unknown)} not a noise std (known: {', '.join(_NOISE_STDS)})")
+        params = self.params.replace(**stds)
+        if self.solver != "sda":
+            return type(self)(params, self.trial, solver=self.solver)
+        new = object.__new__(type(self))
+        new.__dict__.update({k: self.__dict__[k] for k in self._fixed_keys})
+        new.params = params
+        new._build_loop()
+        return new
+
     # ------------------------------------------------------------------
     def _build(self):
+        self._build_fixed()
+        self._build_loop()
+
+    def _build_fixed(self):
+        """The parts that do not depend on the noise stds: delays, plant, internal model, tap lines."""
         p, trial = self.params, self.trial
         dt = trial.dt
         self.delays = {
@@ -310,9 +353,8 @@ class DriverModel:
         im = internal_model_matrices(p, trial, plant_discrete=(Ap, Bp, Cp, Dp))
         self._Ap, self._Bp, self._Cp, self._Dp = Ap, Bp, Cp, Dp
         self._im = im
-        Ai, Bu, Bw, Ci = im["A"], im["B_u"], im["B_w"], im["C"]
+        Ai, Bu, Ci = im["A"], im["B_u"], im["C"]
         ni = Ai.shape[0]
-        npl = Ap.shape[0]
         out_idx = {name: i for i, name in enumerate(OUTPUTS)}
         zrows = [out_idx[c] for c in MEASURED_CHANNELS]
 
@@ -339,15 +381,33 @@ class DriverModel:
         Aa[ni:, ni:] = S
         Ba = np.zeros((na, 1))
         Ba[:ni] = Bu
+        Ca = np.zeros((3, na))
+        Ca[:, ni:] = Mw
+        self._Aa, self._Ba, self._Ca = Aa, Ba, Ca
+        self.n_internal = ni
+        self.n_augmented = na
+        # the LQR gain and the controlled-plant poles depend on neither W nor V: solved once, shared by
+        # every model :meth:`renoised` makes from this one
+        self._noise_free = {}
+        self._fixed_keys = tuple(self.__dict__) + ("_fixed_keys",)
+
+    def _build_loop(self):
+        """Kalman filter, closed loop and poles: the parts that depend on the noise stds."""
+        p = self.params
+        Ap, Bp, Cp, Dp = self._Ap, self._Bp, self._Cp, self._Dp
+        Ai, Bu, Bw, Ci = self._im["A"], self._im["B_u"], self._im["B_w"], self._im["C"]
+        Aa, Ba, Ca = self._Aa, self._Ba, self._Ca
+        S, Gam, Mw = self._S, self._Gam, self._M
+        ni, na = self.n_internal, self.n_augmented
+        npl = Ap.shape[0]
+        nch = S.shape[0]
+        out_idx = {name: i for i, name in enumerate(OUTPUTS)}
+        zrows = [out_idx[c] for c in MEASURED_CHANNELS]
         Ga = np.zeros((na, 1 + Bw.shape[1]))
         Ga[:ni, 0] = Bu[:, 0] * p.W
         Ga[:ni, 1:] = Bw
-        Ca = np.zeros((3, na))
-        Ca[:, ni:] = Mw
         Rv = np.diag([p.V_e**2, p.V_psi**2, p.V_theta_a**2])
-        self._Aa, self._Ba, self._Ga, self._Ca, self._Rv = Aa, Ba, Ga, Ca, Rv
-        self.n_internal = ni
-        self.n_augmented = na
+        self._Ga, self._Rv = Ga, Rv
 
         self.status = "stable"
         self.reason = ""
@@ -359,7 +419,9 @@ class DriverModel:
         try:
             c_ts = Ci[out_idx["e_ts"]][None, :]
             if self.solver == "sda":
-                K, _ = lqr_gain(Ai, Bu, p.q_e * (c_ts.T @ c_ts), np.eye(1))
+                if "K" not in self._noise_free:
+                    self._noise_free["K"] = lqr_gain(Ai, Bu, p.q_e * (c_ts.T @ c_ts), np.eye(1))[0]
+                K = self._noise_free["K"]
                 L, P = kalman_filter_gain(Aa, Ca, Ga @ Ga.T, Rv)
             else:
                 K, L, P = _scipy_gains(Aa, Ba, Ca, Ga, Rv, c_ts, p.q_e, ni)
@@ -456,8 +518,10 @@ class DriverModel:
         # ---------------- poles by block-triangular decomposition ----------------
         # controlled plant: A_p - B_p K_p (the disturbance-filter modes of the
         # internal model are not poles of the loop: r and T_d are inputs here)
-        Kp = K[:, :npl]
-        self._poles_control = scipy.linalg.eigvals(Ap - bu @ Kp, check_finite=False)
+        if "poles_control" not in self._noise_free or self.solver != "sda":
+            Kp = K[:, :npl]
+            self._noise_free["poles_control"] = scipy.linalg.eigvals(Ap - bu @ Kp, check_finite=False)
+        self._poles_control = self._noise_free["poles_control"]
         # estimation error e = xi - x-, with the reflex line q (efference copy
         # excludes the reflex, so the reflex drives the error dynamics):
         #   e+ = Aa (I - L Ca) e + Ba q_last,  alpha_r = -k_r c_theta (I - L Ca) e

@@ -261,13 +261,16 @@ class GAResult:
     z : ndarray
         Best point found.
     fun : float
-        Its objective value.
+        Its objective value (by the problem's own objective, also where the
+        generations ranked by a screening objective).
     population : ndarray, shape (pop_size, n_var)
         Final population.
     fitness : ndarray, shape (pop_size,)
-        Its objective values.
+        Its objective values (screening values where the problem has a
+        screening objective, see :func:`run_ga`).
     hall_of_fame : list of (ndarray, float)
-        The best distinct points ever evaluated, best first.
+        The best distinct points ever evaluated, best first (values as
+        ``fitness``).
     logbook : deap.tools.Logbook
         Per generation: ``gen``, ``nevals`` (new evaluations), ``min``,
         ``median``, ``max`` (over the population) and ``n_penalised`` (among
@@ -330,6 +333,14 @@ def run_ga(
     -------
     GAResult
 
+    Notes
+    -----
+    The generations only rank points.  Where the problem offers a screening
+    objective (:meth:`~identification.engine.problem.Problem.screening_objective`:
+    the SNR objective with its fixed points solved to 1e-6 instead of
+    1e-9), the population is evaluated with it, and the best point is then
+    evaluated once more with the problem's own objective for ``fun``.
+
     Raises
     ------
     ParameterError
@@ -358,6 +369,7 @@ def run_ga(
 
     _, Individual = _deap_types()
     zl, zu = problem.search_bounds
+    screening = problem.screening_objective()
     n = problem.n_var
     indpb = 1.0 / n if cfg.mut_indpb is None else cfg.mut_indpb
     low, up = zl.tolist(), zu.tolist()  # DEAP wants Python sequences, not arrays
@@ -383,7 +395,7 @@ def run_ga(
         if not fresh:
             return 0, 0
         values, penalised = problem.evaluate_many(
-            np.array(fresh, dtype=float), map_fn=engine.map, return_penalised=True
+            np.array(fresh, dtype=float), map_fn=engine.map, return_penalised=True, objective=screening
         )
         for ind, v in zip(fresh, values):
             ind.fitness.values = (float(v),)
@@ -432,9 +444,12 @@ def run_ga(
         record(gen, nevals, npen)
 
     fitness = np.array([ind.fitness.values[0] for ind in population])
+    best_fun = float(hof[0].fitness.values[0])
+    if screening is not None:  # the reported value by the problem's own objective
+        best_fun = float(problem.evaluate(np.array(hof[0], dtype=float)))
     return GAResult(
         z=np.array(hof[0], dtype=float),
-        fun=float(hof[0].fitness.values[0]),
+        fun=best_fun,
         population=np.array(population, dtype=float),
         fitness=fitness,
         hall_of_fame=[(np.array(ind, dtype=float), float(ind.fitness.values[0])) for ind in hof],

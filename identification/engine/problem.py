@@ -497,6 +497,18 @@ class Problem:
         except self.penalise:
             return None
 
+    def screening_objective(self):
+        """The objective to rank a GA's population by, or None for :attr:`objective` itself.
+
+        An objective that solves an inner problem at each evaluation may
+        define ``screening()``, returning the same function with that inner
+        problem solved to a looser tolerance: enough to rank points, not to
+        difference them (:func:`identification.engine.optimize.run_ga` uses
+        it; the SQP and every reported value use :attr:`objective`).
+        """
+        screening = getattr(self.objective, "screening", None)
+        return None if screening is None else screening()
+
     def __repr__(self):
         parts = ", ".join(
             f"{n} in [{lo:g}, {hi:g}] ({t})"

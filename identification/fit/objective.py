@@ -201,6 +201,31 @@ class TrialTarget:
         k0, k1 = self.window
         return y[k0:k1]
 
+    def residual(self, sim):
+        """The weighted residual of a noise-free prediction, divided by ``sqrt(n_window * innovation variance)``.
+
+        Parameters
+        ----------
+        sim : array_like, shape (N,)
+            Predicted theta_sw [rad] from the record's start, ``N`` at least
+            the window's end (the weighting filters are causal, so a
+            prediction that stops there gives the same residual).
+
+        Returns
+        -------
+        ndarray, shape (n_window,)
+            The weighted residual [-]; its sum of squares is this trial's
+            share of the cost.
+        """
+        sim = np.asarray(sim, float)
+        if len(sim) < self.window[1] or len(sim) > len(self.theta_sw):
+            raise sf.ParameterError(
+                f"trial {self.trial.number}: prediction of {len(sim)} samples, needs {self.window[1]} to "
+                f"{len(self.theta_sw)} (the window's end to the record's)"
+            )
+        eps = self.weight(sim - self.theta_sw[: len(sim)])
+        return eps / math.sqrt(len(eps) * self.innovation_variance)
+
 
 class PredictionError:
     """Weighted prediction-error cost over trials as a function of some parameters.
@@ -262,11 +287,7 @@ class PredictionError:
             return None
         if sims is None:
             return None
-        res = []
-        for tg, sim in zip(self.targets, sims):
-            eps = tg.weight(sim - tg.theta_sw)
-            res.append(eps / math.sqrt(len(eps) * tg.innovation_variance))
-        return res
+        return [tg.residual(sim) for tg, sim in zip(self.targets, sims)]
 
     def __call__(self, values) -> float:
         res = self.residuals(values)

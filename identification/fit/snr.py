@@ -157,6 +157,9 @@ ROUNDOFF_FLOOR = 1e-7
 """float: relative std error accepted when the solver stalls above ``tol`` (model round-off, 1e-9 to 1e-8
 in ill-conditioned corners such as SNR_psi near 0.1, where the heading is nearly ignored)."""
 
+SCREENING_TOL = 1e-6
+"""float: the fixed-point tolerance (on log std) of :meth:`SNRPredictionError.screening`, the GA's ranking."""
+
 LIMIT_FACTOR = 1e6
 """float: the factor by which :func:`snr_limits` multiplies a std to reach its limit regime."""
 
@@ -170,6 +173,7 @@ class _Point:
     stds: np.ndarray  # (4,) [W, V_e, V_psi, V_theta_a]
     mean_square: np.ndarray  # (4,) mean(x_det^2) over the window per channel
     unit_var: np.ndarray  # (4, 4) variance of channel x per unit variance of source j
+    theta_sw: np.ndarray = None  # noise-free theta_sw [rad] from the record's start to the window's end
 
     @property
     def noise_var(self):
@@ -211,12 +215,21 @@ def _with_stds(params, stds):
 
 def _evaluate(params, target, stds):
     """The channels at some stds: a :class:`_Point`, or a one-line reason the loop is unusable."""
+    _check_target(target)
+    return _point_of(sf.DriverModel(_with_stds(params, stds), target.trial), target, stds)
+
+
+def _point_of(model, target, stds):
+    """The channels of a built loop at its stds ``stds``: a :class:`_Point`, or a one-line reason.
+
+    The response covers every measured input of the trial up to the
+    window's end, and includes the noise-free theta_sw for the objective.
+    """
     k0, k1 = _check_target(target)
-    p = _with_stds(params, stds)
-    model = sf.DriverModel(p, target.trial)
     if not model.is_stable:
         return model.reason or model.status
-    y = model.predict(target.r[:k1], target.T_d[:k1], outputs=CHANNELS)
+    inputs = {name: np.asarray(u)[:k1] for name, u in target.inputs().items()}
+    y = model.response(inputs, outputs=CHANNELS + ("theta_sw",))
     ms = np.array([float(np.mean(y[c][k0:k1] ** 2)) for c in CHANNELS])
     try:
         uv = _unit_variances(model)
@@ -224,7 +237,12 @@ def _evaluate(params, target, stds):
         return f"noise variance not computable ({exc})"
     if not (np.all(np.isfinite(ms)) and np.all(np.isfinite(uv))):
         return "non-finite response or noise variance"
-    return _Point(stds=np.asarray(stds, float).copy(), mean_square=ms, unit_var=np.clip(uv, 0.0, None))
+    return _Point(
+        stds=np.asarray(stds, float).copy(),
+        mean_square=ms,
+        unit_var=np.clip(uv, 0.0, None),
+        theta_sw=y["theta_sw"],
+    )
 
 
 def _stds_of(params):
@@ -368,6 +386,11 @@ def snr_fixed_point(params, target, snr, *, tol: float = 1e-8, max_iter: int = 1
     ``tol`` but within :data:`ROUNDOFF_FLOOR` (the model's round-off, in
     ill-conditioned corners) the solution counts as converged and says so.
     """
+    return _solve_fixed_point(params, target, snr, tol=tol, max_iter=max_iter, start=start)[0]
+
+
+def _solve_fixed_point(params, target, snr, *, tol, max_iter, start):
+    """:func:`snr_fixed_point`, and the :class:`_Point` of its solution (None if the start is unusable)."""
     snr = _check_snr(snr)
     if not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and tol > 0):
         raise sf.ParameterError(f"tol must be > 0, got {tol!r}")
@@ -387,7 +410,9 @@ def snr_fixed_point(params, target, snr, *, tol: float = 1e-8, max_iter: int = 1
                 raise sf.ParameterError(f"start: {n} must be positive and finite, got {v!r}")
             if _SNR_OF[n] in snr:
                 s[STD_NAMES.index(n)] = float(v)
-    return _FixedPoint(params, target, snr, tol, int(max_iter)).solve(s)
+    fp = _FixedPoint(params, target, snr, tol, int(max_iter))
+    sol = fp.solve(s)
+    return sol, fp.final
 
 
 class _FixedPoint:
@@ -399,13 +424,20 @@ class _FixedPoint:
         self.snr = np.array([snr.get(n, np.nan) for n in SNR_NAMES])
         self.n_models = 0
         self.best = None  # (resid, point, G)
+        self.like = None  # the first DriverModel built: the others share its noise-free parts
+        self.final = None  # the point of the returned solution
         self.trial = target.trial.number
 
     # -- evaluations ------------------------------------------------------
     def evaluate(self, s):
         """(point or reason, G or None); counts the build, keeps the best point."""
         self.n_models += 1
-        point = _evaluate(self.params, self.target, s)
+        if self.like is None:
+            self.like = sf.DriverModel(_with_stds(self.params, s), self.target.trial)
+            model = self.like
+        else:  # the same loop at other stds: only the Kalman filter and the closed loop are rebuilt
+            model = self.like.renoised(**{n: float(v) for n, v in zip(STD_NAMES, s)})
+        point = _point_of(model, self.target, s)
         if isinstance(point, str):
             return point, None
         G = np.log(point.stds[self.f]) - np.log(point.rms[self.f] / self.snr[self.f])
@@ -417,6 +449,7 @@ class _FixedPoint:
     def done(self, converged, message, point=None):
         """The solution at ``point`` (default: the best point so far)."""
         point = self.best[1] if point is None else point
+        self.final = point
         if self.f.any():
             G = np.log(point.stds[self.f]) - np.log(point.rms[self.f] / self.snr[self.f])
             resid = float(np.max(np.abs(G)))
@@ -814,6 +847,18 @@ class SNRPredictionError:
             for tg, st in zip(self.targets, self.starts)
         ]
 
+    def _solved(self, values):
+        """``(params, point)`` per trial at ``values``; raises if a trial has no fixed point."""
+        snr, phys = self.split(values)
+        base = self.base.replace(**phys) if phys else self.base
+        out = []
+        for tg, st in zip(self.targets, self.starts):
+            sol, point = _solve_fixed_point(base, tg, snr, tol=self.tol, max_iter=self.max_iter, start=st)
+            if not sol.converged:
+                raise sf.UnstableClosedLoop(sol.message)
+            out.append((sol.params(base), point))
+        return out
+
     def trial_params(self, values) -> list:
         """One ``DriverParams`` per trial (its stds from its fixed point).
 
@@ -822,15 +867,7 @@ class SNRPredictionError:
         steerfeel.UnstableClosedLoop
             If a trial has no fixed point or an unstable loop.
         """
-        snr, phys = self.split(values)
-        base = self.base.replace(**phys) if phys else self.base
-        out = []
-        for tg, st in zip(self.targets, self.starts):
-            sol = snr_fixed_point(base, tg, snr, tol=self.tol, max_iter=self.max_iter, start=st)
-            if not sol.converged:
-                raise sf.UnstableClosedLoop(sol.message)
-            out.append(sol.params(base))
-        return out
+        return [p for p, _ in self._solved(values)]
 
     def params(self, values):
         """Per-trial parameter sets (tuple), or None where a fixed point fails (for the uncertainty analysis)."""
@@ -852,21 +889,44 @@ class SNRPredictionError:
         return out
 
     def residuals(self, values):
-        """Weighted residuals per trial (as :meth:`PredictionError.residuals`), or None."""
-        params = self.params(values)
-        if params is None:
+        """Weighted residuals per trial (as :meth:`PredictionError.residuals`), or None.
+
+        Each trial's residual comes from the prediction of the fixed point's
+        last loop (the loop at the solution's stds), not from a rebuild.
+        """
+        try:
+            solved = self._solved(values)
+            return [tg.residual(point.theta_sw) for tg, (_, point) in zip(self.targets, solved)]
+        except (sf.SteerfeelError, ArithmeticError):
             return None
-        res = []
-        for tg, p in zip(self.targets, params):
-            r = PredictionError([tg], base=p).residuals({})
-            if r is None:
-                return None
-            res.extend(r)
-        return res
 
     def __call__(self, values) -> float:
-        params = self.trial_params(values)
-        return float(sum(PredictionError([tg], base=p)({}) for tg, p in zip(self.targets, params)))
+        solved = self._solved(values)
+        cost = float(
+            sum(float(np.dot(e, e)) for e in (tg.residual(pt.theta_sw) for tg, (_, pt) in zip(self.targets, solved)))
+        )
+        if not math.isfinite(cost):
+            raise sf.UnstableClosedLoop("non-finite cost in one of the trials")
+        return cost
+
+    def screening(self):
+        """This objective with its fixed points solved to :data:`SCREENING_TOL` (for ranking a GA's population).
+
+        A GA only ranks its individuals: a relative error of 1e-6 in the
+        stds moves the cost by about that much, far below the differences
+        between individuals, and saves one to two of the five closed loops
+        each fixed point builds from a cold start.  The SQP and every
+        reported value use the 1e-9 of this objective
+        (:meth:`identification.engine.problem.Problem.screening_objective`).
+        """
+        return SNRPredictionError(
+            self.targets,
+            base=self.base,
+            snr=self.snr,
+            starts=None if all(s is None for s in self.starts) else self.starts,
+            tol=max(self.tol, SCREENING_TOL),
+            max_iter=self.max_iter,
+        )
 
     def near(self, values):
         """This objective with each trial's fixed point started from its solution at ``values``.

@@ -569,3 +569,33 @@ def test_the_stencil_is_evaluated_by_the_objective_prepared_at_its_centre(dask_e
     before = problem.n_evaluations
     values = problem.evaluate_many(np.zeros((3, 2)), objective=WarmStartSphere(start={"x": 0.0, "y": 0.0}))
     assert problem.n_evaluations == before + 3 and values.shape == (3,)
+
+
+class ScreenedSphere:
+    """(x - 1)^2 + (y - 0.5)^2, with a screening version offset by exactly 1 (so its values are recognisable)."""
+
+    def __init__(self, offset=0.0):
+        self.offset = offset
+
+    def __call__(self, values):
+        return (values["x"] - 1.0) ** 2 + (values["y"] - 0.5) ** 2 + self.offset
+
+    def screening(self):
+        return ScreenedSphere(offset=self.offset + 1.0)
+
+
+def test_ga_ranks_by_the_screening_objective_and_reports_its_own_value():
+    # run_ga evaluates the population with Problem.screening_objective() (the SNR objective's looser fixed
+    # points), and the best point once more with the problem's own objective for GAResult.fun
+    problem = Problem(["x", "y"], [-2.0, -2.0], [3.0, 3.0], objective=ScreenedSphere())
+    res = run_ga(problem, seed=5, pop_size=12, n_gen=4)
+    own = ScreenedSphere()(problem.from_search(res.z))
+    assert res.fun == own
+    assert res.hall_of_fame[0][1] == pytest.approx(own + 1.0, abs=1e-12)
+    assert np.all(res.fitness >= 1.0)
+    assert res.n_evaluations == problem.n_evaluations  # the extra evaluation is counted
+    # without a screening objective nothing changes: fun is the population's own best value
+    plain = Problem(["x", "y"], [-2.0, -2.0], [3.0, 3.0], objective=PatchySphere())
+    assert plain.screening_objective() is None
+    res = run_ga(plain, seed=5, pop_size=12, n_gen=4)
+    assert res.fun == res.hall_of_fame[0][1]

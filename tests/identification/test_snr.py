@@ -1,11 +1,13 @@
 """The SNR parameterisation of Niu & Cole section 5: fixed point, its limit, objective, re-identification."""
 
+import dataclasses
 import json
 import math
 import pickle
 
 import numpy as np
 import pytest
+import scipy.signal
 
 import steerfeel as sf
 from identification.engine.optimize import OptimizerConfig
@@ -161,6 +163,46 @@ def test_objective_equals_the_prediction_error_at_the_implied_stds(truth, short_
     assert problem.evaluate(problem.to_search({"SNR_W": 0.55, "SNR_e": 9.0})) < 1e3
 
 
+def test_objective_residuals_come_from_the_fixed_points_last_loop(truth, short_targets):
+    # the objective takes each trial's prediction from the loop its fixed point ended on (no rebuild, the
+    # prediction stopping at the window's end): the residuals of a fresh build at the solution's stds, to
+    # rounding (1e-11 relative on the sum of squares; the causal weighting makes the cut exact)
+    values = {"SNR_W": 0.55, "SNR_e": 9.0, "SNR_psi": 4.0, "k_r": 1.2}
+    obj = SNRPredictionError(short_targets, base=truth)
+    got = obj.residuals(values)
+    for tg, p, r in zip(short_targets, obj.trial_params(values), got):
+        (ref,) = PredictionError([tg], base=p).residuals({})
+        assert r.shape == ref.shape
+        assert float(np.dot(r, r)) == pytest.approx(float(np.dot(ref, ref)), rel=1e-11)
+        assert np.max(np.abs(r - ref)) <= 1e-9 * np.max(np.abs(ref))
+    assert obj(values) == pytest.approx(sum(float(np.dot(r, r)) for r in got), rel=1e-14)
+    # a prediction shorter than the window is refused, not silently cut
+    with pytest.raises(sf.ParameterError, match="prediction of 10 samples"):
+        short_targets[0].residual(np.zeros(10))
+
+
+def test_fixed_point_sees_every_measured_input(truth, short_targets):
+    # a measured lateral force on the vehicle (a wind trial) is part of the deterministic response whose
+    # RMS the SNR scales the noise to: the fixed point's RMS is the public model's with F_y in it
+    tg = short_targets[1]
+    rng = np.random.default_rng(3)
+    F_y = 3000.0 * scipy.signal.lfilter([0.02], [1.0, -0.98], rng.standard_normal(len(tg.r)))  # ~300 N std
+    windy = dataclasses.replace(tg, F_y=F_y)
+    snr = {"SNR_e": 9.0, "SNR_psi": 4.0}
+    calm, wind = (snr_fixed_point(truth, t, snr, tol=1e-10) for t in (tg, windy))
+    assert calm.converged and wind.converged
+    model = sf.DriverModel(wind.params(truth), tg.trial)
+    k0, k1 = tg.window
+    det = model.predict(windy.r, windy.T_d, F_y=F_y, outputs=CHANNELS)
+    cov = model.noise_covariance(outputs=CHANNELS)
+    for c in CHANNELS:
+        rms = math.sqrt(float(np.mean(det[c][k0:k1] ** 2)) + cov.var(c))
+        assert wind.rms[c] == pytest.approx(rms, rel=1e-7), c
+    # the force moves the fixed point's RMS(e) by 1.5e-4 relative (the stds follow it), 1500x the
+    # agreement above: leaving F_y out of the response would fail it
+    assert abs(wind.rms["e"] / calm.rms["e"] - 1.0) > 1e-5
+
+
 def test_near_objective_gives_the_same_values_from_the_centre_in_fewer_builds(truth, short_targets):
     # the objective prepared at a stencil's centre starts each trial's fixed point there: the same value to
     # the fixed point's tolerance (1e-9 on log std; measured up to 1.2e-10 relative in the objective), fewer builds
@@ -240,3 +282,18 @@ def test_identify_snr_recovers_the_snrs_and_round_trips(truth, tmp_path):
     # resumed from the checkpoints: the same numbers without refitting
     again = identify_snr(records, truth, **kw)
     assert again.snr == res.snr and again.fit == res.fit and again.params == res.params
+
+
+def test_screening_objective_ranks_to_its_looser_tolerance_in_fewer_builds(truth, short_targets):
+    # the GA's ranking objective (fixed points to 1e-6 on log std instead of 1e-9): the same cost to
+    # about 1e-6 relative, in fewer closed-loop builds from a cold start; the SQP keeps the tight one
+    obj = SNRPredictionError(short_targets, base=truth, snr={"SNR_W": 0.55})
+    screen = obj.screening()
+    assert screen.tol == 1e-6 and obj.tol == 1e-9 and screen.snr == obj.snr
+    problem = snr_problem(["SNR_e", "c_a"], targets=short_targets, base=truth, snr={"SNR_W": 0.55})
+    assert problem.screening_objective().tol == 1e-6
+    for values in ({"SNR_e": 9.0, "c_a": 2.5}, {"SNR_e": 20.0, "c_a": 3.5}, {"SNR_e": 5.0, "c_a": 1.5}):
+        fine, coarse = obj.solutions(values), screen.solutions(values)
+        assert all(s.converged for s in fine + coarse)
+        assert sum(s.n_models for s in coarse) < sum(s.n_models for s in fine), values
+        assert screen(values) == pytest.approx(obj(values), rel=1e-5), values

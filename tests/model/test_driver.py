@@ -115,6 +115,38 @@ def test_unstable_loop_reported_cleanly(model):
     assert m.closed_loop().nstates == m.matrices()[0].shape[0]
 
 
+@pytest.mark.parametrize(
+    "params, n",
+    [(sf.DriverParams(), 2), (sf.DriverParams(tau_vi=0.3, k_r=2.0), 3), (sf.DriverParams(**UNSTABLE), 1)],
+)
+def test_renoised_is_a_fresh_build_bit_for_bit(params, n):
+    """DriverModel.renoised reuses the plant, internal model, taps and LQR gain, which do not depend on
+    the noise stds: the loop, the gains, the poles and the status must be those of a fresh build,
+    exactly (the same operations on the same inputs), for several std changes, an unstable loop too."""
+    trial = sf.trial(n)
+    base = sf.DriverModel(params, trial)
+    for stds in (
+        {"W": 2.0 * params.W},
+        {"V_e": 0.1 * params.V_e, "V_psi": 10.0 * params.V_psi, "V_theta_a": 3.0 * params.V_theta_a},
+        {"W": 1e-6, "V_theta_a": 1e2},
+        {},
+    ):
+        new = base.renoised(**stds)
+        fresh = sf.DriverModel(params.replace(**stds), trial)
+        assert new.params == fresh.params
+        assert (new.status, new.reason, new.spectral_radius) == (fresh.status, fresh.reason, fresh.spectral_radius)
+        for a, b in zip(new.matrices(), fresh.matrices()):
+            assert np.array_equal(a, b)
+        assert np.array_equal(new.kalman_gain, fresh.kalman_gain)
+        assert np.array_equal(new.lqr_gain, fresh.lqr_gain)
+        assert np.array_equal(new.poles(), fresh.poles())
+    # the model it came from is untouched
+    assert base.params == params
+    assert np.array_equal(base.matrices()[0], sf.DriverModel(params, trial).matrices()[0])
+    with pytest.raises(sf.ParameterError, match="c_a not a noise std"):
+        base.renoised(c_a=2.0)
+
+
 BOUNDS = sf.default_bounds()
 
 
