@@ -5,7 +5,7 @@ SNR objective at points spread over its box.  On trials 2 and 3 of the
 default driver (300 s, Box-Jenkins prewhitened), free SNR_e, SNR_psi, c_a,
 I_arm, q_e, t_s, tau_vi (SNR_W fixed, as the paper does), ``--points``
 points drawn uniformly in the search box (seeded), one process, one BLAS
-thread, the routes timed in turns at each point:
+thread, the routes timed in turns (``--repeat`` rounds) at each point:
 
 * plain: the weighted prediction error at the point's parameters and the
   objective's starting stds (what the SNR objective is measured against);
@@ -33,6 +33,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 
@@ -62,16 +63,22 @@ def rebuild(objective, values):
     return total, models
 
 
-def timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return time.perf_counter() - t0, out
+def in_turns(calls, repeat):
+    """Per call, the median time [s] over ``repeat`` rounds in which every call runs once, in turns."""
+    out = [[] for _ in calls]
+    for _ in range(repeat):
+        for i, call in enumerate(calls):
+            t0 = time.perf_counter()
+            call()
+            out[i].append(time.perf_counter() - t0)
+    return [statistics.median(t) for t in out]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=20, help="GA-like points (default 20)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of the routes in turns per point (default 3)")
     args = ap.parse_args(argv)
     truth = sf.DriverParams()
     targets = []
@@ -93,27 +100,27 @@ def main(argv=None):
         values = problem.from_search(zl + (zu - zl) * rng.random(len(zl)))
         phys = {k: v for k, v in values.items() if k not in snr}
         try:
-            t_s, (ref, n_ref) = timed(rebuild, objective, values)
+            ref, n_ref = rebuild(objective, values)
             if ref is None:
                 skipped += 1
                 continue
-            t_p, _ = timed(plain, phys)
-            t_n, got = timed(objective, values)
-            t_c, _ = timed(screening, values)
+            got = objective(values)
             p = objective.trial_params(values)[1]
-            like = sf.DriverModel(p, targets[1].trial)
-            stds = {k: 1.1 * getattr(p, k) for k in STD_NAMES}
-            t_f, _ = timed(sf.DriverModel, p.replace(**stds), targets[1].trial)
-            t_r, _ = timed(like.renoised, **stds)
         except sf.SteerfeelError:  # an unstable loop: the GA's penalty, not a timing
             skipped += 1
             continue
-        times["plain"].append(t_p)
-        times["rebuild"].append(t_s)
-        times["fresh build"].append(t_f)
-        times["renoised"].append(t_r)
-        times["steerfeel"].append(t_n)
-        times["screening"].append(t_c)
+        like = sf.DriverModel(p, targets[1].trial)
+        stds = {k: 1.1 * getattr(p, k) for k in STD_NAMES}
+        calls = {
+            "plain": functools.partial(plain, phys),
+            "rebuild": functools.partial(rebuild, objective, values),
+            "steerfeel": functools.partial(objective, values),
+            "screening": functools.partial(screening, values),
+            "fresh build": functools.partial(sf.DriverModel, p.replace(**stds), targets[1].trial),
+            "renoised": functools.partial(like.renoised, **stds),
+        }
+        for name, t in zip(calls, in_turns(list(calls.values()), args.repeat)):
+            times[name].append(t)
         models["rebuild"].append(n_ref)
         models["steerfeel"].append(sum(s.n_models for s in objective.solutions(values)))
         models["screening"].append(sum(s.n_models for s in screening.solutions(values)))
