@@ -69,7 +69,7 @@ def _scaled(p, **factors):
     return p.replace(**{k: getattr(p, k) * f for k, f in factors.items()})
 
 
-def constant_snr(p, *, seed):
+def constant_snr(p, seed):
     """``p`` with all four noise stds re-solved in trial 3 so that its trial-2 SNRs hold there ([1] eq. 5).
 
     The SNRs are those ``p``'s own stds imply in trial 2 over its identification window

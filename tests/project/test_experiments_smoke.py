@@ -617,3 +617,22 @@ def test_committed_files_carry_no_absolute_path():
     assert files, "git ls-files found nothing under experiments/ and docs/"
     hits = [f"{p.relative_to(ROOT)}:{line}: {text}" for p in files for line, text in absolute_paths(p)]
     assert not hits, "absolute paths in committed files:\n" + "\n".join(hits[:50])
+
+
+def test_adaptation(tmp_path):
+    # every candidate on both bases; the reference row (A0, default driver) is the change the model
+    # itself gives, recomputed here from the public API
+    import steerfeel as sf
+    from steerfeel.sweep import rms_metrics
+
+    out = tmp_path / "out"
+    proc = run_script("adaptation/run.py", "--out", out, "--drivers", 2, cwd=tmp_path)
+    rows = read_csv_rows(out / "adaptations.csv", numeric=("rms_trial_2", "rms_trial_3", "change_pct"))
+    assert len(rows) == 2 * 9 * 2 and {r["base"] for r in rows} == {"default", "population_2"}
+    ref = {r["signal"]: float(r["change_pct"]) for r in rows if r["base"] == "default" and r["candidate"] == "A0"}
+    p = sf.DriverParams()
+    for s in ("e", "theta_sw"):
+        a, b = (rms_metrics(p, sf.trial(n), method="stationary", outputs=(s,))[s] for n in (2, 3))
+        assert ref[s] == pytest.approx(100.0 * (b / a - 1.0), rel=1e-9), s
+    assert "## Result" in proc.stdout
+    assert (out / "summary.md").read_text(encoding="utf-8").strip() == proc.stdout.strip()
