@@ -50,6 +50,33 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=key)
 
 
+SHORT_WINDOWS = {"discard": [0.0, 20.0], "identification": [20.0, 100.0], "validation": [100.0, 120.0]}
+"""The windows [s] of the tests' 120 s records: 20 s discarded, 80 s to identify on, 20 s to validate on."""
+
+
+def _with_short_windows(rec):
+    rec.metadata["windows"] = {k: list(v) for k, v in SHORT_WINDOWS.items()}
+    return rec
+
+
+@pytest.fixture(scope="session")
+def short_windows():
+    """``short_windows(record)`` -> the record with :data:`SHORT_WINDOWS` as its windows."""
+    return _with_short_windows
+
+
+@pytest.fixture(scope="session")
+def default_short_records():
+    """120 s records of trials 1-3 of the default driver (seed 21, driver "x"), :data:`SHORT_WINDOWS`.
+
+    The record set of the polish and profile-interval fits (read only: shared by the session).
+    """
+    truth = sf.DriverParams()
+    return {
+        n: _with_short_windows(sf.simulate(truth, sf.trial(n, duration=120.0), seed=21, driver="x")) for n in (1, 2, 3)
+    }
+
+
 @functools.lru_cache(maxsize=64)
 def _cached_model(params, trial):
     return sf.DriverModel(params, trial)

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-import steerfeel as sf
 from identification import criterion_thresholds, identify, polish, profile
 from identification.engine.problem import Problem
 from identification.fit.checkpoint import RestoredNoiseModel
@@ -127,19 +126,10 @@ def _lowest_move(objective, problem, values, *, sizes=(1e-3, 1e-2)):
 
 
 @pytest.fixture(scope="module")
-def polished_fit():
+def polished_fit(default_short_records):
     # the ci profile with step 1 only (a short SQP: its end is not the minimum), the polish given
     # the default budget so it converges; 120 s records of trials 1-3 of the default driver
-    truth = sf.DriverParams()
-    recs = {}
-    for n in (1, 2, 3):
-        rec = sf.simulate(truth, sf.trial(n, duration=120.0), seed=21, driver="x")
-        rec.metadata["windows"] = {
-            "discard": [0.0, 20.0],
-            "identification": [20.0, 100.0],
-            "validation": [100.0, 120.0],
-        }
-        recs[n] = rec
+    recs = default_short_records
     cfg = profile("ci").replace(steps=(1,), per_trial=False, polish_max_nfev=50)
     res = identify(recs, config=cfg, seed=2, driver="x")
     # the fit's criterion, rebuilt from its records and its Box-Jenkins noise models

@@ -231,13 +231,12 @@ def test_bad_requests_fail_clearly():
         profile_interval(obj, problem, est, "b", level=1.5)
 
 
-def test_profile_of_a_well_determined_driver_parameter_is_near_its_linearised_interval():
+def test_profile_of_a_well_determined_driver_parameter_is_near_its_linearised_interval(short_windows):
     # steerfeel's own model, one 120 s trial 1 record at the default driver, I_arm and q_e free:
     # I_arm is well determined (docs/validation.md), so its criterion is close to quadratic over
     # its interval and the two intervals agree to a few per cent of their width
     truth = sf.DriverParams()
-    rec = sf.simulate(truth, sf.trial(1, duration=120.0), seed=5, driver="x")
-    rec.metadata["windows"] = {"discard": [0.0, 20.0], "identification": [20.0, 100.0], "validation": [100.0, 120.0]}
+    rec = short_windows(sf.simulate(truth, sf.trial(1, duration=120.0), seed=5, driver="x"))
     target = TrialTarget.from_record(rec, innovation_variance=np.var(rec.theta_sw) * 1e-2)
     obj = PredictionError([target], base=truth)
     problem = Problem.from_params(["I_arm", "q_e"], objective=obj)
@@ -255,21 +254,12 @@ def test_profile_of_a_well_determined_driver_parameter_is_near_its_linearised_in
     assert abs(iv.lower - iv.linear_lower) < 0.1 * width and abs(iv.upper - iv.linear_upper) < 0.1 * width
 
 
-def test_identify_reports_the_configured_profile_intervals_and_resumes_them(tmp_path):
+def test_identify_reports_the_configured_profile_intervals_and_resumes_them(tmp_path, default_short_records):
     # ci profile, step 1 only, 120 s records: the interval of a well-determined parameter brackets its
     # estimate, lands in result.json and the table, and a rerun on the checkpoint gives the same numbers
     from identification import IdentificationResult, identify, profile
 
-    truth = sf.DriverParams()
-    recs = {}
-    for n in (1, 2, 3):
-        rec = sf.simulate(truth, sf.trial(n, duration=120.0), seed=21, driver="x")
-        rec.metadata["windows"] = {
-            "discard": [0.0, 20.0],
-            "identification": [20.0, 100.0],
-            "validation": [100.0, 120.0],
-        }
-        recs[n] = rec
+    recs = default_short_records
     cfg = profile("ci").replace(steps=(1,), per_trial=False, snr=False, profile_intervals=("I_arm",))
     res = identify(recs, config=cfg, seed=2, checkpoint=tmp_path / "ckpt", driver="x")
     iv = res.profile_intervals["I_arm"]
