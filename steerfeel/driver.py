@@ -601,6 +601,53 @@ class DriverModel:
             name="closed_loop",
         )
 
+    @property
+    def kalman_covariance(self) -> np.ndarray:
+        """The a-priori estimation-error covariance ``P`` of the augmented internal model (the Kalman DARE's solution).
+
+        Shape ``(n_a, n_a)``, in the units of the augmented state squared;
+        ``kalman_gain = P C_a' (C_a P C_a' + R_v)^-1`` (:meth:`riccati_problems`).
+        """
+        self._require_built()
+        return self._P.copy()
+
+    def riccati_problems(self, *, full_size: bool = True) -> dict:
+        """The loop's two Riccati equations, for solvers outside steerfeel (benchmarks, other tools).
+
+        Each as ``(A, B, Q, R)`` of ``X = A'XA - A'XB (R + B'XB)^-1 B'XA + Q``
+        (the form of ``scipy.linalg.solve_discrete_are``, MATLAB's and
+        Octave's ``dare``/``dlqr``).
+
+        Parameters
+        ----------
+        full_size : bool, optional
+            ``True`` (default): the LQR on the augmented internal model
+            (tap states with zero weight; its gain on the taps is zero, the
+            rest is :attr:`lqr_gain`), as the straightforward route solves it.
+            ``False``: on the delay-free internal model, as steerfeel does.
+
+        Returns
+        -------
+        dict
+            ``"lqr"``: ``(A_i, B_u, q_e c_ts' c_ts, 1)``, whose gain
+            ``(R + B'XB)^-1 B'XA`` is :attr:`lqr_gain`; ``"kalman"``: the
+            dual problem ``(A_a', C_a', G_a G_a', R_v)``, whose solution is the
+            a-priori estimation-error covariance ``P``, with the filter gain
+            :attr:`kalman_gain` ``= P C_a' (C_a P C_a' + R_v)^-1``.
+        """
+        out_idx = {name: i for i, name in enumerate(OUTPUTS)}
+        Ai, Bu, Ci = self._im["A"], self._im["B_u"], self._im["C"]
+        c_ts = Ci[out_idx["e_ts"]][None, :]
+        if full_size:
+            na = self.n_augmented
+            c = np.zeros((1, na))
+            c[:, : self.n_internal] = c_ts
+            lqr = (self._Aa.copy(), self._Ba.copy(), self.params.q_e * (c.T @ c), np.eye(1))
+        else:
+            lqr = (Ai.copy(), Bu.copy(), self.params.q_e * (c_ts.T @ c_ts), np.eye(1))
+        kalman = (self._Aa.T.copy(), self._Ca.T.copy(), self._Ga @ self._Ga.T, self._Rv.copy())
+        return {"lqr": lqr, "kalman": kalman}
+
     def matrices(self):
         """Closed-loop (A, B, C, D) arrays (inputs/outputs as :meth:`closed_loop`)."""
         self._require_built()

@@ -147,6 +147,28 @@ def test_renoised_is_a_fresh_build_bit_for_bit(params, n):
         base.renoised(c_a=2.0)
 
 
+@pytest.mark.parametrize("full_size", [True, False])
+def test_riccati_problems_give_the_gains_by_scipy(model, full_size):
+    """The exported Riccati equations (for solvers outside steerfeel, benchmarks/bench_octave.py) reproduce
+    the loop's gains when solved independently by scipy.linalg.solve_discrete_are: the LQR gain (zero on
+    the taps at full size) and the Kalman filter gain from the covariance, which kalman_covariance returns."""
+    m = model(sf.DriverParams(tau_vi=0.3), 3)
+    probs = m.riccati_problems(full_size=full_size)
+    A, B, Q, R = probs["lqr"]
+    X = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ X @ B, B.T @ X @ A)
+    ni = m.n_internal
+    assert K.shape[1] == (m.n_augmented if full_size else ni)
+    np.testing.assert_allclose(K[:, :ni], m.lqr_gain, rtol=1e-9, atol=1e-12 * np.abs(m.lqr_gain).max())
+    assert np.abs(K[:, ni:]).max(initial=0.0) < 1e-9 * np.abs(m.lqr_gain).max()
+    A, B, Q, R = probs["kalman"]
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    np.testing.assert_allclose(m.kalman_covariance, P, rtol=0, atol=1e-8 * np.abs(P).max())
+    Ca = B.T
+    L = P @ Ca.T @ np.linalg.inv(Ca @ P @ Ca.T + R)
+    np.testing.assert_allclose(m.kalman_gain, L, rtol=0, atol=1e-7 * np.abs(L).max())
+
+
 BOUNDS = sf.default_bounds()
 
 
