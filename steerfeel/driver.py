@@ -513,6 +513,16 @@ class DriverModel:
             self._refuse("invalid", "non-finite closed-loop matrices (parameter values at the edge of their range)")
             return
         self._A, self._B, self._C, self._D = A, B, C, D
+        # the driver alone (states [s, x-, q]): what it takes from the plant is z = (e, psi, theta_a)
+        nd = n - npl
+        Bz = np.zeros((nd, 3))
+        Bz[:nch] = Gam
+        Dz = np.zeros((1, 3))
+        if nr > 0:
+            Bz[iq.start - npl, 2] = -p.k_r
+        else:
+            Dz[0, 2] = -p.k_r
+        self._driver_parts = (A[npl:, npl:], Bz, B[npl:, jv], u_x[:, npl:], Dz, u_v)
         self._slices = {"plant": ip, "taps": is_, "estimate": im_, "reflex": iq}
 
         # ---------------- poles by block-triangular decomposition ----------------
@@ -647,6 +657,41 @@ class DriverModel:
             lqr = (Ai.copy(), Bu.copy(), self.params.q_e * (c_ts.T @ c_ts), np.eye(1))
         kalman = (self._Aa.T.copy(), self._Ca.T.copy(), self._Ga @ self._Ga.T, self._Rv.copy())
         return {"lqr": lqr, "kalman": kalman}
+
+    def driver_system(self) -> control.StateSpace:
+        """The driver alone, as a discrete LTI system around a plant that need not be this one.
+
+        The closed loop of :meth:`closed_loop` is this system fed back
+        through the discrete plant: states ``[s, x-, q]`` (physical tap
+        lines, a-priori estimate, reflex line), inputs the plant's sensed
+        outputs ``e`` [m], ``psi`` [rad], ``theta_a`` [rad] at the current
+        sample (the tap lines delay them; the stretch reflex takes
+        ``theta_a`` undelayed) and the noises ``v_e`` [m], ``v_psi`` [rad],
+        ``v_theta_a`` [rad], ``w`` [N m]; output the muscle command ``u``
+        [N m] (``alpha + alpha_rd + w``).  With another plant in its place
+        (a nonlinear vehicle, :mod:`steerfeel.nonlinear`) the driver keeps
+        its linear internal model: the mismatch is the point.
+
+        Returns
+        -------
+        control.StateSpace
+            At ``trial.dt``; inputs ``e``, ``psi``, ``theta_a``, ``v_e``,
+            ``v_psi``, ``v_theta_a``, ``w``; output ``u``.
+        """
+        self._require_built()
+        Ad, Bz, Bv, Cu, Dz, Dv = self._driver_parts
+        B = np.hstack([Bz, Bv, np.zeros((Ad.shape[0], 1))])
+        D = np.hstack([Dz, Dv, np.ones((1, 1))])
+        return control.ss(
+            Ad,
+            B,
+            Cu,
+            D,
+            self.trial.dt,
+            inputs=["e", "psi", "theta_a", "v_e", "v_psi", "v_theta_a", "w"],
+            outputs=["u"],
+            name="driver",
+        )
 
     def matrices(self):
         """Closed-loop (A, B, C, D) arrays (inputs/outputs as :meth:`closed_loop`)."""

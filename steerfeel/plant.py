@@ -41,6 +41,7 @@ __all__ = [
     "column_acceleration",
     "single_track_derivatives",
     "symbolic_plant",
+    "plant_expressions",
     "plant_matrices",
     "plant",
     "discrete_plant",
@@ -161,8 +162,8 @@ def column_acceleration(
     return torque / I_c
 
 
-def single_track_derivatives(delta, v, r_z, psi, *, F_y, M_z, m, I_z, a, b, C_f, C_r, U):
-    """Linear single-track (bicycle) vehicle at constant forward speed.
+def single_track_derivatives(delta, v, r_z, psi, *, F_y, M_z, m, I_z, a, b, C_f, C_r, U, tyre_forces=None):
+    """Single-track (bicycle) vehicle at constant forward speed, linear tyres unless told otherwise.
 
     Parameters
     ----------
@@ -179,6 +180,10 @@ def single_track_derivatives(delta, v, r_z, psi, *, F_y, M_z, m, I_z, a, b, C_f,
     m, I_z, a, b, C_f, C_r, U : float
         Mass [kg], yaw inertia [kg m^2], axle distances [m], axle cornering
         stiffnesses [N/rad], forward speed [m/s].
+    tyre_forces : callable, optional
+        ``tyre_forces(alpha_f, alpha_r) -> (F_yf, F_yr)`` [N] from the axle
+        slip angles [rad]; default the linear ``C_f alpha_f, C_r alpha_r``
+        (:mod:`steerfeel.nonlinear` passes a saturating one).
 
     Returns
     -------
@@ -188,8 +193,11 @@ def single_track_derivatives(delta, v, r_z, psi, *, F_y, M_z, m, I_z, a, b, C_f,
     """
     alpha_f = delta - (v + a * r_z) / U
     alpha_r = -(v - b * r_z) / U
-    F_yf = C_f * alpha_f
-    F_yr = C_r * alpha_r
+    if tyre_forces is None:
+        F_yf = C_f * alpha_f
+        F_yr = C_r * alpha_r
+    else:
+        F_yf, F_yr = tyre_forces(alpha_f, alpha_r)
     a_y = (F_yf + F_yr + F_y) / m
     return {
         "dv": a_y - U * r_z,
@@ -218,11 +226,51 @@ def symbolic_plant():
         respect to the parameters (shape ``(rows*cols, n_params)``).
     """
     p = ca.SX.sym("p", len(PLANT_PARAMETERS))
-    P = {name: p[i] for i, name in enumerate(PLANT_PARAMETERS)}
     x = ca.SX.sym("x", len(STATES))
     w = ca.SX.sym("w", len(INPUTS))
+    rhs, yvec = plant_expressions(p, x, w)
+    A = ca.jacobian(rhs, x)
+    B = ca.jacobian(rhs, w)
+    C = ca.jacobian(yvec, x)
+    D = ca.jacobian(yvec, w)
+    # the plant is linear: the Jacobians must not depend on x or w
+    for M in (A, B, C, D):
+        assert not ca.depends_on(M, ca.vertcat(x, w))
+    pnames = list(PLANT_PARAMETERS)
+    funcs = {"ABCD": ca.Function("plant_ABCD", [p], [A, B, C, D], ["p"], ["A", "B", "C", "D"])}
+    for name, M in zip("ABCD", (A, B, C, D)):
+        funcs[f"{name}_jac"] = ca.Function(
+            f"plant_{name}_jac", [p], [ca.jacobian(ca.vec(M), p)], ["p"], [f"d{name}_dp"]
+        )
+    funcs["parameter_names"] = tuple(pnames)
+    return funcs
+
+
+def plant_expressions(p, x, w, *, tyre_forces=None):
+    """The plant's right-hand side and outputs as CasADi expressions.
+
+    Parameters
+    ----------
+    p, x, w : casadi.SX
+        Parameter vector (order :data:`PLANT_PARAMETERS`), state (order
+        :data:`STATES`) and input (order :data:`INPUTS`).
+    tyre_forces : callable, optional
+        Passed to :func:`single_track_derivatives` (default: linear tyres,
+        the plant of the paper).
+
+    Returns
+    -------
+    rhs, y : casadi.SX
+        ``dx/dt`` (order :data:`STATES`) and the outputs (order :data:`OUTPUTS`).
+    """
+    P = {name: p[i] for i, name in enumerate(PLANT_PARAMETERS)}
     X = {name: x[i] for i, name in enumerate(STATES)}
     I = {name: w[i] for i, name in enumerate(INPUTS)}
+    if tyre_forces is not None:
+        axle = tyre_forces
+
+        def tyre_forces(alpha_f, alpha_r):
+            return axle(alpha_f, alpha_r, P)
 
     dx_a1, dT_a = activation_derivatives(I["u"], X["x_a1"], X["T_a"], tau_a1=P["tau_a1"], tau_a2=P["tau_a2"])
     dtheta_a, T_t = hill_muscle_velocity(X["T_a"], X["theta_a"], X["theta_sw"], c_a=P["c_a"], k_a=P["k_a"])
@@ -238,6 +286,7 @@ def symbolic_plant():
         X["psi"],
         F_y=I["F_y"],
         M_z=I["M_z"],
+        tyre_forces=tyre_forces,
         **given("m", "I_z", "a", "b", "C_f", "C_r", "U"),
     )
     column = (X["theta_sw"], X["dtheta_sw"], X["theta_c"], X["dtheta_c"])
@@ -278,21 +327,7 @@ def symbolic_plant():
         "F_yf": veh["F_yf"],
     }
     yvec = ca.vertcat(*[out[name] for name in OUTPUTS])
-    A = ca.jacobian(rhs, x)
-    B = ca.jacobian(rhs, w)
-    C = ca.jacobian(yvec, x)
-    D = ca.jacobian(yvec, w)
-    # the plant is linear: the Jacobians must not depend on x or w
-    for M in (A, B, C, D):
-        assert not ca.depends_on(M, ca.vertcat(x, w))
-    pnames = list(PLANT_PARAMETERS)
-    funcs = {"ABCD": ca.Function("plant_ABCD", [p], [A, B, C, D], ["p"], ["A", "B", "C", "D"])}
-    for name, M in zip("ABCD", (A, B, C, D)):
-        funcs[f"{name}_jac"] = ca.Function(
-            f"plant_{name}_jac", [p], [ca.jacobian(ca.vec(M), p)], ["p"], [f"d{name}_dp"]
-        )
-    funcs["parameter_names"] = tuple(pnames)
-    return funcs
+    return rhs, yvec
 
 
 def _pvec(params, d):
