@@ -513,16 +513,19 @@ class DriverModel:
             self._refuse("invalid", "non-finite closed-loop matrices (parameter values at the edge of their range)")
             return
         self._A, self._B, self._C, self._D = A, B, C, D
-        # the driver alone (states [s, x-, q]): what it takes from the plant is z = (e, psi, theta_a)
+        # the driver alone (states [s, x-, q]): what it takes from the plant is z = (e, psi, theta_a); its
+        # outputs alpha, alpha_rd, u, gamma (the rows ia.. of C); the undelayed reflex (tau_r < dt / 2) takes
+        # theta_a straight through to alpha_rd and u
         nd = n - npl
         Bz = np.zeros((nd, 3))
         Bz[:nch] = Gam
-        Dz = np.zeros((1, 3))
+        rows = slice(ia, ia + 4)
+        Dz = np.zeros((4, 3))
         if nr > 0:
             Bz[iq.start - npl, 2] = -p.k_r
         else:
-            Dz[0, 2] = -p.k_r
-        self._driver_parts = (A[npl:, npl:], Bz, B[npl:, jv], u_x[:, npl:], Dz, u_v)
+            Dz[1, 2] = Dz[2, 2] = -p.k_r
+        self._driver_parts = (A[npl:, npl:], Bz, B[npl:, jv], C[rows, npl:], Dz, D[rows, jv], D[rows, jw][:, None])
         self._slices = {"plant": ip, "taps": is_, "estimate": im_, "reflex": iq}
 
         # ---------------- poles by block-triangular decomposition ----------------
@@ -676,20 +679,21 @@ class DriverModel:
         -------
         control.StateSpace
             At ``trial.dt``; inputs ``e``, ``psi``, ``theta_a``, ``v_e``,
-            ``v_psi``, ``v_theta_a``, ``w``; output ``u``.
+            ``v_psi``, ``v_theta_a``, ``w``; outputs ``alpha``, ``alpha_rd``,
+            ``u``, ``gamma``.
         """
         self._require_built()
-        Ad, Bz, Bv, Cu, Dz, Dv = self._driver_parts
+        Ad, Bz, Bv, Cd, Dz, Dv, Dw = self._driver_parts
         B = np.hstack([Bz, Bv, np.zeros((Ad.shape[0], 1))])
-        D = np.hstack([Dz, Dv, np.ones((1, 1))])
+        D = np.hstack([Dz, Dv, Dw])
         return control.ss(
             Ad,
             B,
-            Cu,
+            Cd,
             D,
             self.trial.dt,
             inputs=["e", "psi", "theta_a", "v_e", "v_psi", "v_theta_a", "w"],
-            outputs=["u"],
+            outputs=list(CLOSED_LOOP_OUTPUTS[len(OUTPUTS) :]),
             name="driver",
         )
 

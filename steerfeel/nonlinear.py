@@ -159,7 +159,8 @@ def nonlinear_response(model, inputs, *, noise=None, mu=1.0, shape=MAGIC_FORMULA
     Returns
     -------
     dict of str to ndarray
-        Every plant output (:data:`steerfeel.plant.OUTPUTS`) and ``u`` [N m], length N.
+        Every closed-loop output (:data:`steerfeel.CLOSED_LOOP_OUTPUTS`: the plant's and the driver's
+        ``alpha``, ``alpha_rd``, ``u``, ``gamma``), length N.
 
     Raises
     ------
@@ -218,20 +219,22 @@ def nonlinear_response(model, inputs, *, noise=None, mu=1.0, shape=MAGIC_FORMULA
         def advance(x, w):
             return np.asarray(adv_fn(x, w, pvec, tyre, trial.dt)).ravel()
 
+    names = list(drv.output_labels)
+    ku = names.index("u")
     Y = np.empty((N, len(OUTPUTS)))
-    U = np.empty(N)
+    U = np.empty((N, len(names)))
     xd = np.zeros(Ad.shape[0])
     xp = np.zeros(len(STATES))
     for k in range(N):
         w = W[k].copy()
         y = output(xp, w)  # the plant's outputs do not depend on u at the same sample (no feed-through)
         ek = np.concatenate([y[zrows], V[k]])
-        u = float((Cd @ xd + Dd @ ek)[0])
-        w[iu] = u
+        d = Cd @ xd + Dd @ ek
+        w[iu] = d[ku]
         xp = advance(xp, w)
         xd = Ad @ xd + Bd @ ek
         Y[k] = y
-        U[k] = u
+        U[k] = d
     out = {name: Y[:, i] for i, name in enumerate(OUTPUTS)}
-    out["u"] = U
+    out.update({name: U[:, i] for i, name in enumerate(names)})
     return out

@@ -17,6 +17,13 @@ With ``--rho R`` the records are instead made at dt with the driver's
 measurement noises coloured (AR(1) with coefficient R, the same variance;
 :func:`coloured_record`), beside the ordinary records as the control.
 
+With ``--mu MU`` the vehicle of the records has saturating tyres instead
+(Magic Formula with friction coefficient MU and the model's cornering
+stiffnesses, :mod:`steerfeel.nonlinear`; the driver keeps its linear
+internal model), with the disturbances multiplied by each of ``--scales``
+(1: the paper's lateral accelerations; 2: twice them); the control at each
+scale is the same records with linear tyres (:func:`tyre_record`).
+
 Per driver and case: one JSON file in ``--out`` (resumable: finished ones are
 skipped); then a Markdown report on stdout: per parameter and k, the mean
 and median of ``(estimate - truth) / se`` over drivers (bias in standard
@@ -25,6 +32,8 @@ errors) and the median relative error.
 Run::
 
     python experiments/model_mismatch/run.py --drivers 5 --seed 21 --factors 1 2 5 --profile paper \
+        --out experiments/model_mismatch/runs/paper_seed21
+    python experiments/model_mismatch/run.py --drivers 5 --seed 21 --mu 1.0 --scales 1 2 --profile paper \
         --out experiments/model_mismatch/runs/paper_seed21
 """
 
@@ -47,6 +56,7 @@ from identification import identify, load_config, profile  # noqa: E402
 from steerfeel.cohort import draw_population  # noqa: E402
 from steerfeel.files import atomic_write_text  # noqa: E402
 from steerfeel.io import TrialData  # noqa: E402
+from steerfeel.nonlinear import nonlinear_response  # noqa: E402
 from steerfeel.simulation import driver_noise, noise_seed_sequence  # noqa: E402
 
 TRIALS = (1, 2, 3)
@@ -107,8 +117,39 @@ def coloured_record(params, trial, rho, *, seed, driver):
     return TrialData(np.asarray(ref.time), {n: signals[n] for n in ref.signals}, metadata)
 
 
-def fit_one(driver, truth, k, *, cfg, seed, rho=0.0):
-    if rho > 0.0:
+def tyre_record(params, trial, mu, scale, *, seed, driver):
+    """``trial`` with saturating tyres (friction ``mu``; ``math.inf``: linear) and the disturbances x ``scale``.
+
+    The disturbances and the driver's noises are those of
+    :func:`steerfeel.simulate` with the same seed and driver; the target
+    path and the torque disturbance are multiplied by ``scale`` (the linear
+    loop's lateral acceleration by the same factor), and the closed loop is
+    :func:`steerfeel.nonlinear.nonlinear_response` (RK4, 4 steps per
+    sample; with ``mu = math.inf`` the exact ZOH plant, so ``scale = 1``
+    gives the ordinary record to rounding).
+    """
+    if not (mu > 0 and scale > 0):
+        raise sf.ParameterError(f"--mu and --scales must be > 0, got {mu!r}, {scale!r}")
+    ref = sf.simulate(params, trial, seed=seed, driver=driver)
+    model = sf.DriverModel(params, trial)
+    rng = np.random.default_rng(noise_seed_sequence(seed, trial.number, driver))
+    noise = driver_noise(params, trial.n_samples, rng)
+    inputs = {name: np.asarray(ref[name]) for name in ("r", "T_d", "F_y", "M_z") if name in ref.signals}
+    for name in ("r", "T_d"):
+        inputs[name] = scale * inputs[name]
+    linear = not math.isfinite(mu)
+    out = nonlinear_response(model, inputs, noise=noise, mu=mu, substeps=None if linear else 4)
+    signals = {**inputs, **{n: out[n] for n in ref.signals if n not in inputs}}
+    tyres = "linear tyres" if linear else f"Magic-Formula tyres, mu {mu:g}"
+    metadata = {**ref.metadata, "source": f"{tyres}, disturbances x {scale:g}"}
+    return TrialData(np.asarray(ref.time), {n: signals[n] for n in ref.signals}, metadata)
+
+
+def fit_one(driver, truth, k, *, cfg, seed, rho=0.0, tyres=None):
+    if tyres is not None:
+        mu, scale = tyres
+        recs = {n: tyre_record(truth, sf.trial(n), mu, scale, seed=seed, driver=driver) for n in TRIALS}
+    elif rho > 0.0:
         recs = {n: coloured_record(truth, sf.trial(n), rho, seed=seed, driver=driver) for n in TRIALS}
     else:
         recs = {n: fine_record(truth, sf.trial(n), k, seed=seed, driver=driver) for n in TRIALS}
@@ -119,7 +160,11 @@ def fit_one(driver, truth, k, *, cfg, seed, rho=0.0):
         t, e, se = getattr(truth, name), getattr(res.params, name), res.se.get(name, math.nan)
         z = (e - t) / se if se and math.isfinite(se) else math.nan
         rows.append({"name": name, "truth": t, "estimate": e, "se": se, "z": z, "unseen": name in res.flags["unseen"]})
-    return {"driver": driver, "k": k, "rho": rho, "rows": rows, "seconds": time.perf_counter() - t0}
+    one = {"driver": driver, "k": k, "rho": rho, "rows": rows, "seconds": time.perf_counter() - t0}
+    if tyres is not None:
+        one["mu"], one["scale"] = (None if not math.isfinite(tyres[0]) else tyres[0]), tyres[1]
+        one["rms_a_y"] = float(np.mean([np.sqrt(np.mean(np.asarray(recs[n]["a_y"]) ** 2)) for n in TRIALS]))
+    return one
 
 
 def report(done, factors, *, command, rho=0.0):
@@ -131,7 +176,11 @@ def report(done, factors, *, command, rho=0.0):
         "Bias of each parameter in standard errors, (estimate - truth) / se over the drivers (estimates "
         "flagged unseen left out): mean (its standard error) and median; median relative error.",
         "",
-        "| parameter | " + " | ".join(f"k = {k}: mean z | median z | median error [%]" for k in factors) + " |",
+        "| parameter | "
+        + " | ".join(
+            f"{k if isinstance(k, str) else f'k = {k}'}: mean z | median z | median error [%]" for k in factors
+        )
+        + " |",
         "|---|" + "---|---|---|" * len(factors),
     ]
     for name in sf.IDENTIFIED:
@@ -160,6 +209,15 @@ def main(argv=None):
         default=0.0,
         help="instead of dt/k records: measurement noise coloured, AR(1) coefficient rho (0 < rho < 1)",
     )
+    ap.add_argument(
+        "--mu",
+        type=float,
+        default=None,
+        help="instead of dt/k records: saturating tyres with friction coefficient MU, beside linear tyres",
+    )
+    ap.add_argument(
+        "--scales", type=float, nargs="+", default=[1.0, 2.0], help="with --mu: disturbances x S (default 1 2)"
+    )
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--config", default=None, help="FILE.toml of fit settings overriding the profile")
     ap.add_argument("--out", required=True, help="directory for one JSON file per driver and k (resume)")
@@ -176,28 +234,53 @@ def main(argv=None):
     if not 0.0 <= args.rho < 1.0:
         print(f"run.py: --rho: expected 0 <= rho < 1, got {args.rho}", file=sys.stderr)
         return 2
-    # with --rho: the ordinary records (k = 1) as the control, then the coloured ones (labelled k = 0 in files)
-    cases = [(k, 0.0) for k in args.factors] if args.rho == 0.0 else [(1, 0.0), (0, args.rho)]
+    if args.mu is not None and (args.rho or not args.mu > 0 or any(s <= 0 for s in args.scales)):
+        print("run.py: --mu needs a value > 0, --scales values > 0, and no --rho", file=sys.stderr)
+        return 2
+    # with --rho: the ordinary records (k = 1) as the control, then the coloured ones (labelled k = 0 in files);
+    # with --mu: per scale, linear tyres (the control) and saturating ones, labelled by strings
+    if args.mu is not None:
+        cases = [
+            (f"{t} x{s:g}", 0.0, (m, s))
+            for s in args.scales
+            for t, m in (("linear", math.inf), (f"mu {args.mu:g}", args.mu))
+        ]
+    elif args.rho == 0.0:
+        cases = [(k, 0.0, None) for k in args.factors]
+    else:
+        cases = [(1, 0.0, None), (0, args.rho, None)]
     done = []
-    for k, rho in cases:
+    for k, rho, tyres in cases:
         for driver, truth in zip(pop.drivers, pop.params):
-            path = out / (f"{driver}_k{k}.json" if rho == 0.0 else f"{driver}_rho{rho:g}.json")
+            if tyres is not None:
+                mu_tag = "inf" if not math.isfinite(tyres[0]) else f"{tyres[0]:g}"
+                path = out / f"{driver}_mu{mu_tag}_x{tyres[1]:g}.json"
+            else:
+                path = out / (f"{driver}_k{k}.json" if rho == 0.0 else f"{driver}_rho{rho:g}.json")
             if path.exists():
                 done.append(json.loads(path.read_text()))
                 continue
-            one = fit_one(driver, truth, k, cfg=cfg, seed=args.seed, rho=rho)
+            one = fit_one(driver, truth, k, cfg=cfg, seed=args.seed, rho=rho, tyres=tyres)
             atomic_write_text(path, json.dumps(one, allow_nan=True))
+            label = k if isinstance(k, str) else ("k=" + str(k) if rho == 0.0 else "rho=" + str(rho))
             print(
-                f"{driver} {'k=' + str(k) if rho == 0.0 else 'rho=' + str(rho)}: {one['seconds']:.0f} s",
+                f"{driver} {label}: {one['seconds']:.0f} s",
                 file=sys.stderr,
                 flush=True,
             )
             done.append(one)
     command = f"python experiments/model_mismatch/run.py --drivers {args.drivers} --seed {args.seed}"
-    command += f" --rho {args.rho:g}" if args.rho else " --factors " + " ".join(map(str, args.factors))
+    if args.mu is not None:
+        command += f" --mu {args.mu:g} --scales " + " ".join(f"{s:g}" for s in args.scales)
+    else:
+        command += f" --rho {args.rho:g}" if args.rho else " --factors " + " ".join(map(str, args.factors))
     command += f" --profile {args.profile}" + (f" --config {Path(args.config).name}" if args.config else "")
     command += f" --out {args.out}"
-    print(report(done, [k for k, _ in cases], command=command, rho=args.rho))
+    print(report(done, [k for k, _, _ in cases], command=command, rho=args.rho))
+    if args.mu is not None:
+        for k, _, _ in cases:
+            ay = [d["rms_a_y"] for d in done if d["k"] == k]
+            print(f"{k}: mean RMS a_y of the records {np.mean(ay):.2f} m/s^2 over {len(ay)} drivers")
     return 0
 
 

@@ -29,14 +29,16 @@ def test_driver_system_fed_back_through_the_plant_is_the_closed_loop(params, n):
     zrows = [OUTPUTS.index(c) for c in ("e", "psi", "theta_a")]
     bu = Bp[:, [INPUTS.index("u")]]
     Bz, Bv, Bw = drv.B[:, :3], drv.B[:, 3:6], drv.B[:, 6:]
-    Dz, Dv, Dw = drv.D[:, :3], drv.D[:, 3:6], drv.D[:, 6:]
-    A_fed = np.block([[Ap + bu @ Dz @ Cp[zrows], bu @ drv.C], [Bz @ Cp[zrows], drv.A]])
+    ku = list(drv.output_labels).index("u")
+    Dz, Dv, Dw = drv.D[[ku], :3], drv.D[[ku], 3:6], drv.D[[ku], 6:]
+    A_fed = np.block([[Ap + bu @ Dz @ Cp[zrows], bu @ drv.C[[ku]]], [Bz @ Cp[zrows], drv.A]])
     assert np.array_equal(A_fed, A)
     npl = Ap.shape[0]
     noise_cols = [sf.CLOSED_LOOP_INPUTS.index(c) for c in ("v_e", "v_psi", "v_theta_a")]
     assert np.array_equal(np.vstack([bu @ Dv, Bv]), B[:, noise_cols])
     assert np.array_equal(np.vstack([bu @ Dw, Bw]), B[:, [sf.CLOSED_LOOP_INPUTS.index("w")]])
-    assert drv.ninputs == 7 and drv.noutputs == 1 and drv.nstates == A.shape[0] - npl
+    assert drv.ninputs == 7 and list(drv.output_labels) == ["alpha", "alpha_rd", "u", "gamma"]
+    assert drv.nstates == A.shape[0] - npl
 
 
 def _inputs(trial, seed):
@@ -53,7 +55,7 @@ def test_linear_tyres_and_the_exact_plant_step_reproduce_the_linear_loop():
     m = sf.DriverModel(params, trial)
     inputs, noise = _inputs(trial, 4)
     got = nonlinear_response(m, inputs, noise=noise, mu=math.inf, substeps=None)
-    ref = m.response({**inputs, **noise}, outputs=("theta_sw", "e", "a_y", "F_yf", "u"))
+    ref = m.response({**inputs, **noise})
     for name in ref:
         assert np.max(np.abs(got[name] - ref[name])) <= 1e-11 * np.max(np.abs(ref[name])), name
 

@@ -636,3 +636,24 @@ def test_adaptation(tmp_path):
         assert ref[s] == pytest.approx(100.0 * (b / a - 1.0), rel=1e-9), s
     assert "## Result" in proc.stdout
     assert (out / "summary.md").read_text(encoding="utf-8").strip() == proc.stdout.strip()
+
+
+def test_model_mismatch_tyre_records():
+    # linear tyres at scale 1 give the ordinary record (the same noise draws, the exact ZOH plant); saturating
+    # tyres on a low-friction road and twice the disturbances move theta_sw, and the header says what was made
+    import numpy as np
+
+    import steerfeel as sf
+
+    tyre_record = _model_mismatch_module().tyre_record
+    p, t = sf.DriverParams(), sf.trial(3, duration=20.0)
+    ref = sf.simulate(p, t, seed=3, driver="x")
+    lin = tyre_record(p, t, math.inf, 1.0, seed=3, driver="x")
+    for name in ("theta_sw", "e", "a_y", "r"):
+        assert np.max(np.abs(lin[name] - ref[name])) <= 1e-10 * np.max(np.abs(ref[name])), name
+    assert "linear tyres, disturbances x 1" in lin.metadata["source"]
+    wet = tyre_record(p, t, 0.3, 2.0, seed=3, driver="x")
+    np.testing.assert_allclose(wet["r"], 2.0 * ref["r"])
+    lin2 = tyre_record(p, t, math.inf, 2.0, seed=3, driver="x")
+    diff = np.sqrt(np.mean((wet["theta_sw"] - lin2["theta_sw"]) ** 2) / np.mean(lin2["theta_sw"] ** 2))
+    assert diff > 0.01 and "Magic-Formula tyres, mu 0.3" in wet.metadata["source"]
