@@ -25,12 +25,10 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from targets import prewhitened_targets  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification.fit.checkpoint import RestoredNoiseModel  # noqa: E402
-from identification.fit.config import PROFILES  # noqa: E402
-from identification.fit.objective import PredictionError, TrialTarget  # noqa: E402
-from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins  # noqa: E402
+from identification.fit.objective import PredictionError  # noqa: E402
 from identification.fit.snr import SNRPredictionError, implied_snr  # noqa: E402
 
 
@@ -63,11 +61,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     p = sf.DriverParams()
     recs = {n: sf.simulate(p, sf.trial(n), seed=1, driver="bench") for n in (1, 2, 3)}
-    cfg = PROFILES["paper"]
-    targets = {}
-    for n, rec in recs.items():
-        bj, name = fit_box_jenkins(rec, cfg)
-        targets[n] = TrialTarget.from_record(rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name)))
+    targets = prewhitened_targets(p, (1, 2, 3), seed=1)
     single = timed(lambda: sf.DriverModel(p, sf.trial(3)).predict(recs[3].r, recs[3].T_d), args.repeat)
     three = PredictionError([targets[n] for n in (1, 2, 3)], base=p)
     t3 = timed(lambda: three({"c_a": 2.1}), args.repeat)

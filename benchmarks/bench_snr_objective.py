@@ -38,12 +38,10 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from targets import prewhitened_targets  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
-from identification.fit.checkpoint import RestoredNoiseModel  # noqa: E402
-from identification.fit.config import PROFILES  # noqa: E402
-from identification.fit.objective import PredictionError, TrialTarget  # noqa: E402
-from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins  # noqa: E402
+from identification.fit.objective import PredictionError  # noqa: E402
 from identification.fit.snr import STD_NAMES, implied_snr, snr_fixed_point, snr_problem  # noqa: E402
 
 FREE = ("SNR_e", "SNR_psi", "c_a", "I_arm", "q_e", "t_s", "tau_vi")
@@ -81,11 +79,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="rounds of the routes in turns per point (default 3)")
     args = ap.parse_args(argv)
     truth = sf.DriverParams()
-    targets = []
-    for n in (2, 3):
-        rec = sf.simulate(truth, sf.trial(n), seed=args.seed, driver="bench")
-        bj, name = fit_box_jenkins(rec, PROFILES["paper"])
-        targets.append(TrialTarget.from_record(rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name))))
+    targets = list(prewhitened_targets(truth, (2, 3), seed=args.seed).values())
     snr = implied_snr(truth, targets[1])
     problem = snr_problem(FREE, targets=targets, base=truth, snr={"SNR_W": snr["SNR_W"]})
     objective = problem.objective

@@ -27,14 +27,11 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from targets import prewhitened_targets  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification.engine.optimize import refine_sqp  # noqa: E402
 from identification.engine.problem import Problem  # noqa: E402
-from identification.fit.checkpoint import RestoredNoiseModel  # noqa: E402
-from identification.fit.config import PROFILES  # noqa: E402
-from identification.fit.objective import TrialTarget  # noqa: E402
-from identification.fit.procedure import box_jenkins_summary, fit_box_jenkins  # noqa: E402
 from identification.fit.snr import implied_snr, snr_fixed_point, snr_problem  # noqa: E402
 
 FREE = ("SNR_e", "SNR_psi", "c_a", "I_arm", "q_e", "t_s", "tau_vi")
@@ -56,11 +53,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
     truth = sf.DriverParams()
-    targets = []
-    for n in (2, 3):
-        rec = sf.simulate(truth, sf.trial(n), seed=args.seed, driver="bench")
-        bj, name = fit_box_jenkins(rec, PROFILES["paper"])
-        targets.append(TrialTarget.from_record(rec, noise_model=RestoredNoiseModel(box_jenkins_summary(rec, bj, name))))
+    targets = list(prewhitened_targets(truth, (2, 3), seed=args.seed).values())
     snr = implied_snr(truth, targets[1])
     start_snr = {"SNR_W": snr["SNR_W"]}
     starts = [snr_fixed_point(truth, tg, {k: snr[k] for k in ("SNR_W", "SNR_e", "SNR_psi")}).stds for tg in targets]

@@ -35,7 +35,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from steerfeel.errors import ParameterError
+from steerfeel.errors import ParameterError, UnstableClosedLoop
 from steerfeel.plant import INPUTS, OUTPUTS, PLANT_PARAMETERS, STATES, discrete_plant, plant_expressions
 
 __all__ = [
@@ -187,7 +187,8 @@ def nonlinear_response(model, inputs, *, noise=None, mu=1.0, shape=MAGIC_FORMULA
     if len(lengths) != 1:
         raise ParameterError("all input and noise histories must have the same length")
     (N,) = lengths
-    model._require_stable()
+    if not model.is_stable:
+        raise UnstableClosedLoop(f"trial {model.trial.number}: {model.reason}", model.spectral_radius)
     trial, params = model.trial, model.params
     drv = model.driver_system()
     Ad, Bd, Cd, Dd = (np.asarray(M, float) for M in (drv.A, drv.B, drv.C, drv.D))
