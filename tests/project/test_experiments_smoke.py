@@ -48,6 +48,7 @@ TINY_FIT_PER_TRIAL = TINY_FIT.replace("per_trial = false", "per_trial = true\ntr
 """As :data:`TINY_FIT`, fitting trials 2 and 3 with per-trial sets (what the torque-feedback cohort uses)."""
 
 SMOKE_TESTED = {
+    "adaptation/run.py",
     "lanechange/run.py",
     "model_mismatch/run.py",
     "niu_cole_2024/run.py",
