@@ -642,8 +642,9 @@ class DriverModel:
         Returns
         -------
         dict
-            ``"lqr"``: ``(A_i, B_u, q_e c_ts' c_ts, 1)``, whose gain
-            ``(R + B'XB)^-1 B'XA`` is :attr:`lqr_gain`; ``"kalman"``: the
+            ``"lqr"``: ``(A, B, q_e c_ts' c_ts, 1)`` on the model ``full_size``
+            chooses, whose gain ``(R + B'XB)^-1 B'XA`` is :attr:`lqr_gain` (on
+            its first ``n_internal`` columns at full size); ``"kalman"``: the
             dual problem ``(A_a', C_a', G_a G_a', R_v)``, whose solution is the
             a-priori estimation-error covariance ``P``, with the filter gain
             :attr:`kalman_gain` ``= P C_a' (C_a P C_a' + R_v)^-1``.

@@ -914,9 +914,10 @@ class SNRPredictionError:
 
         A GA only ranks its individuals: a relative error of 1e-6 in the
         stds moves the cost by about that much, far below the differences
-        between individuals, and saves one to two of the five closed loops
-        each fixed point builds from a cold start.  The SQP and every
-        reported value use the 1e-9 of this objective
+        between individuals, and saves about one of the six to seven closed
+        loops a fixed point builds from a cold start at GA-like points
+        (benchmarks/bench_snr_objective.py: 6.00 against 7.05 per fixed
+        point).  The SQP and every reported value use the 1e-9 of this objective
         (:meth:`identification.engine.problem.Problem.screening_objective`).
         """
         return SNRPredictionError(
