@@ -35,8 +35,17 @@ import math
 import casadi as ca
 import numpy as np
 
+from steerfeel.driver import CLOSED_LOOP_INPUTS
 from steerfeel.errors import ParameterError, UnstableClosedLoop
-from steerfeel.plant import INPUTS, OUTPUTS, PLANT_PARAMETERS, STATES, discrete_plant, plant_expressions
+from steerfeel.plant import (
+    INPUTS,
+    OUTPUTS,
+    PLANT_PARAMETERS,
+    STATES,
+    discrete_plant,
+    plant_expressions,
+    plant_parameter_vector,
+)
 
 __all__ = [
     "GRAVITY",
@@ -51,8 +60,6 @@ GRAVITY = 9.81
 
 MAGIC_FORMULA_SHAPE = 1.3
 """float: the Magic Formula's shape factor C for lateral force [-] ([2]_ section 4.3)."""
-
-_SENSED = ("e", "psi", "theta_a")
 
 
 def magic_formula_lateral_force(alpha, *, C_alpha, F_z, mu=1.0, shape=MAGIC_FORMULA_SHAPE, sin=np.sin, atan=np.arctan):
@@ -87,16 +94,18 @@ def magic_formula_lateral_force(alpha, *, C_alpha, F_z, mu=1.0, shape=MAGIC_FORM
     return D * sin(shape * atan(B * alpha))
 
 
-def axle_loads(params):
-    """Static vertical loads on the front and rear axle, ``(m g b / L, m g a / L)`` [N]."""
-    L = params.a + params.b
-    return params.m * GRAVITY * params.b / L, params.m * GRAVITY * params.a / L
+def axle_loads(*, m, a, b):
+    """Static vertical loads on the front and rear axle, ``(m g b / L, m g a / L)`` [N].
+
+    ``m`` [kg], ``a``, ``b`` [m] (distances of the front and rear axle from the centre of mass); numbers or
+    CasADi symbols.
+    """
+    L = a + b
+    return m * GRAVITY * b / L, m * GRAVITY * a / L
 
 
 def _magic_axles(alpha_f, alpha_r, P, tyre):
-    L = P["a"] + P["b"]
-    F_zf = P["m"] * GRAVITY * P["b"] / L
-    F_zr = P["m"] * GRAVITY * P["a"] / L
+    F_zf, F_zr = axle_loads(m=P["m"], a=P["a"], b=P["b"])
     kw = {"mu": tyre[0], "shape": tyre[1], "sin": ca.sin, "atan": ca.atan}
     return (
         magic_formula_lateral_force(alpha_f, C_alpha=P["C_f"], F_z=F_zf, **kw),
@@ -175,7 +184,8 @@ def nonlinear_response(model, inputs, *, noise=None, mu=1.0, shape=MAGIC_FORMULA
         raise ParameterError("substeps=None (the exact ZOH map) needs linear tyres, mu=math.inf")
     if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
         raise ParameterError(f"substeps must be a whole number >= 1 or None, got {substeps!r}")
-    known_in, known_noise = ("r", "T_d", "F_y", "M_z"), ("w", "v_e", "v_psi", "v_theta_a")
+    known_in = tuple(model.input_names)  # the measured inputs: r, T_d, F_y, M_z
+    known_noise = tuple(n for n in CLOSED_LOOP_INPUTS if n not in known_in)  # the driver's noises
     noise = {} if noise is None else dict(noise)
     bad = sorted(set(inputs) - set(known_in)) + sorted(set(noise) - set(known_noise))
     if bad:
@@ -196,9 +206,11 @@ def nonlinear_response(model, inputs, *, noise=None, mu=1.0, shape=MAGIC_FORMULA
     for name in ("T_d", "F_y", "M_z", "r"):
         if name in series:
             W[:, INPUTS.index(name)] = series[name]
-    V = np.column_stack([series.get(n, np.zeros(N)) for n in ("v_e", "v_psi", "v_theta_a", "w")])
+    # the driver's inputs: the sensed plant outputs, then the noises (DriverModel.driver_system)
+    sensed = [n for n in drv.input_labels if n not in known_noise]
+    V = np.column_stack([series.get(n, np.zeros(N)) for n in drv.input_labels if n in known_noise])
     iu = INPUTS.index("u")
-    zrows = [OUTPUTS.index(c) for c in _SENSED]
+    zrows = [OUTPUTS.index(c) for c in sensed]
     if substeps is None:
         Ap, Bp, Cp, Dp = discrete_plant(params, trial)
 
@@ -210,8 +222,7 @@ def nonlinear_response(model, inputs, *, noise=None, mu=1.0, shape=MAGIC_FORMULA
 
     else:
         out_fn, adv_fn = _plant_functions(int(substeps), not math.isfinite(mu))
-        values = params.as_dict()
-        pvec = np.array([trial.d if n == "d" else values[n] for n in PLANT_PARAMETERS], float)
+        pvec = plant_parameter_vector(params, trial.d)
         tyre = np.array([mu if math.isfinite(mu) else 1.0, shape], float)
 
         def output(x, w):

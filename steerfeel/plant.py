@@ -42,6 +42,7 @@ __all__ = [
     "single_track_derivatives",
     "symbolic_plant",
     "plant_expressions",
+    "plant_parameter_vector",
     "plant_matrices",
     "plant",
     "discrete_plant",
@@ -330,7 +331,20 @@ def plant_expressions(p, x, w, *, tyre_forces=None):
     return rhs, yvec
 
 
-def _pvec(params, d):
+def plant_parameter_vector(params, d):
+    """The plant's parameter vector in the order of :data:`PLANT_PARAMETERS` (the symbolic plant's ``p``).
+
+    Parameters
+    ----------
+    params : DriverParams
+        Model parameters.
+    d : float
+        The trail [m] (a property of the trial).
+
+    Returns
+    -------
+    ndarray
+    """
     vals = dict(params.as_dict())
     vals["d"] = float(d)
     return np.array([vals[n] for n in PLANT_PARAMETERS])
@@ -352,7 +366,7 @@ def plant_matrices(params, trial):
         ``A`` (11x11), ``B`` (11x7), ``C`` (11x11), ``D`` (11x7) in the order
         of :data:`STATES`, :data:`INPUTS`, :data:`OUTPUTS`.
     """
-    A, B, C, D = symbolic_plant()["ABCD"](_pvec(params, trial.d))
+    A, B, C, D = symbolic_plant()["ABCD"](plant_parameter_vector(params, trial.d))
     return np.array(A), np.array(B), np.array(C), np.array(D)
 
 

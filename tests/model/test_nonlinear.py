@@ -84,7 +84,7 @@ def test_magic_formula_has_the_cornering_stiffness_at_zero_slip_and_saturates():
     assert np.max(np.abs(F)) == pytest.approx(0.8 * F_z, rel=1e-6)  # the peak D = mu F_z
     np.testing.assert_allclose(F, -F[::-1], atol=1e-9)  # odd in the slip angle
     p = sf.DriverParams()
-    f, r = axle_loads(p)
+    f, r = axle_loads(m=p.m, a=p.a, b=p.b)
     assert f + r == pytest.approx(p.m * 9.81) and f * p.a == pytest.approx(r * p.b)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import steerfeel as sf
-from steerfeel.plant import PLANT_PARAMETERS, _pvec, symbolic_plant
+from steerfeel.plant import PLANT_PARAMETERS, plant_parameter_vector, symbolic_plant
 from steerfeel.simulation import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -113,7 +113,7 @@ def test_parameter_sets_are_stable():
 def test_casadi_jacobians_match_finite_differences():
     # reference: central differences of the exported A, B, C, D (independent of CasADi's AD)
     f = symbolic_plant()
-    p0 = _pvec(sf.DriverParams(), 0.03)
+    p0 = plant_parameter_vector(sf.DriverParams(), 0.03)
     for name in "ABCD":
         J = np.array(f[f"{name}_jac"](p0))
         num = np.zeros_like(J)
