@@ -21,11 +21,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from targets import prewhitened_targets  # noqa: E402
+from common import in_turns, prewhitened_targets  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification.fit.objective import PredictionError  # noqa: E402
@@ -33,26 +31,13 @@ from identification.fit.snr import SNRPredictionError, implied_snr  # noqa: E402
 
 
 def interleaved(fns, repeat):
-    """Medians [ms] of functions timed in turns (a slow spell of the machine hits all of them)."""
-    for fn in fns:
-        fn()
-    out = [[] for _ in fns]
-    for _ in range(repeat):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            fn()
-            out[i].append(time.perf_counter() - t0)
-    return [statistics.median(t) * 1e3 for t in out]
+    """Medians [ms] of functions timed in turns (:func:`common.in_turns`)."""
+    return [t * 1e3 for t in in_turns(fns, repeat)]
 
 
 def timed(fn, repeat):
-    fn()
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out) * 1e3
+    """Median [ms] of ``fn`` after one warm-up call."""
+    return in_turns([fn], repeat)[0] * 1e3
 
 
 def main(argv=None):

@@ -28,16 +28,17 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import shutil  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy.io  # noqa: E402
+from common import in_turns  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from steerfeel.riccati import dare_residual  # noqa: E402
@@ -67,16 +68,6 @@ save('-v7', 'octave.mat', 'K', 'L', 'P', 'y', 'times');
 
 def steerfeel_route(params, trial, r, T_d):
     return sf.DriverModel(params, trial).predict(r, T_d)["theta_sw"]
-
-
-def median_time(fn, *args, repeat):
-    fn(*args)
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn(*args)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def rel(a, b):
@@ -123,7 +114,7 @@ def main(argv=None):
             dt=trial.dt,
             repeat=args.repeat,
         )
-        before = median_time(steerfeel_route, params, trial, r, T_d, repeat=args.repeat)
+        before = in_turns([functools.partial(steerfeel_route, params, trial, r, T_d)], args.repeat)[0]
         with tempfile.TemporaryDirectory() as tmp:
             scipy.io.savemat(Path(tmp) / "problem.mat", data)
             (Path(tmp) / "bench.m").write_text(OCTAVE_SCRIPT)
@@ -139,7 +130,7 @@ def main(argv=None):
                 print(f"{label}: Octave failed: {proc.stderr.strip()[-500:]}", file=sys.stderr)
                 return 1
             res = scipy.io.loadmat(out_file)
-        after = median_time(steerfeel_route, params, trial, r, T_d, repeat=args.repeat)
+        after = in_turns([functools.partial(steerfeel_route, params, trial, r, T_d)], args.repeat)[0]
         t_oct, t_lqr, t_kal, t_lsim = (float(v) for v in np.median(res["times"], axis=0))
         y = steerfeel_route(params, trial, r, T_d)
         ni = model.n_internal

@@ -35,10 +35,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import functools  # noqa: E402
 import statistics  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from targets import prewhitened_targets  # noqa: E402
+from common import in_turns, prewhitened_targets  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification.fit.objective import PredictionError  # noqa: E402
@@ -59,17 +58,6 @@ def rebuild(objective, values):
         models += sol.n_models
         total += PredictionError([tg], base=sol.params(base))({})
     return total, models
-
-
-def in_turns(calls, repeat):
-    """Per call, the median time [s] over ``repeat`` rounds in which every call runs once, in turns."""
-    out = [[] for _ in calls]
-    for _ in range(repeat):
-        for i, call in enumerate(calls):
-            t0 = time.perf_counter()
-            call()
-            out[i].append(time.perf_counter() - t0)
-    return [statistics.median(t) for t in out]
 
 
 def main(argv=None):
@@ -113,7 +101,7 @@ def main(argv=None):
             "fresh build": functools.partial(sf.DriverModel, p.replace(**stds), targets[1].trial),
             "renoised": functools.partial(like.renoised, **stds),
         }
-        for name, t in zip(calls, in_turns(list(calls.values()), args.repeat)):
+        for name, t in zip(calls, in_turns(list(calls.values()), args.repeat, warm_up=False)):
             times[name].append(t)
         models["rebuild"].append(n_ref)
         models["steerfeel"].append(sum(s.n_models for s in objective.solutions(values)))

@@ -27,7 +27,7 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from targets import prewhitened_targets  # noqa: E402
+from common import prewhitened_targets  # noqa: E402
 
 import steerfeel as sf  # noqa: E402
 from identification.engine.optimize import refine_sqp  # noqa: E402

@@ -26,4 +26,4 @@ def test_benchmark_imports_and_has_a_main(name, monkeypatch):
     spec.loader.exec_module(module)
     assert callable(getattr(module, "main", None)), f"{name} has no main()"
     assert module.__doc__ and "Run" in module.__doc__, f"{name}: its docstring says how to run it"
-    sys.modules.pop("targets", None)
+    sys.modules.pop("common", None)
