@@ -90,6 +90,27 @@ def ar1(v, rho):
     return scipy.signal.lfilter([gain], [1.0, -rho], v, zi=[(1.0 - gain) * v[0]])[0]
 
 
+def _ordinary_parts(params, trial, *, seed, driver):
+    """The ordinary record's parts: the record, its measured inputs, and the driver-noise draws it used.
+
+    ``steerfeel.simulate`` with the same seed and driver, and the noise sequences drawn as it draws them
+    (same seed sequence), so a record made from these parts differs from the ordinary one only where it
+    is changed on purpose.
+    """
+    ref = sf.simulate(params, trial, seed=seed, driver=driver)
+    rng = np.random.default_rng(noise_seed_sequence(seed, trial.number, driver))
+    noise = driver_noise(params, trial.n_samples, rng)
+    inputs = {name: np.asarray(ref[name]) for name in ("r", "T_d", "F_y", "M_z") if name in ref.signals}
+    return ref, inputs, noise
+
+
+def _record_like(ref, inputs, outputs, source):
+    """A record with ``ref``'s time, signals and header, its inputs and responses replaced, ``source`` noted."""
+    signals = {**inputs, **{n: outputs[n] for n in ref.signals if n not in inputs}}
+    metadata = {**ref.metadata, "source": source}
+    return TrialData(np.asarray(ref.time), {n: signals[n] for n in ref.signals}, metadata)
+
+
 def coloured_record(params, trial, rho, *, seed, driver):
     """``trial`` with the driver's measurement noises coloured: AR(1) with coefficient ``rho``, same variance.
 
@@ -102,19 +123,14 @@ def coloured_record(params, trial, rho, *, seed, driver):
     """
     if not 0.0 <= rho < 1.0:
         raise sf.ParameterError(f"--rho: expected 0 <= rho < 1, got {rho!r}")
-    ref = sf.simulate(params, trial, seed=seed, driver=driver)
     if rho == 0.0:
-        return ref
-    model = sf.DriverModel(params, trial)
-    rng = np.random.default_rng(noise_seed_sequence(seed, trial.number, driver))
-    noise = driver_noise(params, trial.n_samples, rng)
+        return sf.simulate(params, trial, seed=seed, driver=driver)
+    ref, inputs, noise = _ordinary_parts(params, trial, seed=seed, driver=driver)
     for name in ("v_e", "v_psi", "v_theta_a"):
         noise[name] = ar1(noise[name], rho)
-    inputs = {name: np.asarray(ref[name]) for name in ("r", "T_d", "F_y", "M_z") if name in ref.signals}
+    model = sf.DriverModel(params, trial)
     out = model.response({**inputs, **noise}, outputs=tuple(n for n in ref.signals if n not in inputs))
-    signals = {**{n: np.asarray(ref[n]) for n in inputs}, **out}
-    metadata = {**ref.metadata, "source": f"measurement noise AR(1), rho {rho}"}
-    return TrialData(np.asarray(ref.time), {n: signals[n] for n in ref.signals}, metadata)
+    return _record_like(ref, inputs, out, f"measurement noise AR(1), rho {rho}")
 
 
 def tyre_record(params, trial, mu, scale, *, seed, driver):
@@ -130,19 +146,14 @@ def tyre_record(params, trial, mu, scale, *, seed, driver):
     """
     if not (mu > 0 and scale > 0):
         raise sf.ParameterError(f"--mu and --scales must be > 0, got {mu!r}, {scale!r}")
-    ref = sf.simulate(params, trial, seed=seed, driver=driver)
-    model = sf.DriverModel(params, trial)
-    rng = np.random.default_rng(noise_seed_sequence(seed, trial.number, driver))
-    noise = driver_noise(params, trial.n_samples, rng)
-    inputs = {name: np.asarray(ref[name]) for name in ("r", "T_d", "F_y", "M_z") if name in ref.signals}
+    ref, inputs, noise = _ordinary_parts(params, trial, seed=seed, driver=driver)
     for name in ("r", "T_d"):
         inputs[name] = scale * inputs[name]
     linear = not math.isfinite(mu)
+    model = sf.DriverModel(params, trial)
     out = nonlinear_response(model, inputs, noise=noise, mu=mu, substeps=None if linear else 4)
-    signals = {**inputs, **{n: out[n] for n in ref.signals if n not in inputs}}
     tyres = "linear tyres" if linear else f"Magic-Formula tyres, mu {mu:g}"
-    metadata = {**ref.metadata, "source": f"{tyres}, disturbances x {scale:g}"}
-    return TrialData(np.asarray(ref.time), {n: signals[n] for n in ref.signals}, metadata)
+    return _record_like(ref, inputs, out, f"{tyres}, disturbances x {scale:g}")
 
 
 def fit_one(driver, truth, k, *, cfg, seed, rho=0.0, tyres=None):
