@@ -19,11 +19,6 @@ def records():
     return {n: sf.simulate(truth, sf.trial(n, duration=120.0), seed=11, driver="x") for n in (1, 2, 3)}
 
 
-def _short_windows(rec):
-    rec.metadata["windows"] = {"discard": [0.0, 20.0], "identification": [20.0, 100.0], "validation": [100.0, 120.0]}
-    return rec
-
-
 def test_lowpass_is_the_prewarped_bilinear_second_order_filter():
     # reference: |(w_c/(j w + w_c))^2| = 1/2 at w = w_c and 1 at DC; the bilinear transform
     # prewarped at f_c keeps the value at f_c exactly (scipy.signal.bilinear with the prewarped corner)
@@ -50,9 +45,9 @@ def test_filters_run_from_the_start_of_the_record(records):
     assert tg.f_c == 3.0 and TrialTarget.from_record(records[1]).f_c == 5.0
 
 
-def test_cost_is_zero_at_the_truth_on_noise_free_data_and_positive_elsewhere():
+def test_cost_is_zero_at_the_truth_on_noise_free_data_and_positive_elsewhere(short_windows):
     truth = sf.DriverParams()
-    recs = [_short_windows(sf.simulate(truth, sf.trial(n, duration=120.0), seed=3, noise=False)) for n in (1, 3)]
+    recs = [short_windows(sf.simulate(truth, sf.trial(n, duration=120.0), seed=3, noise=False)) for n in (1, 3)]
     obj = PredictionError([TrialTarget.from_record(r) for r in recs], base=truth)
     assert obj({}) < 1e-25
     assert obj({"c_a": 2.2}) > 1e-6 and obj({"tau_vi": 0.21}) > 1e-6
@@ -113,11 +108,11 @@ def test_noise_scaling_recovers_the_true_W():
     assert abs(res.W - 6.0) < 3 * res.se and res.se < 0.5
 
 
-def test_W_uncertainty_propagates_the_other_parameters_through_the_implicit_W(records):
+def test_W_uncertainty_propagates_the_other_parameters_through_the_implicit_W(records, short_windows):
     # independent reference: dW/dtheta of the implicit function g(W, theta) = 0 equals the change of
     # the re-solved root (brentq at theta +- h); with zero covariance the se is the sampling term alone,
     # and with cov = diag(s^2) the propagated term is |dW/dtheta| s.
-    tg = [TrialTarget.from_record(_short_windows(records[n])) for n in (1, 3)]
+    tg = [TrialTarget.from_record(short_windows(records[n])) for n in (1, 3)]
     base = sf.DriverParams()
     root = scale_process_noise(tg, base)
     p = base.replace(W=root.W)
@@ -140,12 +135,12 @@ def test_W_uncertainty_propagates_the_other_parameters_through_the_implicit_W(re
     assert full["se"] > zero["se"]
 
 
-def test_noise_scaling_without_root_keeps_the_bound_and_says_so(records):
+def test_noise_scaling_without_root_keeps_the_bound_and_says_so(records, short_windows):
     # data from the default driver (W = 6 N m).  (a) W searched in [0.5, 1]: the prediction
     # error exceeds the model noise even at the upper bound.  (b) a model whose measurement
     # noise alone (V_e = 1 m, V_psi = 0.3 rad) exceeds the residual, W searched in [5, 7]:
     # no root, W stays at the lower bound.
-    rec = _short_windows(records[1])
+    rec = short_windows(records[1])
     tg = [TrialTarget.from_record(rec)]
     up = scale_process_noise(tg, sf.DriverParams(), bounds=(0.5, 1.0))
     assert not up.bracketed and up.W == 1.0 and "upper bound" in up.message

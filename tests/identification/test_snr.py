@@ -27,13 +27,7 @@ from identification.fit.snr import (
     snr_problem,
 )
 
-SHORT = {"discard": [0.0, 20.0], "identification": [20.0, 100.0], "validation": [100.0, 120.0]}
 UNSTABLE = dict(k_r=20.0, c_a=0.1, I_arm=0.01, tau_theta_a=0.15)  # unstable in trial 1 (tests/model/test_driver.py)
-
-
-def _short(rec):
-    rec.metadata["windows"] = {k: list(v) for k, v in SHORT.items()}
-    return rec
 
 
 @pytest.fixture(scope="module")
@@ -48,10 +42,10 @@ def target3(truth):
 
 
 @pytest.fixture(scope="module")
-def short_targets(truth):
+def short_targets(truth, short_windows):
     """Noisy 120 s records of trials 2 and 3 (identification 20-100 s), as targets."""
     return [
-        TrialTarget.from_record(_short(sf.simulate(truth, sf.trial(n, duration=120.0), seed=9, driver="a")))
+        TrialTarget.from_record(short_windows(sf.simulate(truth, sf.trial(n, duration=120.0), seed=9, driver="a")))
         for n in (2, 3)
     ]
 
@@ -119,9 +113,9 @@ def test_snr_W_limit_is_the_T_a_noise_of_w_alone_as_W_grows(truth, target3):
     assert above.stds["W"] > 50.0  # close to the limit the noise dominates T_a: W is large
 
 
-def test_unstable_loop_and_bad_input():
+def test_unstable_loop_and_bad_input(short_windows):
     tg = TrialTarget.from_record(
-        _short(sf.simulate(sf.DriverParams(), sf.trial(1, duration=120.0), seed=2, noise=False))
+        short_windows(sf.simulate(sf.DriverParams(), sf.trial(1, duration=120.0), seed=2, noise=False))
     )
     bad = sf.DriverParams().replace(**UNSTABLE)
     sol = snr_fixed_point(bad, tg, {"SNR_W": 1.0})
@@ -236,14 +230,16 @@ def test_bounds_start_above_the_limits(truth, short_targets):
 
 
 @pytest.mark.slow
-def test_identify_snr_recovers_the_snrs_and_round_trips(truth, tmp_path):
+def test_identify_snr_recovers_the_snrs_and_round_trips(truth, tmp_path, short_windows):
     # truth: one SNR set (the one the defaults imply in trial 3), V_theta_a kept (unseen in trials 2
     # and 3); each trial's stds solve its own fixed point, and its record is simulated with them
     trials = {n: sf.trial(n, duration=120.0) for n in (2, 3)}
-    clean = {n: TrialTarget.from_record(_short(sf.simulate(truth, trials[n], seed=5, noise=False))) for n in (2, 3)}
+    clean = {
+        n: TrialTarget.from_record(short_windows(sf.simulate(truth, trials[n], seed=5, noise=False))) for n in (2, 3)
+    }
     snr_true = {k: v for k, v in implied_snr(truth, clean[3]).items() if k != "SNR_theta_a"}
     per_trial = {n: snr_fixed_point(truth, clean[n], snr_true).params(truth) for n in (2, 3)}
-    records = {n: _short(sf.simulate(per_trial[n], trials[n], seed=5, driver="d")) for n in (2, 3)}
+    records = {n: short_windows(sf.simulate(per_trial[n], trials[n], seed=5, driver="d")) for n in (2, 3)}
     config = FitConfig(optimizer=OptimizerConfig(pop_size=6, n_gen=1, n_refine=1, sqp_max_iter=4), later_n_gen=1)
     kw = dict(
         config=config,
